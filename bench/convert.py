@@ -7,12 +7,19 @@ The rosbag rows (`atcrf convert rosbag` on a simulated robot log, ROS1 and ROS 2
 second read, against rosbags iterating and decoding the same messages alone, and frames per
 second of the session MCAP written.
 
+Every timed run of convert and of the writer alone writes into a new, empty folder, as a
+conversion does: on ext4, convert's atomic rename over an existing file flushes the new one
+(measured: a median 3 ms per file, up to 120 ms, against 0.04 ms into a new folder), a cost the
+writer, truncating in place, did not pay. The writer-alone files are checked to equal convert's
+byte for byte: the same messages written with the same settings.
+
     .venv/bin/python bench/convert.py [--activities making_cereal,...] [--videos-per-activity N] [--corpus DIR]
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 import tempfile
 import time
@@ -23,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from schemas import messages as m  # noqa: E402
 from stages.ingest.cad120 import convert_video, depth_images, find_videos, read_video  # noqa: E402
 from stages.ingest.depth_lift import read_depth_png  # noqa: E402
-from stages.session_mcap import McapSink, write_session_frames, write_session_header  # noqa: E402
+from stages.session_mcap import McapSink, session_metadata, write_session_frames, write_session_header  # noqa: E402
 
 
 class RecordingSink:
@@ -39,13 +46,14 @@ class RecordingSink:
         self.records.append((topic, typename, stamp_ns, data))
 
 
-def serialized_session(ref) -> list[tuple[str, str, int, bytes]]:
-    """Every message of the session MCAP that convert writes for `ref`, serialized."""
+def serialized_session(ref) -> tuple[list[tuple[str, str, int, bytes]], dict[str, str]]:
+    """Every message of the session MCAP that convert writes for `ref`, serialized, and its
+    metadata record."""
     session, _ = read_video(ref)
     sink = RecordingSink()
     write_session_header(sink, session)
     write_session_frames(sink, session)
-    return sink.records
+    return sink.records, session_metadata(session)
 
 
 def best_times(repeats: int, tasks: dict) -> dict[str, float]:
@@ -60,14 +68,23 @@ def best_times(repeats: int, tasks: dict) -> dict[str, float]:
     return best
 
 
-def write_alone(sessions: list[list[tuple[str, str, int, bytes]]], out_dir: Path) -> None:
-    """One MCAP per session, as convert writes them, from already-serialized messages."""
-    for i, records in enumerate(sessions):
-        with open(out_dir / f"{i}.mcap", "wb") as stream:
+def write_alone(sessions: dict[str, tuple[list[tuple[str, str, int, bytes]], dict[str, str]]], out_dir: Path) -> None:
+    """One MCAP per session (named by video id) into a new folder, as convert writes them, from
+    already-serialized messages."""
+    out_dir.mkdir()
+    for video_id, (records, metadata) in sessions.items():
+        with open(out_dir / f"{video_id}.mcap", "wb") as stream:
             sink = McapSink(stream)
             for topic, typename, stamp, data in records:
                 sink.write_raw(topic, typename, stamp, data)
-            sink.finish({"bench": "writer alone"})
+            sink.finish(metadata)
+
+
+def check_same_bytes(converted: Path, alone: Path) -> None:
+    """The writer-alone files equal convert's: the floor does the same writing, no more, no less."""
+    for path in sorted(converted.glob("*.mcap")):
+        if path.read_bytes() != (alone / path.name).read_bytes():
+            raise SystemExit(f"{alone / path.name} differs from {path}: the writer-alone floor does not write what convert writes")
 
 
 def convert_all(refs, out_dir: Path) -> int:
@@ -122,15 +139,22 @@ def main() -> None:
         m.typestore()
         convert_video(without_depth[0], tmp / "warm-up.mcap")  # imports and schema texts, not timed
 
+        runs = itertools.count()
+
+        def new_folder(name: str) -> Path:
+            return tmp / f"{name}-{next(runs)}"
+
         frames = convert_all(without_depth, tmp / "out-no-depth")
-        sessions = [serialized_session(ref) for ref in without_depth]
-        (tmp / "writer-alone").mkdir()
+        sessions = {ref.video_id: serialized_session(ref) for ref in without_depth}
+        write_alone(sessions, tmp / "writer-alone")
+        check_same_bytes(tmp / "out-no-depth", tmp / "writer-alone")
         best = best_times(args.repeats, {
-            "convert": lambda: convert_all(without_depth, tmp / "out-no-depth"),
+            "convert": lambda: convert_all(without_depth, new_folder("convert")),
             "read": lambda: read_all(without_depth),
-            "writer": lambda: write_alone(sessions, tmp / "writer-alone"),
+            "writer": lambda: write_alone(sessions, new_folder("writer")),
         })
-        print(f"videos {len(without_depth)}, frames {frames}, messages {sum(map(len, sessions))}; best of {args.repeats} runs each")
+        messages = sum(len(records) for records, _ in sessions.values())
+        print(f"videos {len(without_depth)}, frames {frames}, messages {messages}; best of {args.repeats} runs each, each into a new folder")
         print(f"without depth: convert {frames / best['convert']:,.0f} frames/s ({best['convert']:.3f} s; "
               f"reading and parsing alone {best['read']:.3f} s)")
         print(f"  mcap Writer alone on the same serialized messages: {best['writer']:.3f} s ({frames / best['writer']:,.0f} frames/s)")
@@ -138,7 +162,7 @@ def main() -> None:
 
         depth_frames = sum(len(depth_images(ref)) for ref in with_depth)
         best = best_times(args.repeats, {
-            "convert": lambda: convert_all(with_depth, tmp / "out-depth"),
+            "convert": lambda: convert_all(with_depth, new_folder("convert-depth")),
             "decode": lambda: decode_all(with_depth),
         })
         print(f"with depth ({depth_frames} depth images): convert {frames / best['convert']:,.0f} frames/s ({best['convert']:.3f} s)")

@@ -8,6 +8,7 @@ digest. Writing is atomic: the file appears complete or not at all.
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 from collections.abc import Callable
@@ -27,7 +28,10 @@ CHUNK_SIZE = 4 * 1024 * 1024
 METADATA_NAME = "atcrf"
 
 
+@functools.cache
 def atcrf_version() -> str:
+    """The installed atcrf's version (looked up once: importlib.metadata scans the installed
+    distributions, 0.3 ms a call, and every MCAP written names it twice)."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:

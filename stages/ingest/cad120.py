@@ -3,8 +3,8 @@
 Layout and file formats are those of /work/shared/CAD120.md; every variant named there is
 accepted (short or full activity tokens, lower-case subjects, optional END and trailing commas,
 an extra top folder, optional depth images). Numeric files are parsed in one vectorised pass
-(pyarrow's CSV reader); only when that fails are the lines walked one by one to name the line
-and the problem. Bad input raises InputError (file, line, what was expected); findings that still
+(pyarrow's CSV reader; a video's object files together); only when that fails are the lines
+walked one by one, file by file, to name the line and the problem. Bad input raises InputError (file, line, what was expected); findings that still
 allow a conversion are returned as one-line messages, the serious ones also as problems.
 """
 
@@ -282,38 +282,87 @@ def _is_number(token: str) -> bool:
     return True
 
 
-def _parse_fast(body: bytes, n_values: int) -> np.ndarray | None:
-    """All lines at once with pyarrow's CSV reader; None when anything looks off.
+_MAX_BLOCK = 1 << 30  # pyarrow's block size is an int32
 
-    A trailing comma (judged from the first line) makes one more, empty, column.
+
+def _parse_fast(data: bytes, stop: int, n_values: int) -> np.ndarray | None:
+    """All lines of data[:stop] at once with pyarrow's CSV reader; None when anything looks off.
+
+    A trailing comma (judged from the first line) makes one more, empty, column. The bytes are
+    handed over without a copy, parsed as one block and turned into one row-major array by
+    pyarrow (stacking the columns in numpy cost five times more).
     """
-    import io
-
     import pyarrow as pa
     import pyarrow.compute as pc
     import pyarrow.csv as pacsv
 
-    newline = body.find(b"\n")
-    trailing = (body if newline < 0 else body[:newline]).rstrip().endswith(b",")
+    newline = data.find(b"\n", 0, stop)
+    trailing = data[: stop if newline < 0 else newline].rstrip().endswith(b",")
     names = [f"c{i}" for i in range(n_values + trailing)]
     types = {name: pa.float64() for name in names[:n_values]}
     if trailing:
         types[names[-1]] = pa.string()
     try:
         table = pacsv.read_csv(
-            io.BytesIO(body),
-            read_options=pacsv.ReadOptions(column_names=names, use_threads=False),
+            pa.BufferReader(pa.py_buffer(memoryview(data)[:stop])),
+            read_options=pacsv.ReadOptions(column_names=names, use_threads=False, block_size=min(stop + 1, _MAX_BLOCK)),
             parse_options=pacsv.ParseOptions(ignore_empty_lines=False, quote_char=False),
             convert_options=pacsv.ConvertOptions(column_types=types, strings_can_be_null=False),
         )
     except (pa.ArrowInvalid, pa.ArrowTypeError):
         return None
-    columns = table.columns[:n_values]
-    if table.num_rows != body.count(b"\n") + 1 or any(c.null_count for c in columns):
+    values = table.select(range(n_values))
+    if table.num_rows != data.count(b"\n", 0, stop) + 1 or any(c.null_count for c in values.columns):
         return None
     if trailing and (pc.max(pc.utf8_length(table.columns[-1])).as_py() or 0) > 0:
         return None
-    return np.column_stack([c.to_numpy() for c in columns])
+    (batch,) = values.combine_chunks().to_batches()
+    return np.asarray(batch.to_tensor(row_major=True))
+
+
+def _stripped_stop(data: bytes, stop: int, chars: bytes | None = None) -> int:
+    """len(data[:stop].rstrip(chars)) without copying data (a skeleton file is megabytes)."""
+    while stop > 0:
+        tail = data[max(0, stop - 4096) : stop]
+        kept = len(tail.rstrip(chars))
+        if kept:
+            return stop - len(tail) + kept
+        stop -= len(tail)
+    return 0
+
+
+def _last_line(data: bytes) -> tuple[int, int]:
+    """(end, start): data[:end] is data without trailing whitespace, data[start:end] its last line."""
+    end = _stripped_stop(data, len(data))
+    return end, data.rfind(b"\n", 0, end) + 1
+
+
+def _parse_complete_files(paths: list[Path], n_values: int) -> list[np.ndarray] | None:
+    """The values of several numeric files of one layout, parsed together in one pyarrow call
+    (one call per file took 1.6 times as long for 600-line object files: a call's fixed cost).
+
+    None unless every file is readable, has data lines and a last line END, and all parse: then
+    read_numeric_file of each would give the same values and no finding. Otherwise that is the
+    way, file by file, to name the file and line of the first problem.
+    """
+    parts: list[memoryview] = []
+    rows: list[int] = []
+    for path in paths:
+        try:
+            data = path.read_bytes()
+        except OSError:
+            return None
+        end, last_start = _last_line(data)
+        stop = _stripped_stop(data, last_start, b"\r\n")
+        if data[last_start:end].rstrip() != b"END" or stop == 0:
+            return None
+        parts.append(memoryview(data)[:stop])
+        rows.append(data.count(b"\n", 0, stop) + 1)
+    if not parts:
+        return []
+    joined = b"\n".join(parts)
+    values = _parse_fast(joined, len(joined), n_values)
+    return None if values is None else np.split(values, np.cumsum(rows)[:-1])
 
 
 def read_numeric_file(path: Path, n_values: int, layout: str, findings: Findings) -> np.ndarray:
@@ -322,25 +371,24 @@ def read_numeric_file(path: Path, n_values: int, layout: str, findings: Findings
     Without END the file is taken to be cut: complete lines are kept, a problem is recorded.
     """
     data = _read_bytes(path)
-    end = len(data.rstrip())
+    end, last_start = _last_line(data)
     if end == 0:
         raise InputError(path, 1, "empty file", layout)
-    last_start = data.rfind(b"\n", 0, end) + 1
     last = data[last_start:end].rstrip()
-    body = data[:last_start]
+    body_end = last_start  # the data lines are data[:body_end]
     if last != b"END":
         first = data[: data.find(b"\n")] if last_start else last
         if _value_count(last) == n_values and last.endswith(b",") == first.rstrip().endswith(b","):
-            body = data[:end]
+            body_end = end
         lines = data.count(b"\n", 0, end) + 1
-        kept = body.count(b"\n") + (not body.endswith(b"\n"))
+        kept = data.count(b"\n", 0, body_end) + (body_end == 0 or data[body_end - 1] != ord("\n"))
         findings.problem(f"{path}:{lines}: file ends without END; read {kept} complete lines up to the cut (expected a last line END)")
-    body = body.rstrip(b"\r\n")
-    if not body:
+    stop = _stripped_stop(data, body_end, b"\r\n")
+    if stop == 0:
         raise InputError(path, 1, "no data lines", layout)
-    values = _parse_fast(body, n_values)
+    values = _parse_fast(data, stop, n_values)
     if values is None:
-        values = _parse_slowly(path, body, n_values, layout)
+        values = _parse_slowly(path, data[:stop], n_values, layout)
     return values
 
 
@@ -471,9 +519,10 @@ def read_objects(ref: VideoRef, label: VideoLabel, frames: np.ndarray, findings:
     """(N, K, 12) object file values aligned with the skeleton's frames."""
     n = len(frames)
     out = np.empty((n, len(label.object_ids), OBJECT_VALUES))
-    for j, object_id in enumerate(label.object_ids):
-        path = ref.object_path(object_id)
-        values = read_numeric_file(path, OBJECT_VALUES, OBJECT_LAYOUT, findings)
+    paths = [ref.object_path(object_id) for object_id in label.object_ids]
+    parsed = _parse_complete_files(paths, OBJECT_VALUES)
+    for j, (object_id, path) in enumerate(zip(label.object_ids, paths)):
+        values = parsed[j] if parsed is not None else read_numeric_file(path, OBJECT_VALUES, OBJECT_LAYOUT, findings)
         if len(values) < n:
             raise InputError(path, len(values) + 1, f"object file ends after {len(values)} frames, the skeleton has {n}", "one line per skeleton frame")
         if len(values) > n:
