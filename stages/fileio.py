@@ -6,7 +6,7 @@ import contextlib
 import hashlib
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 
@@ -36,14 +36,19 @@ def _read_umask() -> int:
 _UMASK = _read_umask()
 
 
-def sha256_files(paths: list[Path]) -> str:
-    """One digest over the names and bytes of several files (order as given)."""
+def sha256_files(paths: list[Path], contents: Mapping[Path, bytes] | None = None) -> str:
+    """One digest over the names and bytes of several files (order as given). `contents` holds
+    the bytes of files the caller has read already: those are hashed without reading them again."""
+    contents = contents or {}
     h = hashlib.sha256()
     for p in paths:
         h.update(p.name.encode())
         h.update(b"\0")
-        with open(p, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                h.update(block)
+        if p in contents:
+            h.update(contents[p])
+        else:
+            with open(p, "rb") as f:
+                for block in iter(lambda: f.read(1 << 20), b""):
+                    h.update(block)
         h.update(b"\0")
     return h.hexdigest()

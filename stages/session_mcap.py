@@ -144,8 +144,7 @@ def write_session_frames(sink: McapSink, session: Session, after_frame: Callable
         "extents": session.object_extents.reshape(n, -1),
         "flags": session.object_flags,
     }, {"header.frame_id": m.FRAME_ID, "ids": session.info.object_ids, "types": list(session.info.object_types)}) if session.n_objects else None
-    for i in range(n):
-        stamp = int(session.stamps_ns[i])
+    for i, stamp in enumerate(session.stamps_ns.tolist()):
         sink.write_raw(m.TOPIC_SKELETON, m.SKELETON, stamp, skeletons[i])
         if objects is not None:
             sink.write_raw(m.TOPIC_OBJECTS, m.OBJECTS, stamp, objects[i])

@@ -13,6 +13,7 @@ from pipeline.cli import main
 from schemas import messages as m
 from stages.geometry import openni_mm_to_canonical
 from stages.ingest.cad120 import SIMULATED_MARKER, find_videos, read_video, source_files
+from stages.fileio import sha256_files
 from stages.session_mcap import read_session_mcap
 
 
@@ -56,6 +57,16 @@ def test_layout_variants_are_accepted(tmp_path: Path) -> None:
     assert np.isfinite(second.object_boxes).all()
 
 
+def test_object_files_of_different_conventions(tmp_path: Path) -> None:
+    """Object files are parsed together when they share a layout; one without trailing commas
+    beside one with them is read file by file, to the same values."""
+    written = write_video(tmp_path)
+    written.objects[1].write_text(written.objects[1].read_text().replace(",\n", "\n"))
+    session, _ = read_video(find_videos(tmp_path)[0])
+    assert np.array_equal(session.object_boxes, written.boxes)
+    assert session.extra["problems"] == []
+
+
 def test_simulated_marker_sets_source(tmp_path: Path) -> None:
     write_video(tmp_path)
     (tmp_path / SIMULATED_MARKER).write_text("written by atcrf simulate\n")
@@ -70,6 +81,7 @@ def test_source_files_and_digest(tmp_path: Path) -> None:
     assert files[:5] == [written.activity_label, written.labeling, written.skeleton, *written.objects]
     assert len(files) == 5 + N_FRAMES
     before, _ = read_video(ref)
+    assert before.info.source_digest == sha256_files(files)  # the files parsed are hashed from memory: the same digest
     written.objects[1].write_text(written.objects[1].read_text().replace("1,0,0,0,1,0", "1,0,0,0,1,0.5", 1))
     after, _ = read_video(ref)
     assert before.info.source_digest != after.info.source_digest

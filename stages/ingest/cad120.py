@@ -311,13 +311,15 @@ def _parse_fast(data: bytes, stop: int, n_values: int) -> np.ndarray | None:
         )
     except (pa.ArrowInvalid, pa.ArrowTypeError):
         return None
-    values = table.select(range(n_values))
-    if table.num_rows != data.count(b"\n", 0, stop) + 1 or any(c.null_count for c in values.columns):
+    if table.num_rows != data.count(b"\n", 0, stop) + 1:
         return None
     if trailing and (pc.max(pc.utf8_length(table.columns[-1])).as_py() or 0) > 0:
         return None
-    (batch,) = values.combine_chunks().to_batches()
-    return np.asarray(batch.to_tensor(row_major=True))
+    (batch,) = table.select(range(n_values)).combine_chunks().to_batches()
+    try:
+        return np.asarray(batch.to_tensor(row_major=True))
+    except pa.ArrowTypeError:  # a null: an empty field
+        return None
 
 
 def _stripped_stop(data: bytes, stop: int, chars: bytes | None = None) -> int:
@@ -337,13 +339,14 @@ def _last_line(data: bytes) -> tuple[int, int]:
     return end, data.rfind(b"\n", 0, end) + 1
 
 
-def _parse_complete_files(paths: list[Path], n_values: int) -> list[np.ndarray] | None:
+def _parse_complete_files(paths: list[Path], n_values: int, read: dict[Path, bytes]) -> list[np.ndarray] | None:
     """The values of several numeric files of one layout, parsed together in one pyarrow call
     (one call per file took 1.6 times as long for 600-line object files: a call's fixed cost).
 
     None unless every file is readable, has data lines and a last line END, and all parse: then
     read_numeric_file of each would give the same values and no finding. Otherwise that is the
-    way, file by file, to name the file and line of the first problem.
+    way, file by file, to name the file and line of the first problem. The files' bytes are
+    kept in `read` (for the source digest).
     """
     parts: list[memoryview] = []
     rows: list[int] = []
@@ -362,15 +365,21 @@ def _parse_complete_files(paths: list[Path], n_values: int) -> list[np.ndarray] 
         return []
     joined = b"\n".join(parts)
     values = _parse_fast(joined, len(joined), n_values)
-    return None if values is None else np.split(values, np.cumsum(rows)[:-1])
+    if values is None:
+        return None
+    read.update(zip(paths, (part.obj for part in parts)))
+    return np.split(values, np.cumsum(rows)[:-1])
 
 
-def read_numeric_file(path: Path, n_values: int, layout: str, findings: Findings) -> np.ndarray:
+def read_numeric_file(path: Path, n_values: int, layout: str, findings: Findings, read: dict[Path, bytes] | None = None) -> np.ndarray:
     """(N, n_values) float64 of a CAD-120 numeric file: one line per frame and a last line END.
 
     Without END the file is taken to be cut: complete lines are kept, a problem is recorded.
+    The file's bytes are kept in `read` when given (for the source digest).
     """
     data = _read_bytes(path)
+    if read is not None:
+        read[path] = data
     end, last_start = _last_line(data)
     if end == 0:
         raise InputError(path, 1, "empty file", layout)
@@ -515,14 +524,14 @@ def read_labeling(ref: VideoRef, label: VideoLabel, frames: np.ndarray, findings
     return Labeling("ground_truth", "ground_truth", label.activity, label.object_ids, tuple(segments))
 
 
-def read_objects(ref: VideoRef, label: VideoLabel, frames: np.ndarray, findings: Findings) -> np.ndarray:
-    """(N, K, 12) object file values aligned with the skeleton's frames."""
+def read_objects(ref: VideoRef, label: VideoLabel, frames: np.ndarray, findings: Findings, read: dict[Path, bytes]) -> np.ndarray:
+    """(N, K, 12) object file values aligned with the skeleton's frames (the files' bytes kept in `read`)."""
     n = len(frames)
     out = np.empty((n, len(label.object_ids), OBJECT_VALUES))
     paths = [ref.object_path(object_id) for object_id in label.object_ids]
-    parsed = _parse_complete_files(paths, OBJECT_VALUES)
+    parsed = _parse_complete_files(paths, OBJECT_VALUES, read)
     for j, (object_id, path) in enumerate(zip(label.object_ids, paths)):
-        values = parsed[j] if parsed is not None else read_numeric_file(path, OBJECT_VALUES, OBJECT_LAYOUT, findings)
+        values = parsed[j] if parsed is not None else read_numeric_file(path, OBJECT_VALUES, OBJECT_LAYOUT, findings, read)
         if len(values) < n:
             raise InputError(path, len(values) + 1, f"object file ends after {len(values)} frames, the skeleton has {n}", "one line per skeleton frame")
         if len(values) > n:
@@ -612,11 +621,12 @@ def read_video(ref: VideoRef, rate_hz: float = DEFAULT_RATE_HZ, depth_scale: flo
     session.extra["problems"].
     """
     findings = Findings()
-    skeleton = read_numeric_file(ref.skeleton_path, SKELETON_VALUES, SKELETON_LAYOUT, findings)
+    read: dict[Path, bytes] = {}  # the numeric files' bytes: the source digest hashes them without reading them again
+    skeleton = read_numeric_file(ref.skeleton_path, SKELETON_VALUES, SKELETON_LAYOUT, findings, read)
     frames = _frame_numbers(ref.skeleton_path, skeleton[:, 0])
     label = read_activity_label(ref, findings)
     n, k = len(frames), len(label.object_ids)
-    objects = read_objects(ref, label, frames, findings)
+    objects = read_objects(ref, label, frames, findings, read)
     labeling = read_labeling(ref, label, frames, findings)
 
     joints_mm = np.ascontiguousarray(skeleton[:, POSITION_COLS])  # (N, 15, 3)
@@ -638,7 +648,7 @@ def read_video(ref: VideoRef, rate_hz: float = DEFAULT_RATE_HZ, depth_scale: flo
         object_ids=label.object_ids,
         object_types=label.object_types,
         source="simulated-cad120" if ref.simulated else "cad120",
-        source_digest=sha256_files(source_files(ref)),
+        source_digest=sha256_files(source_files(ref), read),
         rate_hz=float(rate_hz),
         simulated=ref.simulated,
         has_depth=bool(lifted.any()),
