@@ -13,7 +13,7 @@ from schemas import messages as m
 from stages.geometry import canonical_to_openni_mm, openni_mm_to_pixel
 from stages.errors import InputError
 from stages.ingest.cad120 import find_videos, read_video, source_files
-from stages.ingest.depth_lift import check_depth_scale, clip_box, lift_box
+from stages.ingest.depth_lift import check_depth_scale, clip_box, flat_objects, lift_box, lift_frame
 
 
 def test_centroids_and_extents_of_cubes_before_a_wall(tmp_path: Path) -> None:
@@ -116,5 +116,60 @@ def test_a_flat_object_held_level_is_centred_on_its_top_face() -> None:
     rows = np.arange(200, 240)
     depth[200:240, 280:360] = np.linspace(2050, 1800, rows.size).round().astype(np.uint16)[:, None]
     depth[210:230, 305:335] = 1890  # the hand on top of it
-    lifted = lift_box(depth, clip_box(np.array([280.0, 200.0, 359.0, 239.0]), depth.shape), scale=1.0)
+    lifted = lift_box(depth, clip_box(np.array([280.0, 200.0, 359.0, 239.0]), depth.shape), scale=1.0, flat=True)
     assert lifted.centroid_mm[2] == pytest.approx(1925, abs=25)
+
+
+def test_a_flat_object_seen_edge_on_is_as_deep_as_it_is_wide() -> None:
+    """A plate at eye height shows only its rim, a thin bar 22 cm wide and 1 cm deep in the
+    image; its centre lies half its width behind the rim (an upright object's would not)."""
+    depth = np.full((480, 640), 3500, dtype=np.uint16)
+    depth[220:228, 260:327] = 1900  # 67 px at 1.9 m: 22 cm wide
+    depth[205:220, 285:300] = 1960  # the hand above it
+    bounds = clip_box(np.array([258.0, 218.0, 328.0, 229.0]), depth.shape)
+    width = 67 * 1900 / (640 / 1.1147)
+    assert lift_box(depth, bounds, scale=1.0, flat=True).centroid_mm[2] == pytest.approx(1900 + width / 2, abs=10)
+    assert lift_box(depth, bounds, scale=1.0).centroid_mm[2] < 1900 + 20  # as deep as its visible height
+
+
+def test_objects_wider_than_tall_in_most_frames_are_flat() -> None:
+    boxes = np.array([[[0, 0, 40, 10], [0, 0, 10, 40]], [[0, 0, 40, 12], [0, 0, 40, 12]], [[0, 0, 40, 8], [0, 0, 12, 40]]], float)
+    usable = np.ones((3, 2), bool)
+    assert flat_objects(boxes, usable).tolist() == [True, False]
+    usable[[0, 2], 1] = False  # only the frame in which the upright object lay tilted
+    assert flat_objects(boxes, usable).tolist() == [True, True]
+
+
+def test_a_tilted_upright_object_is_not_stretched_by_the_arm_behind_it() -> None:
+    """A carton tilted while pouring, its box also holding the forearm that slopes away behind
+    it without a gap in depth: its depth is its smaller visible side, not that depth span."""
+    depth = np.full((480, 640), 3500, dtype=np.uint16)
+    depth[180:200, 300:340] = np.linspace(1760, 2000, 40).round().astype(np.uint16)[None, :]  # the forearm
+    depth[200:240, 300:340] = 1750  # the carton's face, 40 x 40 px
+    lifted = lift_box(depth, clip_box(np.array([300.0, 180.0, 339.0, 239.0]), depth.shape), scale=1.0)
+    side = 40 * 1750 / (640 / 1.1147)
+    assert lifted.centroid_mm[2] == pytest.approx(1750 + side / 2, abs=15)
+
+
+def test_a_wall_in_front_of_the_object_gives_no_centroid() -> None:
+    """A cloth wiping inside a microwave: its box shows only the microwave's front wall, which
+    continues beyond the box on every side (or on three, at the wall's edge)."""
+    depth = np.full((480, 640), 3500, dtype=np.uint16)
+    depth[100:400, 150:450] = np.linspace(1680, 1700, 300).round().astype(np.uint16)[None, :]  # the wall, a little oblique
+    boxes = np.array([[250.0, 230.0, 320.0, 250.0], [380.0, 230.0, 449.0, 250.0], [250.0, 230.0, 320.0, 250.0]])
+    depth[200:280, 470:560] = 1500  # an object standing free of the wall: lifted
+    boxes[2] = [465.0, 195.0, 565.0, 285.0]
+    centroids, extents = lift_frame(depth, boxes, np.ones(3, bool), 1.0, np.zeros(3, bool))
+    assert np.isnan(centroids[:2]).all() and np.isnan(extents[:2]).all()
+    assert np.isfinite(centroids[2]).all()
+
+
+def test_an_object_in_front_of_a_face_is_lifted() -> None:
+    """A cup at the mouth: what surrounds its box (the head) lies behind it, so it is no occluder."""
+    depth = np.full((480, 640), 3500, dtype=np.uint16)
+    yy, xx = np.mgrid[0:480, 0:640]
+    head = (yy - 200) ** 2 + (xx - 320) ** 2 < 60**2
+    depth[head] = (1950 + 0.02 * ((yy - 200) ** 2 + (xx - 320) ** 2))[head].astype(np.uint16)
+    depth[215:245, 305:335] = 1880  # the cup, 7 cm in front of the face
+    lifted = lift_box(depth, clip_box(np.array([303.0, 213.0, 337.0, 247.0]), depth.shape), scale=1.0)
+    assert lifted is not None and lifted.centroid_mm[2] == pytest.approx(1880 + 30 * 1880 / (640 / 1.1147) / 2, abs=5)

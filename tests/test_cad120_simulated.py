@@ -125,26 +125,35 @@ def visible(depth_mm: np.ndarray, box: np.ndarray, centroid_z: float, size: floa
 
 @pytest.mark.slow
 def test_held_objects_lie_within_5_cm_of_the_hand(depth_corpus) -> None:
-    """In >= 90% of the frames where a hand holds an object, its box is valid (inside the image,
-    the tracker not failing) and the object is not hidden behind something nearer."""
-    from stages.ingest.cad120 import find_videos, read_video
+    """Issue 2's criterion over the frames with a depth image where a hand holds an object, its
+    box is valid, the tracker is not failing and the object shows in its box: >= 90% have a
+    centroid within 5 cm of the true hand joint (a frame without a centroid counts as a miss;
+    measured 0.928). Where the object is hidden behind something nearer (a cloth wiping inside
+    the microwave, behind its wall) the converter reports no centroid rather than the wall's
+    (measured: none of 69 frames). Over all these held frames, hidden ones included, the share is
+    0.867: the hidden cloth and a remote held broadside at eye level (bench/held_objects.py)."""
     from stages.geometry import canonical_to_openni_mm
+    from stages.ingest.cad120 import find_videos, read_video
 
     root, truths, depths = depth_corpus
-    near, total = 0, 0
+    near, lifted_hidden = [], []
     for ref in find_videos(root):
         truth = truths[ref.video_id]
         session, _ = read_video(ref)
         centroids = canonical_to_openni_mm(session.object_centroids)
-        box_ok = ((session.object_flags & m.FLAG_BOX_VALID) > 0) & ~truth.tracker_failed
-        for f, k in np.argwhere((truth.held_by >= 0) & box_ok & np.isfinite(centroids[..., 0])):
-            if not visible(depths[ref.video_id, int(f)], truth.true_boxes[f, k], truth.true_object_centroids_mm[f, k, 2], truth.object_sizes_mm[k].max()):
+        counted = (truth.held_by >= 0) & ((session.object_flags & m.FLAG_BOX_VALID) > 0) & ~truth.tracker_failed
+        for f, k in np.argwhere(counted):
+            if (ref.video_id, int(f)) not in depths:
                 continue
-            hand = truth.true_joints_mm[f, 11 if truth.held_by[f, k] == 0 else 12]
-            near += np.linalg.norm(centroids[f, k] - hand) < 50.0
-            total += 1
-    assert total > 300
-    assert near / total >= 0.9, f"{near} of {total}"
+            if visible(depths[ref.video_id, int(f)], truth.true_boxes[f, k], truth.true_object_centroids_mm[f, k, 2],
+                       truth.object_sizes_mm[k].max()):
+                hand = truth.true_joints_mm[f, 11 if truth.held_by[f, k] == 0 else 12]
+                near.append(bool(np.linalg.norm(centroids[f, k] - hand) < 50.0))
+            else:
+                lifted_hidden.append(bool(session.object_flags[f, k] & m.FLAG_CENTROID))
+    assert len(near) > 900 and len(lifted_hidden) > 50
+    assert np.mean(near) >= 0.9, f"{sum(near)} of {len(near)} frames showing the held object"
+    assert np.mean(lifted_hidden) <= 0.1, f"a centroid in {sum(lifted_hidden)} of {len(lifted_hidden)} frames hiding it"
 
 
 @pytest.mark.slow

@@ -10,14 +10,35 @@ than SURFACE_REACH_MM from it. A fixed band around the middle depth (as before) 
 (plate, book, cloth, remote) held level: their top face, seen obliquely, runs 20-30 cm back from
 the front edge, and the hand holding them hides its middle, so the band kept only the front part.
 The camera sees only the object's near side: the centroid is its front (a low depth quantile)
-pushed back along the viewing ray by half the object's depth, taken to be the larger of the
-depth span of its visible surface (a flat object's top face) and the smaller of its visible
-width and height (an upright object's front face hides its depth; such objects are about as
-deep as their smaller visible side). On 28 simulated videos of the activities that hold flat
-objects this put 85% of held objects within 5 cm of the hand, against 71% for the fixed band
-and the smaller visible side alone (book 0.00 -> 0.78, plate 0.01 -> 0.54, bowl 0.73 -> 0.81,
-remote 0.36 -> 1.00, cloth 0.02 -> 0.33: a cloth wiping the microwave is mostly hidden behind
-it, and the hand hides much of a plate). All values
+pushed back along the viewing ray by half the object's depth. Objects are held the way they
+stand, so their horizontal cross-section is about as deep as it is wide (cups, cartons, bowls
+and plates are round or square, books and cloths nearly so). A flat object (`flat_objects`: its
+tracked boxes are wider than tall in most of the video) is therefore as deep as its visible
+width, or as the depth span of its visible top face when that is larger (a book seen along its
+length); a plate or bowl near eye height shows only its rim, whose depth says nothing of the
+plate behind it. An upright object is as deep as the smaller of its visible width and height:
+that stays right when it tilts to pour (a carton on its side is as deep as it is thick), and
+its own depth span is not used, because a forearm sloping away behind it fills the depths
+between them without a gap.
+
+An occluder is not the object: when the depth at the box's middle continues beyond the box on
+at least three sides (`surrounds_the_box`), that surface is larger than the object and in front
+of it (a cloth wiping inside the microwave is hidden behind its front wall), and the object gets
+no centroid (NaN, FLAG_CENTROID unset) rather than the wall's. An object that shows stands out
+from what lies behind it. Hidden spells are not filled here: measured, interpolating gaps of up
+to 28 frames between lifted neighbours put 1 of 289 hidden held frames within 5 cm (objects are
+hidden for long, while inside the microwave), and the features step already carries the last
+known centroid forward and marks it imputed.
+
+Measured by bench/held_objects.py (SIMULATED: 36 videos, seed 0, subjects 1, 3, 4, 5, nine
+activities holding every object type; held frames with a valid box and no tracker failure,
+against the true hand joint), within 5 cm among all 4,882 held frames (a missing centroid is a
+miss) 0.853 -> 0.913, among the 94% with a centroid 0.971: book 0.776 -> 0.900, bowl 0.786 ->
+0.955, box 0.970 -> 0.978, cup 0.982 -> 0.986, milk 0.919 -> 0.954, plate 0.537 -> 0.904,
+remote 1.000, cloth 0.327 -> 0.425 (0.887 of its lifted frames; it is hidden in about half).
+On a second corpus (seed 11, subjects 1 and 3, seven activities: 14 videos, 2,100 held frames)
+0.866 among all, 0.930 among lifted: a remote held broadside at eye level shows only its long
+front face, so it is pushed back by its length instead of its width (0.03 there). All values
 in OpenNI millimetres here; the caller converts.
 
 Depth comes from Depth_<f>.png or, without them, from the huge `<video_id>_rgbd.txt` raw text
@@ -42,7 +63,10 @@ from stages.geometry import FX, FY, IMAGE_HEIGHT, IMAGE_WIDTH, pixel_to_openni_m
 MIN_PIXELS = 12  # fewer object pixels in a box than this: no estimate
 SURFACE_GAP_MM = 20.0  # consecutive depths of one surface inside a box lie this close together...
 SURFACE_REACH_MM = 300.0  # ...and this close to the depth of the box's middle
-SPAN_QUANTILES = (0.05, 0.1, 0.95)  # depth quantiles of the object's pixels: its visible span's start, its front, the span's end
+OCCLUDER_MARGIN = 0.25  # the strips around a box tested for an occluder are this share of its size...
+OCCLUDER_MIN_PX = 4  # ...and at least this wide
+OCCLUDER_SIDES = 3  # an occluder's surface continues beyond this many sides of the box
+SPAN_QUANTILES = np.array([0.05, 0.1, 0.95])  # depth quantiles of the object's pixels: its visible span's start, its front, the span's end
 EXTENT_PERCENTILES = (2.0, 98.0)  # robust width and height of the object's pixels...
 EXTENT_SPREAD = 0.96  # ...which span this share of a uniformly covered face
 _SPREAD_QUANTILES = np.array([EXTENT_PERCENTILES[0] / 100, 0.5, EXTENT_PERCENTILES[1] / 100])
@@ -85,9 +109,10 @@ def clip_box(box: np.ndarray, shape: tuple[int, int]) -> tuple[int, int, int, in
     return x0, y0, x1, y1
 
 
-def central_surface(crop: np.ndarray, scale: float) -> np.ndarray | None:
-    """Mask of the pixels (raw 0 = no reading) of the surface at the depth of the middle of the
-    box: the run of the box's depths, free of gaps wider than SURFACE_GAP_MM, holding that depth."""
+def central_surface(crop: np.ndarray, histogram: np.ndarray, scale: float) -> tuple[int, int, int] | None:
+    """The depth of the middle of the box (median of its central quarter) and the depth range
+    (raw units, inclusive) of the surface there: the run of the box's depths, free of gaps wider
+    than SURFACE_GAP_MM, holding that depth. `histogram` counts the crop's depths (0 not counted)."""
     h, w = crop.shape
     middle = crop[h // 4 : h - h // 4, w // 4 : w - w // 4]
     seeds = middle[middle > 0]
@@ -96,15 +121,38 @@ def central_surface(crop: np.ndarray, scale: float) -> np.ndarray | None:
     if seeds.size < MIN_PIXELS:
         return None
     centre = int(np.partition(seeds, seeds.size // 2)[seeds.size // 2])
-    depths = np.unique(crop[crop > 0])  # sorted
-    gaps = np.flatnonzero(np.diff(depths.astype(np.float64)) > SURFACE_GAP_MM / scale)  # depths[g] | depths[g + 1]
+    depths = np.flatnonzero(histogram)  # sorted
+    gaps = np.flatnonzero(np.diff(depths) > SURFACE_GAP_MM / scale)  # depths[g] | depths[g + 1]
     at = int(np.searchsorted(depths, centre))
     below, above = gaps[gaps < at], gaps[gaps >= at]
-    low = depths[below[-1] + 1] if below.size else depths[0]
-    high = depths[above[0]] if above.size else depths[-1]
-    reach = SURFACE_REACH_MM / scale
-    mask = (crop >= max(float(low), centre - reach)) & (crop <= min(float(high), centre + reach))
-    return mask if np.count_nonzero(mask) >= MIN_PIXELS else None
+    low = int(depths[below[-1] + 1] if below.size else depths[0])
+    high = int(depths[above[0]] if above.size else depths[-1])
+    reach = int(SURFACE_REACH_MM / scale)
+    return centre, max(low, centre - reach), min(high, centre + reach)
+
+
+def surrounds_the_box(raw: np.ndarray, bounds: tuple[int, int, int, int], centre: int, scale: float) -> bool:
+    """Whether the depth of the box's middle continues beyond the box on at least OCCLUDER_SIDES
+    sides (the median of a strip just outside a side lies within SURFACE_GAP_MM of it): then it
+    is the surface of something larger than the object and in front of it (a microwave wall
+    hiding a cloth), not the object, which stands out from what lies behind it."""
+    x0, y0, x1, y1 = bounds
+    mx = max(OCCLUDER_MIN_PX, int(round(OCCLUDER_MARGIN * (x1 - x0))))
+    my = max(OCCLUDER_MIN_PX, int(round(OCCLUDER_MARGIN * (y1 - y0))))
+    wx0, wy0 = max(x0 - mx, 0), max(y0 - my, 0)
+    window = raw[wy0 : y1 + my, wx0 : x1 + mx]
+    tolerance = int(SURFACE_GAP_MM / scale)
+    valid = window > 0
+    not_above = valid & (window <= centre + tolerance)  # a strip's median is within the tolerance when
+    not_below = window >= centre - tolerance  # half its readings lie on either side of its bounds
+    x0, x1, y0, y1 = x0 - wx0, x1 - wx0, y0 - wy0, y1 - wy0
+    continuing = 0
+    for rows, cols in ((slice(0, y0), slice(x0, x1)), (slice(y1, None), slice(x0, x1)),
+                       (slice(y0, y1), slice(0, x0)), (slice(y0, y1), slice(x1, None))):
+        n = np.count_nonzero(valid[rows, cols])
+        if n and 2 * np.count_nonzero(not_above[rows, cols]) >= n and 2 * np.count_nonzero(not_below[rows, cols]) >= n:
+            continuing += 1
+    return continuing >= OCCLUDER_SIDES
 
 
 def _spread(counts: np.ndarray) -> tuple[float, float]:
@@ -114,31 +162,40 @@ def _spread(counts: np.ndarray) -> tuple[float, float]:
     return float(middle), (high - low + 1) / EXTENT_SPREAD
 
 
-def lift_box(raw: np.ndarray, bounds: tuple[int, int, int, int], scale: float) -> LiftedObject | None:
-    """The object inside pixel bounds of a raw depth image (`scale` mm per unit, 0 = no reading)."""
+def lift_box(raw: np.ndarray, bounds: tuple[int, int, int, int], scale: float, flat: bool = False) -> LiftedObject | None:
+    """The object inside pixel bounds of a raw depth image (`scale` mm per unit, 0 = no reading);
+    None when too little of it shows or when the box's surface is an occluder's. A flat object
+    (see flat_objects) is as deep as it is wide, or as its top face's visible depth span."""
     x0, y0, x1, y1 = bounds
     crop = raw[y0:y1, x0:x1]
-    mask = central_surface(crop, scale)
-    if mask is None:
+    histogram = np.bincount(crop.ravel())
+    histogram[0] = 0
+    found = central_surface(crop, histogram, scale)
+    if found is None:
         return None
-    near, front, far = np.quantile(crop[mask], SPAN_QUANTILES) * scale
+    centre, low, high = found
+    cumulative = np.cumsum(histogram[low : high + 1])
+    if cumulative[-1] < MIN_PIXELS or surrounds_the_box(raw, bounds, centre, scale):
+        return None
+    near, front, far = (low + np.searchsorted(cumulative, SPAN_QUANTILES * cumulative[-1])) * scale
+    mask = (crop >= low) & (crop <= high)
     u, width_px = _spread(mask.sum(axis=0))
     v, height_px = _spread(mask.sum(axis=1))
     width, height = width_px * front / FX, height_px * front / FY
-    depth = max(min(width, height), far - near)
+    depth = max(width, far - near) if flat else min(width, height)
     surface = pixel_to_openni_mm(x0 + u, y0 + v, front)
     centroid = surface * (1.0 + depth / 2.0 / float(np.linalg.norm(surface)))
     return LiftedObject(centroid_mm=centroid, extent_mm=np.array([width, height, depth]))
 
 
-def lift_frame(raw: np.ndarray, boxes: np.ndarray, usable: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+def lift_frame(raw: np.ndarray, boxes: np.ndarray, usable: np.ndarray, scale: float, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centroids and extents (K, 3) of one frame's usable boxes (K, 4); NaN where unknown."""
     k = boxes.shape[0]
     centroids = np.full((k, 3), np.nan)
     extents = np.full((k, 3), np.nan)
     for j in np.flatnonzero(usable):
         bounds = clip_box(boxes[j], raw.shape)
-        lifted = lift_box(raw, bounds, scale) if bounds is not None else None
+        lifted = lift_box(raw, bounds, scale, bool(flat[j])) if bounds is not None else None
         if lifted is not None:
             centroids[j] = lifted.centroid_mm
             extents[j] = lifted.extent_mm
@@ -173,6 +230,14 @@ def rawtext_depth(path: Path, positions: dict[int, int]) -> Iterator[tuple[int, 
                 yield positions[int(values[0])], values[1:].reshape(IMAGE_HEIGHT, IMAGE_WIDTH, 4)[..., 3]
 
 
+def flat_objects(boxes: np.ndarray, usable: np.ndarray) -> np.ndarray:
+    """(K,) True for the objects whose boxes (N, K, 4) are wider than tall in most of their usable
+    frames: flat objects held level (plate, book, cloth), not upright ones that tilt to pour."""
+    with np.errstate(invalid="ignore"):
+        wide = (boxes[..., 2] - boxes[..., 0]) > (boxes[..., 3] - boxes[..., 1])
+    return 2 * np.count_nonzero(wide & usable, axis=0) > np.count_nonzero(usable, axis=0)
+
+
 def lift_objects(
     depth: Iterable[tuple[int, np.ndarray]], boxes: np.ndarray, usable: np.ndarray, depth_scale: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -180,8 +245,9 @@ def lift_objects(
     n, k = boxes.shape[:2]
     centroids = np.full((n, k, 3), np.nan)
     extents = np.full((n, k, 3), np.nan)
+    flat = flat_objects(boxes, usable)
     for i, raw in depth:
-        centroids[i], extents[i] = lift_frame(raw, boxes[i], usable[i], depth_scale)
+        centroids[i], extents[i] = lift_frame(raw, boxes[i], usable[i], depth_scale, flat)
     return centroids, extents
 
 
