@@ -33,6 +33,11 @@ from stages.ingest.depth_lift import read_depth_png  # noqa: E402
 from stages.session_mcap import McapSink, session_metadata, write_session_frames, write_session_header  # noqa: E402
 
 
+CHEAP_ROWS_REPEATS = 10
+"""The depth-less rows take some 60 ms a run, where a shared machine's disturbances are of the same
+size: they run ten times as often as the others, so that their minimum is an undisturbed run."""
+
+
 class RecordingSink:
     """Serializes messages the way McapSink does, and keeps the bytes instead of writing them."""
 
@@ -117,7 +122,7 @@ def main() -> None:
     parser.add_argument("--activities", default="making_cereal,stacking_objects,taking_medicine")
     parser.add_argument("--videos-per-activity", type=int, default=1)
     parser.add_argument("--seed", type=int, default=7)
-    parser.add_argument("--repeats", type=int, default=3, help="runs of each measurement; the best is reported")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each measurement (x10 for the cheap depth-less rows); the best is reported")
     args = parser.parse_args()
 
     with tempfile.TemporaryDirectory(prefix="atcrf-bench-convert-") as tmp:
@@ -148,13 +153,14 @@ def main() -> None:
         sessions = {ref.video_id: serialized_session(ref) for ref in without_depth}
         write_alone(sessions, tmp / "writer-alone")
         check_same_bytes(tmp / "out-no-depth", tmp / "writer-alone")
-        best = best_times(args.repeats, {
+        cheap_repeats = CHEAP_ROWS_REPEATS * args.repeats
+        best = best_times(cheap_repeats, {
             "convert": lambda: convert_all(without_depth, new_folder("convert")),
             "read": lambda: read_all(without_depth),
             "writer": lambda: write_alone(sessions, new_folder("writer")),
         })
         messages = sum(len(records) for records, _ in sessions.values())
-        print(f"videos {len(without_depth)}, frames {frames}, messages {messages}; best of {args.repeats} runs each, each into a new folder")
+        print(f"videos {len(without_depth)}, frames {frames}, messages {messages}; best of {cheap_repeats} runs each, each into a new folder")
         print(f"without depth: convert {frames / best['convert']:,.0f} frames/s ({best['convert']:.3f} s; "
               f"reading and parsing alone {best['read']:.3f} s)")
         print(f"  mcap Writer alone on the same serialized messages: {best['writer']:.3f} s ({frames / best['writer']:,.0f} frames/s)")
