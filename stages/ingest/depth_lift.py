@@ -36,9 +36,11 @@ against the true hand joint), within 5 cm among all 4,882 held frames (a missing
 miss) 0.853 -> 0.913, among the 94% with a centroid 0.971: book 0.776 -> 0.900, bowl 0.786 ->
 0.955, box 0.970 -> 0.978, cup 0.982 -> 0.986, milk 0.919 -> 0.954, plate 0.537 -> 0.904,
 remote 1.000, cloth 0.327 -> 0.425 (0.887 of its lifted frames; it is hidden in about half).
-On a second corpus (seed 11, subjects 1 and 3, seven activities: 14 videos, 2,100 held frames)
-0.866 among all, 0.930 among lifted: a remote held broadside at eye level shows only its long
-front face, so it is pushed back by its length instead of its width (0.03 there). All values
+Corpora not used to choose anything: seed 11 (subjects 1 and 3, seven activities, 14 videos,
+2,100 held frames) 0.841 -> 0.866 among all, 0.930 among lifted (plate 0.24 -> 1.00, bowl 0.81 ->
+0.98, but remote 0.97 -> 0.03: held broadside at eye level it shows only its long front face, so
+it is pushed back by its length instead of its thickness); seed 5 (taking_food, microwaving_food,
+having_meal, picking_objects; 16 videos, 1,532 held frames) 0.849 -> 0.940, 0.980 among lifted. All values
 in OpenNI millimetres here; the caller converts.
 
 Depth comes from Depth_<f>.png or, without them, from the huge `<video_id>_rgbd.txt` raw text
