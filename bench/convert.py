@@ -9,9 +9,9 @@ second of the session MCAP written.
 
 Every timed run of convert and of the writer alone writes into a new, empty folder, as a
 conversion does: on ext4, convert's atomic rename over an existing file flushes the new one
-(measured: a median 3 ms per file, up to 120 ms, against 0.04 ms into a new folder), a cost the
-writer, truncating in place, did not pay. The writer-alone files are checked to equal convert's
-byte for byte: the same messages written with the same settings.
+(measured: a median 3 ms per file, up to 120 ms, against 0.04 ms into a new folder), far more
+than the writer paid for truncating its files in place (0.3-1 ms). The writer-alone files are
+checked to equal convert's byte for byte: the same messages written with the same settings.
 
     .venv/bin/python bench/convert.py [--activities making_cereal,...] [--videos-per-activity N] [--corpus DIR]
 """
