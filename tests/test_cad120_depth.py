@@ -13,7 +13,7 @@ from schemas import messages as m
 from stages.geometry import canonical_to_openni_mm, openni_mm_to_pixel
 from stages.errors import InputError
 from stages.ingest.cad120 import find_videos, read_video, source_files
-from stages.ingest.depth_lift import check_depth_scale, clip_box, flat_objects, lift_box, lift_frame
+from stages.ingest.depth_lift import TYPICAL_FOOTPRINT_MM, check_depth_scale, clip_box, flat_objects, footprint_depth, lift_box, lift_frame
 
 
 def test_centroids_and_extents_of_cubes_before_a_wall(tmp_path: Path) -> None:
@@ -130,6 +130,26 @@ def test_a_flat_object_seen_edge_on_is_as_deep_as_it_is_wide() -> None:
     width = 67 * 1900 / (640 / 1.1147)
     assert lift_box(depth, bounds, scale=1.0, flat=True).centroid_mm[2] == pytest.approx(1900 + width / 2, abs=10)
     assert lift_box(depth, bounds, scale=1.0).centroid_mm[2] < 1900 + 20  # as deep as its visible height
+
+
+def test_a_remote_held_broadside_is_as_deep_as_it_is_thick() -> None:
+    """A remote at eye height shows only its long front face, which looks like a plate's rim;
+    its type's footprint (18 x 5 cm) says it is 5 cm deep, where a plate of that width is 18."""
+    depth = np.full((480, 640), 3500, dtype=np.uint16)
+    depth[220:228, 260:315] = 1900  # 55 px at 1.9 m: 18 cm wide
+    bounds = clip_box(np.array([258.0, 218.0, 316.0, 229.0]), depth.shape)
+    remote = lift_box(depth, bounds, scale=1.0, flat=True, footprint_mm=TYPICAL_FOOTPRINT_MM["remote"])
+    plate = lift_box(depth, bounds, scale=1.0, flat=True)
+    assert remote.centroid_mm[2] == pytest.approx(1900 + 50 / 2, abs=8)
+    assert plate.centroid_mm[2] == pytest.approx(1900 + 180 / 2, abs=15)
+
+
+def test_a_flat_objects_depth_is_the_other_side_of_its_footprint() -> None:
+    book = TYPICAL_FOOTPRINT_MM["book"]  # 24 x 17 cm
+    assert footprint_depth(book, 240.0) == pytest.approx(170.0)  # seen along its long side
+    assert footprint_depth(book, 170.0) == pytest.approx(240.0)  # seen along its short side
+    assert footprint_depth(book, 400.0) == pytest.approx(170.0)  # a box widened by the hand: never thinner than the short side
+    assert footprint_depth(book, 50.0) == pytest.approx(240.0)  # half hidden: never deeper than the long side
 
 
 def test_objects_wider_than_tall_in_most_frames_are_flat() -> None:

@@ -592,9 +592,11 @@ def report_depth_scale(ref: VideoRef, check: ScaleCheck | None, depth_scale: flo
 
 
 def lift_video_objects(ref: VideoRef, frames: np.ndarray, boxes: np.ndarray, usable: np.ndarray, hands_mm: np.ndarray,
-                       labeling: Labeling | None, depth_scale: float, findings: Findings) -> tuple[np.ndarray, np.ndarray]:
+                       labeling: Labeling | None, object_types: tuple[str, ...], depth_scale: float,
+                       findings: Findings) -> tuple[np.ndarray, np.ndarray]:
     """Object centroids and extents (N, K, 3), OpenNI mm, from the video's depth PNGs (checking
-    their scale against the hands) or its raw text; NaN without a depth source."""
+    their scale against the hands) or its raw text; NaN without a depth source. The objects'
+    types (activityLabel.txt) give the flat ones their footprints (depth_lift.TYPICAL_FOOTPRINT_MM)."""
     n, k = boxes.shape[:2]
     images = depth_images(ref)
     if k and images:
@@ -602,13 +604,13 @@ def lift_video_objects(ref: VideoRef, frames: np.ndarray, boxes: np.ndarray, usa
         missing = sum(p is None for p in paths)
         if missing:
             findings.note(f"{ref.depth_dir}: no Depth_<f>.png for {missing} of {n} frames; their objects have no 3D position")
-        centroids, extents = lift_objects(png_depth(paths, usable), boxes, usable, depth_scale)
+        centroids, extents = lift_objects(png_depth(paths, usable), boxes, usable, depth_scale, object_types)
         report_depth_scale(ref, check_depth_scale(centroids, hands_mm, held_mask(labeling, frames, k), depth_scale), depth_scale, findings)
         return centroids, extents
     if k and ref.depth_rawtext is not None:
         findings.note(f"{ref.depth_rawtext}: depth in millimetres from the raw text (--depth-scale applies to PNGs only)")
         positions = {int(f): i for i, f in enumerate(frames)}
-        return lift_objects(rawtext_depth(ref.depth_rawtext, positions), boxes, usable, 1.0)
+        return lift_objects(rawtext_depth(ref.depth_rawtext, positions), boxes, usable, 1.0, object_types)
     if k:
         findings.note(f"no depth images for video {ref.video_id}: object centroids and extents are unknown")
     return np.full((n, k, 3), np.nan), np.full((n, k, 3), np.nan)
@@ -637,7 +639,7 @@ def read_video(ref: VideoRef, rate_hz: float = DEFAULT_RATE_HZ, depth_scale: flo
     boxes = objects[:, :, 2:6]
     flags = box_flags(boxes)
     centroids_mm, extents_mm = lift_video_objects(ref, frames, boxes, (flags & m.FLAG_LOST) == 0, joints_mm[:, HAND_JOINTS],
-                                                  labeling, depth_scale, findings)
+                                                  labeling, label.object_types, depth_scale, findings)
     lifted = np.isfinite(centroids_mm).all(axis=-1)
     flags = flags | np.where(lifted, m.FLAG_CENTROID | m.FLAG_EXTENT, 0).astype(np.uint8)
 

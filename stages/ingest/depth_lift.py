@@ -16,7 +16,11 @@ and plates are round or square, books and cloths nearly so). A flat object (`fla
 tracked boxes are wider than tall in most of the video) is therefore as deep as its visible
 width, or as the depth span of its visible top face when that is larger (a book seen along its
 length); a plate or bowl near eye height shows only its rim, whose depth says nothing of the
-plate behind it. An upright object is as deep as the smaller of its visible width and height:
+plate behind it. An elongated flat object (book, remote: TYPICAL_FOOTPRINT_MM, from the types of
+activityLabel.txt) is as deep as the other side of its footprint from the one it shows
+(`footprint_depth`), or as its top face's depth span when that is larger: a remote held
+broadside at eye height shows its long front face only, a thin bar like a plate's rim, and is
+5 cm deep, not 18. An upright object is as deep as the smaller of its visible width and height:
 that stays right when it tilts to pour (a carton on its side is as deep as it is thick), and
 its own depth span is not used, because a forearm sloping away behind it fills the depths
 between them without a gap.
@@ -33,14 +37,16 @@ known centroid forward and marks it imputed.
 Measured by bench/held_objects.py (SIMULATED: 36 videos, seed 0, subjects 1, 3, 4, 5, nine
 activities holding every object type; held frames with a valid box and no tracker failure,
 against the true hand joint), within 5 cm among all 4,882 held frames (a missing centroid is a
-miss) 0.853 -> 0.913, among the 94% with a centroid 0.971: book 0.776 -> 0.900, bowl 0.786 ->
-0.955, box 0.970 -> 0.978, cup 0.982 -> 0.986, milk 0.919 -> 0.954, plate 0.537 -> 0.904,
-remote 1.000, cloth 0.327 -> 0.425 (0.887 of its lifted frames; it is hidden in about half).
-Corpora not used to choose anything: seed 11 (subjects 1 and 3, seven activities, 14 videos,
-2,100 held frames) 0.841 -> 0.866 among all, 0.930 among lifted (plate 0.24 -> 1.00, bowl 0.81 ->
-0.98, but remote 0.97 -> 0.03: held broadside at eye level it shows only its long front face, so
-it is pushed back by its length instead of its thickness); seed 5 (taking_food, microwaving_food,
-having_meal, picking_objects; 16 videos, 1,532 held frames) 0.849 -> 0.940, 0.980 among lifted. All values
+miss) 0.853 before the rules above, 0.913 with the flat and occluder rules, 0.916 with the
+footprints (0.974 among the 94% with a centroid): book 0.776 -> 0.994, bowl 0.786 -> 0.955, box
+0.970 -> 0.978, cup 0.982 -> 0.986, milk 0.919 -> 0.954, plate 0.537 -> 0.904, remote 1.000,
+cloth 0.327 -> 0.425 (0.887 of its lifted frames; it is hidden in about half). Corpora not used
+to choose the flat and occluder rules: seed 11 (subjects 1 and 3, seven activities, 14 videos,
+2,100 held frames) 0.841 -> 0.866 with them (remote 0.97 -> 0.03: the broadside remote above) ->
+0.912 with the footprints (0.980 among lifted; remote 0.971); seed 5 (taking_food,
+microwaving_food, having_meal, picking_objects; 16 videos, 1,532 held frames) 0.849 -> 0.941,
+0.981 among lifted. The footprints are typical sizes, close to the simulator's objects (which
+vary by +-12%), so on real objects they are a rougher prior than these figures suggest. All values
 in OpenNI millimetres here; the caller converts.
 
 Depth comes from Depth_<f>.png or, without them, from the huge `<video_id>_rgbd.txt` raw text
@@ -53,7 +59,7 @@ to tell when it is wrong.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -72,6 +78,10 @@ SPAN_QUANTILES = np.array([0.05, 0.1, 0.95])  # depth quantiles of the object's 
 EXTENT_PERCENTILES = (2.0, 98.0)  # robust width and height of the object's pixels...
 EXTENT_SPREAD = 0.96  # ...which span this share of a uniformly covered face
 _SPREAD_QUANTILES = np.array([EXTENT_PERCENTILES[0] / 100, 0.5, EXTENT_PERCENTILES[1] / 100])
+# Horizontal footprints (long, short side, mm) of the elongated flat CAD-120 object types, typical
+# household sizes: which side faces the camera sets their depth (see the module docstring). Round
+# and square ones (plate, bowl, cloth) need none: they are as deep as they are wide.
+TYPICAL_FOOTPRINT_MM: dict[str, tuple[float, float]] = {"book": (240.0, 170.0), "remote": (180.0, 50.0)}
 RAWTEXT_LAYOUT = "per line the frame number, then 640 x 480 x 4 integers (R, G, B, depth in mm; rows, columns, channels)"
 
 
@@ -164,10 +174,19 @@ def _spread(counts: np.ndarray) -> tuple[float, float]:
     return float(middle), (high - low + 1) / EXTENT_SPREAD
 
 
-def lift_box(raw: np.ndarray, bounds: tuple[int, int, int, int], scale: float, flat: bool = False) -> LiftedObject | None:
+def footprint_depth(footprint_mm: tuple[float, float], width_mm: float) -> float:
+    """Depth of a flat object of this horizontal footprint (long, short side) seen this wide: the
+    other side (area over visible width, between the short and the long side)."""
+    long_side, short_side = footprint_mm
+    return float(np.clip(long_side * short_side / max(width_mm, 1.0), short_side, long_side))
+
+
+def lift_box(raw: np.ndarray, bounds: tuple[int, int, int, int], scale: float, flat: bool = False,
+             footprint_mm: tuple[float, float] | None = None) -> LiftedObject | None:
     """The object inside pixel bounds of a raw depth image (`scale` mm per unit, 0 = no reading);
     None when too little of it shows or when the box's surface is an occluder's. A flat object
-    (see flat_objects) is as deep as it is wide, or as its top face's visible depth span."""
+    (see flat_objects) of a known footprint is as deep as footprint_depth says; of an unknown one,
+    as deep as it is wide, or as its top face's visible depth span."""
     x0, y0, x1, y1 = bounds
     crop = raw[y0:y1, x0:x1]
     histogram = np.bincount(crop.ravel())
@@ -184,20 +203,28 @@ def lift_box(raw: np.ndarray, bounds: tuple[int, int, int, int], scale: float, f
     u, width_px = _spread(mask.sum(axis=0))
     v, height_px = _spread(mask.sum(axis=1))
     width, height = width_px * front / FX, height_px * front / FY
-    depth = max(width, far - near) if flat else min(width, height)
+    if not flat:
+        depth = min(width, height)
+    elif footprint_mm is not None:
+        depth = min(max(footprint_depth(footprint_mm, width), far - near), max(footprint_mm))
+    else:
+        depth = max(width, far - near)
     surface = pixel_to_openni_mm(x0 + u, y0 + v, front)
     centroid = surface * (1.0 + depth / 2.0 / float(np.linalg.norm(surface)))
     return LiftedObject(centroid_mm=centroid, extent_mm=np.array([width, height, depth]))
 
 
-def lift_frame(raw: np.ndarray, boxes: np.ndarray, usable: np.ndarray, scale: float, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Centroids and extents (K, 3) of one frame's usable boxes (K, 4); NaN where unknown."""
+def lift_frame(raw: np.ndarray, boxes: np.ndarray, usable: np.ndarray, scale: float, flat: np.ndarray,
+               footprints: Sequence[tuple[float, float] | None] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """Centroids and extents (K, 3) of one frame's usable boxes (K, 4); NaN where unknown.
+    `footprints`: each object's typical footprint (TYPICAL_FOOTPRINT_MM), None where unknown."""
     k = boxes.shape[0]
     centroids = np.full((k, 3), np.nan)
     extents = np.full((k, 3), np.nan)
     for j in np.flatnonzero(usable):
         bounds = clip_box(boxes[j], raw.shape)
-        lifted = lift_box(raw, bounds, scale, bool(flat[j])) if bounds is not None else None
+        footprint = footprints[j] if j < len(footprints) else None
+        lifted = lift_box(raw, bounds, scale, bool(flat[j]), footprint) if bounds is not None else None
         if lifted is not None:
             centroids[j] = lifted.centroid_mm
             extents[j] = lifted.extent_mm
@@ -241,15 +268,18 @@ def flat_objects(boxes: np.ndarray, usable: np.ndarray) -> np.ndarray:
 
 
 def lift_objects(
-    depth: Iterable[tuple[int, np.ndarray]], boxes: np.ndarray, usable: np.ndarray, depth_scale: float
+    depth: Iterable[tuple[int, np.ndarray]], boxes: np.ndarray, usable: np.ndarray, depth_scale: float,
+    object_types: Sequence[str] = (),
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Centroids and extents (N, K, 3), OpenNI mm, from (frame position, raw depth) pairs."""
+    """Centroids and extents (N, K, 3), OpenNI mm, from (frame position, raw depth) pairs; the
+    objects' types (activityLabel.txt), when given, set the footprints of the flat ones."""
     n, k = boxes.shape[:2]
     centroids = np.full((n, k, 3), np.nan)
     extents = np.full((n, k, 3), np.nan)
     flat = flat_objects(boxes, usable)
+    footprints = [TYPICAL_FOOTPRINT_MM.get(t) for t in object_types]
     for i, raw in depth:
-        centroids[i], extents[i] = lift_frame(raw, boxes[i], usable[i], depth_scale, flat)
+        centroids[i], extents[i] = lift_frame(raw, boxes[i], usable[i], depth_scale, flat, footprints)
     return centroids, extents
 
 
