@@ -3,6 +3,8 @@ computation of the additive energy, the candidates and their votes, determinism.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from features_synthetic import synthetic_session
@@ -18,7 +20,7 @@ from stages.features.binning import fit_bins
 from stages.features.frame import frame_quantities
 from stages.features.prefix import AdditiveFeatures
 from stages.features.segment import features_for_segments
-from stages.segmentation.candidates import SEGMENTATIONS, SegmentationParams, choose_length_prior, labelled_candidates, segment_session, session_scorer
+from stages.segmentation.candidates import SEGMENTATIONS, SegmentationParams, choose_scorer_terms, labelled_candidates, segment_session, session_scorer
 from stages.segmentation.dp import segmentation_score, top_k_segmentations
 from stages.segmentation.scorer import LengthPrior, additive_scorer, fit_segment_cost
 from stages.segmentation.segments import expand_sampled_segments, validate_segmentation
@@ -123,7 +125,24 @@ def test_length_prior_penalises_each_segment_by_its_length(frames, model) -> Non
 
 def test_chosen_prior_is_learnt_from_the_training_lengths(frames, model) -> None:
     truth = synthetic_session(n_frames=N_FRAMES, object_positions=OBJECTS, segments=TRUE_SEGMENTS, seed=4).ground_truth
-    prior = choose_length_prior([(frames, truth)], model, SegmentationParams(), grid=((0.0, 0.5), (1.0, 0.0)))
+    params = choose_scorer_terms([(frames, truth)], [], model, SegmentationParams(), grid=((0.0, 0.5), (1.0, 0.0)))
+    prior = params.prior
     logs = np.log([b - a + 1 for a, b in TRUE_SEGMENTS])
     assert (prior.log_mean, prior.log_std) == pytest.approx((logs.mean(), logs.std()))
     assert (prior.weight == 0.0) != (prior.cost == 0.0)  # one of the two grid points, scaled
+    assert params.boundary is None and params.boundary_weight == 0.0  # no sessions to learn boundaries on
+
+
+def test_boundary_evidence_is_learnt_on_the_other_sessions(frames, model) -> None:
+    other_segments = ((1, 20), (21, 60), (61, 85), (86, 120))
+    other = synthetic_session(n_frames=N_FRAMES, object_positions=OBJECTS, segments=other_segments, seed=9)
+    truth = synthetic_session(n_frames=N_FRAMES, object_positions=OBJECTS, segments=TRUE_SEGMENTS, seed=4).ground_truth
+    params = choose_scorer_terms([(frames, truth)], [(frame_quantities(other), other.ground_truth)], model, SegmentationParams(),
+                                 weights=(0.0, 1.0), grid=((1.0, 0.0),))
+    assert params.boundary is not None and params.boundary_weight in (0.0, 1.0)
+    with_evidence = session_scorer(frames, model, replace(params, boundary_weight=1.0))
+    without = session_scorer(frames, model, replace(params, boundary_weight=0.0))
+    log_odds = params.boundary.log_odds(frames, without.sampled_frames - 1)
+    # the first segment starts at no boundary; a segment starting at position 3 gets its log-odds
+    np.testing.assert_allclose(with_evidence.table[:, 0] - without.table[:, 0], np.broadcast_to(np.r_[0.0, log_odds[1:]][:, None], without.table[:, 0].shape))
+    np.testing.assert_allclose(with_evidence.table[5, 2] - without.table[5, 2], log_odds[3])

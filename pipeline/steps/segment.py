@@ -6,8 +6,10 @@ nominal rate `rate_hz` by stages.resample like the features step's; the ground t
 session is never used to segment it, only to fill the predictions' `truth` column). Published
 as results/segment_predictions/ (catalog view segment_predictions, the predictions schema), so
 that the predictions view keeps the ground-truth segmentation's nodes only. The DP's
-length prior is learnt on up to `prior_sessions` of the fold's training sessions (evenly spaced
-in session-id order; stages.segmentation.candidates.choose_length_prior); 0: no prior.
+boundary evidence and length prior are learnt on the fold's training sessions: the boundary
+model on up to `boundary_sessions` of them, its weight and the prior chosen on `prior_sessions`
+others (evenly spaced in session-id order; stages.segmentation.candidates.choose_scorer_terms);
+prior_sessions 0: neither.
 Candidate segments are described with the frame stride of the training features (read from
 their tables), as the model expects.
 """
@@ -31,21 +33,36 @@ def evenly_spaced(items: list, count: int) -> list:
     return [items[int(i * step)] for i in range(count)]
 
 
-def fitted_prior(model, train_paths: list, params, rate_hz: float):
-    """The DP's length prior learnt on these training sessions (stages.segmentation.candidates)."""
+def labelled_sessions(paths: list, rate_hz: float) -> list:
+    """(frames, ground truth) of the sessions at `paths` that have ground truth."""
     from pipeline.steps.convert import SESSION_MCAP
     from stages.detection.store import has_ground_truth
     from stages.features.frame import frame_quantities
     from stages.resample import resample_session
-    from stages.segmentation.candidates import choose_length_prior
     from stages.session_mcap import read_session_mcap
 
-    train = []
-    for path in train_paths:
+    out = []
+    for path in paths:
         session = resample_session(read_session_mcap(path / SESSION_MCAP), rate_hz)
         if has_ground_truth(session):
-            train.append((frame_quantities(session), session.ground_truth))
-    return choose_length_prior(train, model, params) if train else None
+            out.append((frame_quantities(session), session.ground_truth))
+    return out
+
+
+def fitted_scorer_terms(model, train_paths: list, p: dict, params):
+    """`params` with the DP's boundary evidence and length prior learnt on the fold's training
+    sessions (stages.segmentation.candidates.choose_scorer_terms): the terms are chosen on
+    `prior_sessions` of them, the boundary model fitted on up to `boundary_sessions` of the
+    others (both evenly spaced in session-id order). Unchanged when prior_sessions is 0."""
+    from stages.segmentation.candidates import choose_scorer_terms
+
+    chosen = evenly_spaced(train_paths, p["prior_sessions"]) if p["prior_sessions"] > 0 else []
+    train = labelled_sessions(chosen, p["rate_hz"])
+    if not train:
+        return params, 0, 0
+    others = evenly_spaced([path for path in train_paths if path not in chosen], p["boundary_sessions"]) if p["boundary_sessions"] > 0 else []
+    boundary_train = labelled_sessions(others, p["rate_hz"])
+    return choose_scorer_terms(train, boundary_train, model, params), len(train), len(boundary_train)
 
 
 def training_feature_stride(train_features: dict) -> int:
@@ -70,15 +87,13 @@ def truth_schema():
     ])
 
 
-def prior_facts(prior) -> dict[str, float]:
-    if prior is None:
+def scorer_facts(params) -> dict[str, float]:
+    if params.prior is None:
         return {}
-    return {f"prior_{name}": round(value, 6) for name, value in vars(prior).items()}
+    return {"boundary_weight": params.boundary_weight, **{f"prior_{name}": round(value, 6) for name, value in vars(params.prior).items()}}
 
 
 def run(ctx: StepContext) -> dict[str, Any]:
-    from dataclasses import replace
-
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -96,9 +111,8 @@ def run(ctx: StepContext) -> dict[str, Any]:
     p = ctx.params
     model = DetectionModel.load(ctx.inputs["model"])
     params = SegmentationParams(boundary_stride=p["boundary_stride"], top_k=p["top_k"], n_moves=p["n_moves"], feature_stride=training_feature_stride(ctx.inputs["train_features"]), seed=p["seed"])
-    train = evenly_spaced([path for _, path in sorted(ctx.inputs["train"].items())], p["prior_sessions"])
-    prior = fitted_prior(model, train, params, p["rate_hz"]) if p["prior_sessions"] > 0 else None
-    params = replace(params, prior=prior)
+    train_paths = [path for _, path in sorted(ctx.inputs["train"].items())]
+    params, n_prior, n_boundary = fitted_scorer_terms(model, train_paths, p, params)
     fold = fold_number(ctx.fold.test_subject)
     columns: dict[str, list] = {f.name: [] for f in PREDICTIONS_SCHEMA}
     truths: dict[str, list] = {name: [] for name in TRUTH_COLUMNS}
@@ -116,15 +130,15 @@ def run(ctx: StepContext) -> dict[str, Any]:
                 truths[name].extend(values)
     pq.write_table(pa.table(columns, schema=PREDICTIONS_SCHEMA), ctx.output(PREDICTIONS_FILE), compression="zstd")
     pq.write_table(pa.table(truths, schema=truth_schema()), ctx.output(TRUTH_FILE), compression="zstd")
-    return {"test_sessions": len(ctx.inputs["test"]), "prior_sessions": len(train), **prior_facts(prior)}
+    return {"test_sessions": len(ctx.inputs["test"]), "prior_sessions": n_prior, "boundary_sessions": n_boundary, **scorer_facts(params)}
 
 
 STEP = Step(
     name="segment",
-    version=7,
+    version=8,
     expand="fold",
     func=run,
-    params={"boundary_stride": 5, "top_k": 2, "n_moves": 10, "seed": 0, "prior_sessions": 10, "rate_hz": NOMINAL_RATE_HZ},
+    params={"boundary_stride": 5, "top_k": 2, "n_moves": 10, "seed": 0, "prior_sessions": 10, "boundary_sessions": 80, "rate_hz": NOMINAL_RATE_HZ},
     inputs=(
         Input("model", "fit"), Input("test", "convert", sessions="test"), Input("train", "convert", sessions="train"),
         Input("train_features", "features", sessions="train"),

@@ -40,6 +40,7 @@ from stages.features.frame import FrameQuantities
 from stages.features.prefix import AdditiveFeatures
 from stages.features.segment import features_for_segments
 from stages.features.stride import DEFAULT_STRIDE
+from stages.segmentation.boundary import BoundaryModel, fit_boundary_model_on
 from stages.segmentation.dp import DEFAULT_TOP_K, top_k_segmentations
 from stages.segmentation.heuristic import heuristic_segmentations
 from stages.segmentation.moves import random_moves
@@ -51,6 +52,8 @@ from stages.session import Labeling, SegmentLabel
 SEGMENTATIONS = ("dp", "dp_moves", "heuristic", "combined")
 DEFAULT_N_MOVES = 10  # per DP answer
 # Length priors tried on the training fold: (weight, cost) as multiples of the count-matching cost.
+# Boundary-evidence weights tried on the training fold (1: its log-likelihood scale, 0: none).
+BOUNDARY_WEIGHTS = (0.0, 0.5, 1.0, 2.0)
 PRIOR_GRID = ((0.0, 0.5), (0.0, 1.0), (0.5, 0.0), (1.0, 0.0), (2.0, 0.0), (4.0, 0.0), (0.5, 0.25), (1.0, 0.25), (2.0, 0.25))
 
 
@@ -60,6 +63,8 @@ class SegmentationParams:
     top_k: int = DEFAULT_TOP_K
     n_moves: int = DEFAULT_N_MOVES
     prior: LengthPrior | None = None  # the DP's length prior (learnt on the training fold)
+    boundary: BoundaryModel | None = None  # boundary evidence for the DP (learnt on the training fold)
+    boundary_weight: float = 0.0  # its weight in the DP's score (chosen on the training fold)
     feature_stride: int = DEFAULT_STRIDE
     seed: int = 0
 
@@ -84,9 +89,14 @@ class SegmentedSession:
 
 
 def session_scorer(frames: FrameQuantities, model: DetectionModel, params: SegmentationParams) -> AdditiveScorer:
-    """The additive DP scorer of one session under the fold's additive model."""
+    """The DP scorer of one session: the fold's additive model, the boundary evidence (its
+    log-odds times the weight at every segment start) and the length prior, as `params` has them."""
     features = AdditiveFeatures(frames, params.feature_stride)
-    return additive_scorer(features, model.thresholds, model.weights["additive"], frames.object_types, params.boundary_stride, prior=params.prior)
+    scorer = additive_scorer(features, model.thresholds, model.weights["additive"], frames.object_types, params.boundary_stride, prior=params.prior)
+    if params.boundary is None or params.boundary_weight == 0:
+        return scorer
+    log_odds = params.boundary.log_odds(frames, scorer.sampled_frames - 1)
+    return scorer.with_start_scores(params.boundary_weight * log_odds)
 
 
 def to_frame_numbers(segments, frames: FrameQuantities) -> tuple[Segment, ...]:
@@ -163,23 +173,36 @@ def dp_label_f1(train: Sequence[tuple[FrameQuantities, Labeling]], scorers: Sequ
     return classification_scores(np.concatenate(true), np.concatenate(predicted), len(SUB_ACTIVITIES)).macro_f1
 
 
-def choose_length_prior(
-    train: Sequence[tuple[FrameQuantities, Labeling]], model: DetectionModel, params: SegmentationParams, grid: Sequence[tuple[float, float]] = PRIOR_GRID
-) -> LengthPrior:
-    """The DP's length prior, learnt on training sessions (frames and ground truth): the
-    log-normal of their segment lengths, and of the (weight, cost) pairs of `grid` (multiples of
-    the constant cost that matches their segment count, scorer.fit_segment_cost) the one whose DP
-    segmentations, labelled by the full model, give the best frame-level sub-activity macro F1
-    over them (ties: the earlier pair)."""
-    scorers = [session_scorer(frames, model, replace(params, prior=None)) for frames, _ in train]
-    anchor = fit_segment_cost(scorers, [len(truth.segments) for _, truth in train])
+def choose_scorer_terms(
+    train: Sequence[tuple[FrameQuantities, Labeling]],
+    boundary_train: Sequence[tuple[FrameQuantities, Labeling]],
+    model: DetectionModel,
+    params: SegmentationParams,
+    weights: Sequence[float] = BOUNDARY_WEIGHTS,
+    grid: Sequence[tuple[float, float]] = PRIOR_GRID,
+) -> SegmentationParams:
+    """`params` with the DP's boundary evidence and length prior learnt on training sessions
+    (frames and ground truth). The boundary model is fitted on `boundary_train` (none when it is
+    empty: the weight stays 0), the prior's log-normal on the segment lengths of `train`; then, of
+    every boundary weight of `weights` and (weight, cost) pair of `grid` (multiples of the
+    constant cost that matches the segment count of `train` under that boundary weight,
+    scorer.fit_segment_cost), the combination whose DP segmentations of `train`, labelled by the
+    full model, give the best frame-level sub-activity macro F1 over them (ties: the earlier).
+    The two sets of sessions are kept apart so that the weight is chosen on sessions the boundary
+    model did not see."""
+    boundary = fit_boundary_model_on(boundary_train, params.boundary_stride) if boundary_train else None
     log_mean, log_std = log_normal_lengths([s.end_frame - s.start_frame + 1 for _, truth in train for s in truth.segments])
-    best, best_f1 = LengthPrior(log_mean, log_std), -1.0
-    for weight, cost in grid:
-        prior = LengthPrior(log_mean, log_std, weight * abs(anchor), cost * anchor)
-        f1 = dp_label_f1(train, [s.with_prior(prior) for s in scorers], model, params.feature_stride)
-        if f1 > best_f1:
-            best, best_f1 = prior, f1
+    counts = [len(truth.segments) for _, truth in train]
+    best, best_f1 = replace(params, prior=LengthPrior(log_mean, log_std), boundary=None, boundary_weight=0.0), -1.0
+    for boundary_weight in weights if boundary is not None else (0.0,):
+        terms = replace(params, prior=None, boundary=boundary, boundary_weight=boundary_weight)
+        scorers = [session_scorer(frames, model, terms) for frames, _ in train]
+        anchor = fit_segment_cost(scorers, counts)
+        for weight, cost in grid:
+            prior = LengthPrior(log_mean, log_std, weight * abs(anchor), cost * anchor)
+            f1 = dp_label_f1(train, [s.with_prior(prior) for s in scorers], model, params.feature_stride)
+            if f1 > best_f1:
+                best, best_f1 = replace(terms, prior=prior), f1
     return best
 
 

@@ -26,7 +26,7 @@ all of them the shortest allowed, 5 frames). A `LengthPrior` subtracts from each
 cost + weight * z^2 / 2 with z = (log length - log_mean) / log_std, the log-normal fitted to the
 training segment lengths; `fit_segment_cost` finds the constant cost at which the DP matches the
 training segment count (the scale the prior's grid is built on, stages.segmentation.candidates).
-With the prior chosen on the training fold (candidates.choose_length_prior) the DP found 4-23
+With the prior chosen on the training fold (candidates.choose_scorer_terms) the DP found 4-23
 segments on those sessions, and on the held-out ones of four simulated folds a segments ratio
 of 1.3 and frame-level sub-activity macro F1 0.42. On one of those folds a constant cost alone
 gave 0.25-0.32 (the count-matching one left some training sessions at 1-3 segments and others
@@ -125,6 +125,16 @@ class AdditiveScorer:
         counted as l x the boundary stride frames)."""
         penalty = prior.penalty(np.arange(1, self.max_length + 1) * self.boundary_stride)
         return AdditiveScorer(self.table - penalty[None, :, None], self.transition, self.sampled_frames, self.n_frames)
+
+    def with_start_scores(self, scores: np.ndarray) -> AdditiveScorer:
+        """This scorer with scores[p] added to every segment that starts at position p > 0 (a
+        boundary before position p; the session's first segment starts at no boundary)."""
+        scores = np.asarray(scores, dtype=np.float64)
+        if scores.shape != (self.n_positions,):
+            raise ValueError(f"need one start score per position ({self.n_positions}), got shape {scores.shape}")
+        starts = np.arange(self.n_positions)[:, None] - np.arange(self.max_length)[None, :]
+        bonus = np.where(starts > 0, scores[np.clip(starts, 0, None)], 0.0)
+        return AdditiveScorer(self.table + bonus[:, :, None], self.transition, self.sampled_frames, self.n_frames)
 
 
 def segment_node_scores(
