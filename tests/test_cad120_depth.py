@@ -145,11 +145,12 @@ def test_a_remote_held_broadside_is_as_deep_as_it_is_thick() -> None:
 
 
 def test_a_flat_objects_depth_is_the_other_side_of_its_footprint() -> None:
-    book = TYPICAL_FOOTPRINT_MM["book"]  # 24 x 17 cm
-    assert footprint_depth(book, 240.0) == pytest.approx(170.0)  # seen along its long side
-    assert footprint_depth(book, 170.0) == pytest.approx(240.0)  # seen along its short side
-    assert footprint_depth(book, 400.0) == pytest.approx(170.0)  # a box widened by the hand: never thinner than the short side
-    assert footprint_depth(book, 50.0) == pytest.approx(240.0)  # half hidden: never deeper than the long side
+    remote = TYPICAL_FOOTPRINT_MM["remote"]  # 18 x 5 cm
+    assert footprint_depth(remote, 180.0) == pytest.approx(50.0)  # seen broadside
+    assert footprint_depth(remote, 50.0) == pytest.approx(180.0)  # seen end-on
+    assert footprint_depth(remote, 90.0) == pytest.approx(100.0)  # seen obliquely: between the two
+    assert footprint_depth(remote, 400.0) == pytest.approx(50.0)  # a box widened by the hand: never thinner than the short side
+    assert footprint_depth(remote, 20.0) == pytest.approx(180.0)  # half hidden: never deeper than the long side
 
 
 def test_objects_wider_than_tall_in_most_frames_are_flat() -> None:
