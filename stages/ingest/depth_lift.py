@@ -129,13 +129,14 @@ def central_surface(crop: np.ndarray, histogram: np.ndarray, scale: float) -> tu
     (raw units, inclusive) of the surface there: the run of the box's depths, free of gaps wider
     than SURFACE_GAP_MM, holding that depth. `histogram` counts the crop's depths (0 not counted)."""
     h, w = crop.shape
-    middle = crop[h // 4 : h - h // 4, w // 4 : w - w // 4]
-    seeds = middle[middle > 0]
-    if seeds.size < MIN_PIXELS:
-        seeds = crop[crop > 0]
-    if seeds.size < MIN_PIXELS:
+    seeds = np.bincount(crop[h // 4 : h - h // 4, w // 4 : w - w // 4].ravel())  # the middle's depths
+    seeds[0] = 0
+    if seeds.sum() < MIN_PIXELS:
+        seeds = histogram
+    count = int(seeds.sum())
+    if count < MIN_PIXELS:
         return None
-    centre = int(np.partition(seeds, seeds.size // 2)[seeds.size // 2])
+    centre = int(np.searchsorted(np.cumsum(seeds), count // 2 + 1))  # the (upper) median depth
     depths = np.flatnonzero(histogram)  # sorted
     gaps = np.flatnonzero(np.diff(depths) > SURFACE_GAP_MM / scale)  # depths[g] | depths[g + 1]
     at = int(np.searchsorted(depths, centre))
