@@ -19,8 +19,8 @@ Figures (one core, best of REPEATS):
    simulator's default noise): boundary P/R/F1 (tolerance 5 frames, pooled) and mean segments
    ratio of every graph-based candidate of the default grid and of the uniform ones.
 4. The per-session pass of the segment step (stages.segmentation.candidates) with boundaries
-   every 5 frames and a segment cost for ~25 DP segments: DP top-2, 10 merge/split moves around
-   each, the heuristic candidates, each candidate labelled by the full model (features, bins,
+   every 5 frames, boundary evidence (weight 1) and a segment cost for ~25 DP segments: DP top-2,
+   10 merge/split moves around each, the heuristic candidates, each candidate labelled by the full model (features, bins,
    exact inference with random weights), the per-frame votes.
 """
 
@@ -48,6 +48,7 @@ from stages.features.binning import fit_bins  # noqa: E402
 from stages.features.frame import frame_quantities  # noqa: E402
 from stages.features.segment import features_for_segments  # noqa: E402
 from stages.features.stride import DEFAULT_STRIDE  # noqa: E402
+from stages.segmentation.boundary import fit_boundary_model_on  # noqa: E402
 from stages.segmentation.candidates import Candidate, SegmentationParams, candidate_segmentations, combine, label_candidate, session_scorer  # noqa: E402
 from stages.segmentation.dp import DEFAULT_MAX_SEGMENT_FRAMES, table_scorer, top_k_segmentations  # noqa: E402
 from stages.segmentation.heuristic import heuristic_segmentations  # noqa: E402
@@ -151,14 +152,18 @@ def main() -> None:
             f"DP top-2 on them {t_dp * 1e3:.1f} ms"
         )
     bench_heuristics_on_simulated()
-    pass_of_one_session(frames, model)
+    pass_of_one_session(frames, session.ground_truth, model)
 
 
-def pass_of_one_session(frames, model: DetectionModel) -> None:
-    """Time the whole segment-and-label pass (stages.segmentation.candidates) of one session."""
-    scorer = session_scorer(frames, model, SegmentationParams())
+def pass_of_one_session(frames, truth, model: DetectionModel) -> None:
+    """Time the whole segment-and-label pass (stages.segmentation.candidates) of one session,
+    with boundary evidence (a boundary model fitted on the session's own uniform truth: timing only)."""
+    started = time.perf_counter()
+    boundary = fit_boundary_model_on([(frames, truth)], DEFAULT_BOUNDARY_STRIDE)
+    print(f"  boundary model fitted on one {N_FRAMES}-frame session: {(time.perf_counter() - started) * 1e3:.1f} ms")
+    scorer = session_scorer(frames, model, SegmentationParams(boundary=boundary, boundary_weight=1.0))
     cost = fit_segment_cost([scorer], [TARGET_SEGMENTS])
-    params = SegmentationParams(prior=LengthPrior(cost=cost))
+    params = SegmentationParams(prior=LengthPrior(cost=cost), boundary=boundary, boundary_weight=1.0)
     timings: dict[str, float] = {}
 
     def timed(name: str, fn):
@@ -168,7 +173,7 @@ def pass_of_one_session(frames, model: DetectionModel) -> None:
         return value
 
     started = time.perf_counter()
-    scorer = timed("additive node scores", lambda: session_scorer(frames, model, params))
+    scorer = timed("additive node scores and boundary log-odds", lambda: session_scorer(frames, model, params))
     named = timed("DP top-2, moves, heuristics", lambda: candidate_segmentations(frames, scorer, params))
     labelled = [
         timed("full-model labeling", lambda s=segments: Candidate(name, group, tuple(s), *label_candidate(frames, s, model, params.feature_stride)))

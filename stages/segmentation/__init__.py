@@ -5,7 +5,8 @@
 - moves: random merge and split moves around a segmentation.
 - heuristic: graph-based (Felzenszwalb-Huttenlocher) and uniform segmentations.
 - vote: per-frame majority vote over candidate labelings, segment <-> frame label conversions.
-- scorer: the DP's scorer from a fold's additive model, and its length prior.
+- scorer: the DP's scorer from a fold's additive model, its length prior and start scores.
+- boundary: boundary evidence (log-odds per position from the motion), learnt on training sessions.
 - candidates: one session's DP, moves and heuristic candidates labelled by the full model, voted
   into Table 1's segmentations 'dp', 'dp_moves', 'heuristic', 'combined'.
 - results: their prediction rows and frame-level / boundary metrics.

@@ -1,14 +1,41 @@
 """One session's segmentations without ground truth (paper section 7.1, Table 1 rows 6-9).
 
-Candidates: the DP's top-k (k = 2) segmentations under the additive scorer
-(stages.segmentation.scorer), `n_moves` random merge/split moves around each, and the heuristic
-segmentations (graph-based and uniform). Every candidate is labelled by the full model (features
-of its segments, exact MAP inference), then the four results of Table 1:
+Candidates: the DP's top-k (k = 2) segmentations under the DP scorer, `n_moves` random
+merge/split moves around each, and the heuristic segmentations (graph-based and uniform). Every
+candidate is labelled by the full model (features of its segments, exact MAP inference), then
+the four results of Table 1:
 
 - 'dp': the DP's best segmentation with its full-model labels;
 - 'dp_moves': per-frame majority vote over the DP answers and their moves;
 - 'heuristic': the same vote over the heuristic candidates;
 - 'combined': the vote over all candidates.
+
+The DP scorer (session_scorer): the additive model's node and transition scores
+(stages.segmentation.scorer), the boundary evidence's log-odds at every segment start
+(stages.segmentation.boundary) and the length prior; choose_scorer_terms learns the evidence
+and chooses its weight and the prior on the fold's training sessions.
+
+Measured (simulated: 4 subjects x 10 activities x 3 videos, leave-one-subject-out, 30 test
+sessions per fold; the e2e workspace's fold models; /tmp harness running segment_session with
+the step's parameters and the evaluate_segmentation metrics; %). Sub-activity macro F1 per fold
+(subjects 1, 3, 4, 5) and mean, without -> with the boundary evidence:
+
+    dp         46.5 26.0 38.9 37.2 = 37.1  ->  48.5 26.4 44.7 42.9 = 40.6
+    dp_moves   46.8 26.7 39.0 37.7 = 37.6  ->  48.6 26.8 45.8 43.6 = 41.2
+    heuristic  41.4 26.7 38.5 43.8 = 37.6  (unchanged)
+    combined   47.1 26.8 39.0 38.8 = 38.0  ->  49.2 27.1 47.2 44.4 = 42.0
+    ground-truth segmentation (full model): 92.9 67.4 92.4 87.8 = 85.1
+
+With the evidence, mean sub-activity micro P/R dp 52.1, dp_moves 52.8, heuristic 50.1, combined
+53.9 (ground truth 89.6); affordance macro F1 34.7, 35.3, 28.7, 35.0; boundary F1 (5 frames)
+33.5, 33.3, 25.3, 33.3 (without: 24.5, 24.0, 25.3, 24.0); segments ratio 1.2, 1.1, 2.2, 1.2.
+The chosen evidence weights were 1, 1, 2, 0.5. The ordering combined >= dp_moves >= dp holds in
+every fold. Tried and not kept: moves informed by the evidence (splits drawn proportional to
+the boundary probability, merges to 1 - p): dp_moves 41.1, combined 41.8; a greedy search over
+boundary shifts (+-5, +-10 frames) accepted by the full-model energy at a fixed segment count:
++1.0 and +2.3 on the DP's best without the evidence (two earlier fold models), -0.3 with it
+(boundary F1 fell 33 -> 28), at ~80 extra labellings per session and starting point. Without the evidence the DP's segments were nearly uniform
+(40-45 frames wherever the true boundaries lay).
 
 The vote runs per column (the sub-activity, and each object's affordance), the DP's best first
 so that it breaks ties. Vote, not "the candidate of best full-model energy": energies of

@@ -14,6 +14,10 @@ k' -> k: the temporal skeleton weight of the constant bias bit that
 stages.detection.examples.with_transition_bias appends (the additive model has no other temporal
 skeleton feature; FEATURES_SPEC 3.7).
 
+Boundary evidence (stages.segmentation.boundary): `with_start_scores` adds a score to every
+segment by the position it starts at (the log-odds of a boundary there times a weight), which
+the DP carries like the node score; the first segment of a session starts at no boundary.
+
 Positions: a boundary may fall only on every `boundary_stride`-th frame (default 5, the boundary
 metric's tolerance), which makes the table 25 times smaller than one position per frame; position
 p covers frames p * stride .. (p + 1) * stride - 1 (0-based, the last one clipped), and
