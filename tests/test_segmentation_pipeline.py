@@ -20,10 +20,14 @@ from stages.features.binning import fit_bins
 from stages.features.frame import frame_quantities
 from stages.features.prefix import AdditiveFeatures
 from stages.features.segment import features_for_segments
-from stages.segmentation.candidates import SEGMENTATIONS, SegmentationParams, choose_scorer_terms, labelled_candidates, segment_session, session_scorer
+from stages.segmentation.candidates import (
+    SEGMENTATIONS, SegmentationParams, VoteWeights, choose_scorer_terms, choose_vote_weights, combine, labelled_candidates, segment_session,
+    session_scorer, sub_activity_f1,
+)
 from stages.segmentation.dp import segmentation_score, top_k_segmentations
 from stages.segmentation.scorer import LengthPrior, additive_scorer, fit_segment_cost
 from stages.segmentation.segments import expand_sampled_segments, validate_segmentation
+from stages.segmentation.vote import labels_from_segments
 
 N_FRAMES = 120
 TRUE_SEGMENTS = ((1, 30), (31, 55), (56, 90), (91, 120))
@@ -146,3 +150,28 @@ def test_boundary_evidence_is_learnt_on_the_other_sessions(frames, model) -> Non
     # the first segment starts at no boundary; a segment starting at position 3 gets its log-odds
     np.testing.assert_allclose(with_evidence.table[:, 0] - without.table[:, 0], np.broadcast_to(np.r_[0.0, log_odds[1:]][:, None], without.table[:, 0].shape))
     np.testing.assert_allclose(with_evidence.table[5, 2] - without.table[5, 2], log_odds[3])
+
+
+def test_a_dp_best_outweighing_the_others_makes_the_moves_vote_its_labels(frames, model) -> None:
+    candidates = labelled_candidates(frames, model, SegmentationParams(n_moves=3))
+    others = sum(c.group in ("dp", "moves") for c in candidates) - 1
+    results = combine(candidates, frames, VoteWeights(dp_best=others + 1.0))
+    dp, voted = results["dp"], results["dp_moves"]
+    np.testing.assert_array_equal(labels_from_segments(voted.segments, voted.labels, N_FRAMES), labels_from_segments(dp.segments, dp.labels, N_FRAMES))
+    plain = combine(candidates, frames)
+    assert plain["heuristic"].segments == results["heuristic"].segments  # equal weights within a group change nothing
+
+
+def test_vote_weights_are_the_best_on_the_training_sessions(frames, model) -> None:
+    truth = synthetic_session(n_frames=N_FRAMES, object_positions=OBJECTS, segments=TRUE_SEGMENTS, seed=4).ground_truth
+    params = SegmentationParams(n_moves=3)
+    grid = (1.0, 4.0, 16.0)
+    chosen = choose_vote_weights([(frames, truth)], model, params, dp_best_votes=grid, heuristic_votes=grid).votes
+    candidates = labelled_candidates(frames, model, params)
+
+    def f1(votes: VoteWeights, result: str) -> float:
+        return sub_activity_f1([combine(candidates, frames, votes)[result]], [truth])
+
+    assert chosen.dp_best in grid and chosen.heuristic in grid
+    assert all(f1(VoteWeights(dp_best=chosen.dp_best), "dp_moves") >= f1(VoteWeights(dp_best=v), "dp_moves") for v in grid)
+    assert all(f1(chosen, "combined") >= f1(VoteWeights(chosen.dp_best, v), "combined") for v in grid)

@@ -41,6 +41,21 @@ def test_vote_runs_per_column():
     np.testing.assert_array_equal(majority_vote(candidates), [[0, 2], [1, 7]])
 
 
+def test_weighted_vote_counts_each_candidate_by_its_weight():
+    candidates = np.array([[0, 2], [1, 2], [1, 3]])
+    np.testing.assert_array_equal(majority_vote(candidates), [1, 2])
+    np.testing.assert_array_equal(majority_vote(candidates, weights=[3.0, 1.0, 1.0]), [0, 2])
+    np.testing.assert_array_equal(majority_vote(candidates, weights=[1.0, 1.0, 3.0]), [1, 3])
+    np.testing.assert_array_equal(majority_vote(candidates, weights=[2.0, 1.0, 1.0]), [0, 2])  # 2 against 2: the earliest
+
+
+def test_vote_rejects_weights_that_do_not_fit():
+    with pytest.raises(ValueError, match="need 2 positive candidate weights"):
+        majority_vote(np.array([[0], [1]]), weights=[1.0])
+    with pytest.raises(ValueError, match="need 2 positive candidate weights"):
+        majority_vote(np.array([[0], [1]]), weights=[1.0, 0.0])
+
+
 def test_vote_rejects_negative_labels():
     with pytest.raises(ValueError):
         majority_vote(np.array([[0, -1]]))

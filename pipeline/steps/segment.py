@@ -8,8 +8,8 @@ as results/segment_predictions/ (catalog view segment_predictions, the predictio
 that the predictions view keeps the ground-truth segmentation's nodes only. The DP's
 boundary evidence and length prior are learnt on the fold's training sessions: the boundary
 model on up to `boundary_sessions` of them, its weight and the prior chosen on `prior_sessions`
-others (evenly spaced in session-id order; stages.segmentation.candidates.choose_scorer_terms);
-prior_sessions 0: neither.
+others (evenly spaced in session-id order; stages.segmentation.candidates.choose_scorer_terms),
+and on those same sessions the vote's weights (choose_vote_weights); prior_sessions 0: none.
 Candidate segments are described with the frame stride of the training features (read from
 their tables), as the model expects.
 """
@@ -50,11 +50,12 @@ def labelled_sessions(paths: list, rate_hz: float) -> list:
 
 
 def fitted_scorer_terms(model, train_paths: list, p: dict, params):
-    """`params` with the DP's boundary evidence and length prior learnt on the fold's training
-    sessions (stages.segmentation.candidates.choose_scorer_terms): the terms are chosen on
-    `prior_sessions` of them, the boundary model fitted on up to `boundary_sessions` of the
-    others (both evenly spaced in session-id order). Unchanged when prior_sessions is 0."""
-    from stages.segmentation.candidates import choose_scorer_terms
+    """`params` with the DP's boundary evidence and length prior, then the vote's weights, learnt
+    on the fold's training sessions (stages.segmentation.candidates.choose_scorer_terms and
+    choose_vote_weights): both are chosen on `prior_sessions` of them, the boundary model fitted
+    on up to `boundary_sessions` of the others (both evenly spaced in session-id order).
+    Unchanged when prior_sessions is 0."""
+    from stages.segmentation.candidates import choose_scorer_terms, choose_vote_weights
 
     chosen = evenly_spaced(train_paths, p["prior_sessions"]) if p["prior_sessions"] > 0 else []
     train = labelled_sessions(chosen, p["rate_hz"])
@@ -62,7 +63,8 @@ def fitted_scorer_terms(model, train_paths: list, p: dict, params):
         return params, 0, 0
     others = evenly_spaced([path for path in train_paths if path not in chosen], p["boundary_sessions"]) if p["boundary_sessions"] > 0 else []
     boundary_train = labelled_sessions(others, p["rate_hz"])
-    return choose_scorer_terms(train, boundary_train, model, params), len(train), len(boundary_train)
+    params = choose_scorer_terms(train, boundary_train, model, params)
+    return choose_vote_weights(train, model, params), len(train), len(boundary_train)
 
 
 def training_feature_stride(train_features: dict) -> int:
@@ -90,7 +92,10 @@ def truth_schema():
 def scorer_facts(params) -> dict[str, float]:
     if params.prior is None:
         return {}
-    return {"boundary_weight": params.boundary_weight, **{f"prior_{name}": round(value, 6) for name, value in vars(params.prior).items()}}
+    return {
+        "boundary_weight": params.boundary_weight, "dp_best_votes": params.votes.dp_best, "heuristic_votes": params.votes.heuristic,
+        **{f"prior_{name}": round(value, 6) for name, value in vars(params.prior).items()},
+    }
 
 
 def run(ctx: StepContext) -> dict[str, Any]:
@@ -135,7 +140,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="segment",
-    version=8,
+    version=9,
     expand="fold",
     func=run,
     params={"boundary_stride": 5, "top_k": 2, "n_moves": 10, "seed": 0, "prior_sessions": 10, "boundary_sessions": 80, "rate_hz": NOMINAL_RATE_HZ},

@@ -52,7 +52,7 @@ them to source frame numbers, which the results use).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -81,7 +81,20 @@ DEFAULT_N_MOVES = 10  # per DP answer
 # Length priors tried on the training fold: (weight, cost) as multiples of the count-matching cost.
 # Boundary-evidence weights tried on the training fold (1: its log-likelihood scale, 0: none).
 BOUNDARY_WEIGHTS = (0.0, 0.5, 1.0, 2.0)
+# Votes tried on the training fold (choose_vote_weights): of the DP's best, relative to each other
+# DP answer and move (1 each), and of each heuristic candidate; the plain majority vote first.
+DP_BEST_VOTES = (1.0, 2.0, 4.0, 8.0)
+HEURISTIC_VOTES = (1.0, 0.5, 0.25, 2.0)
 PRIOR_GRID = ((0.0, 0.5), (0.0, 1.0), (0.5, 0.0), (1.0, 0.0), (2.0, 0.0), (4.0, 0.0), (0.5, 0.25), (1.0, 0.25), (2.0, 0.25))
+
+
+@dataclass(frozen=True)
+class VoteWeights:
+    """Votes in the per-frame vote (stages.segmentation.vote) of the DP's best candidate and of
+    each heuristic one; every other DP answer and move has 1."""
+
+    dp_best: float = 1.0
+    heuristic: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -92,6 +105,7 @@ class SegmentationParams:
     prior: LengthPrior | None = None  # the DP's length prior (learnt on the training fold)
     boundary: BoundaryModel | None = None  # boundary evidence for the DP (learnt on the training fold)
     boundary_weight: float = 0.0  # its weight in the DP's score (chosen on the training fold)
+    votes: VoteWeights = VoteWeights()  # the vote's weights (chosen on the training fold)
     feature_stride: int = DEFAULT_STRIDE
     seed: int = 0
 
@@ -161,7 +175,7 @@ def labelled_candidates(frames: FrameQuantities, model: DetectionModel, params: 
     return out
 
 
-def combine(candidates: list[Candidate], frames: FrameQuantities) -> dict[str, SegmentedSession]:
+def combine(candidates: list[Candidate], frames: FrameQuantities, votes: VoteWeights = VoteWeights()) -> dict[str, SegmentedSession]:
     """The four results of Table 1 rows 6-9 from the labelled candidates (DP's best first)."""
     n = frames.n_frames
     groups = {
@@ -170,9 +184,11 @@ def combine(candidates: list[Candidate], frames: FrameQuantities) -> dict[str, S
         "combined": list(candidates),
     }
     best = candidates[0]
+    weight = {"dp": 1.0, "moves": 1.0, "heuristic": votes.heuristic}
     results = {"dp": SegmentedSession(to_frame_numbers(best.segments, frames), best.labels)}
     for name, members in groups.items():
-        _, segments, labels = vote_labelings([(c.segments, c.labels) for c in members], n)
+        weights = [votes.dp_best if c is best else weight[c.group] for c in members]
+        _, segments, labels = vote_labelings([(c.segments, c.labels) for c in members], n, weights)
         results[name] = SegmentedSession(to_frame_numbers(segments, frames), labels)
     return results
 
@@ -185,12 +201,12 @@ def dp_best(frames: FrameQuantities, scorer: AdditiveScorer, model: DetectionMod
     return SegmentedSession(to_frame_numbers(segments, frames), labels)
 
 
-def dp_label_f1(train: Sequence[tuple[FrameQuantities, Labeling]], scorers: Sequence[AdditiveScorer], model: DetectionModel, feature_stride: int) -> float:
-    """Frame-level sub-activity macro F1 of the DP's best segmentations labelled by the full model."""
+def sub_activity_f1(results: Sequence[SegmentedSession], truths: Sequence[Labeling]) -> float:
+    """Frame-level sub-activity macro F1 of results against their ground truths (the frames
+    both cover), as evaluate_segmentation measures it."""
     predicted, true = [], []
-    for (frames, truth), scorer in zip(train, scorers):
+    for result, truth in zip(results, truths):
         truth_segments, truth_labels = labeling_arrays(truth)
-        result = dp_best(frames, scorer, model, feature_stride)
         n = max(result.segments[-1][1], truth_segments[-1][1])
         p = labels_from_segments(result.segments, result.labels[:, 0], n)
         t = labels_from_segments(truth_segments, truth_labels[:, 0], n)
@@ -198,6 +214,12 @@ def dp_label_f1(train: Sequence[tuple[FrameQuantities, Labeling]], scorers: Sequ
         predicted.append(p[keep])
         true.append(t[keep])
     return classification_scores(np.concatenate(true), np.concatenate(predicted), len(SUB_ACTIVITIES)).macro_f1
+
+
+def dp_label_f1(train: Sequence[tuple[FrameQuantities, Labeling]], scorers: Sequence[AdditiveScorer], model: DetectionModel, feature_stride: int) -> float:
+    """Frame-level sub-activity macro F1 of the DP's best segmentations labelled by the full model."""
+    results = [dp_best(frames, scorer, model, feature_stride) for (frames, _), scorer in zip(train, scorers)]
+    return sub_activity_f1(results, [truth for _, truth in train])
 
 
 def choose_scorer_terms(
@@ -233,9 +255,39 @@ def choose_scorer_terms(
     return best
 
 
+def choose_vote_weights(
+    train: Sequence[tuple[FrameQuantities, Labeling]],
+    model: DetectionModel,
+    params: SegmentationParams,
+    dp_best_votes: Sequence[float] = DP_BEST_VOTES,
+    heuristic_votes: Sequence[float] = HEURISTIC_VOTES,
+) -> SegmentationParams:
+    """`params` with the vote's weights chosen on training sessions (frames and ground truth):
+    the DP best's votes of `dp_best_votes` that give the best frame-level sub-activity macro F1 of
+    'dp_moves' over them, then the heuristic candidates' votes of `heuristic_votes` that give the
+    best F1 of 'combined' (ties: the earlier, the plain vote first). Why weights: the vote over
+    the DP's top-2 and the moves around each mixes the second-best answer in at every frame where
+    the two disagree; how much the best should outweigh it, and how much the heuristics add, is
+    an empirical matter, settled on the fold's training sessions."""
+    labelled = [(labelled_candidates(frames, model, params), frames) for frames, _ in train]
+    truths = [truth for _, truth in train]
+
+    def best_of(options: Sequence[float], make: Callable[[float], VoteWeights], result: str) -> VoteWeights:
+        chosen, chosen_f1 = make(options[0]), -1.0
+        for value in options:
+            votes = make(value)
+            f1 = sub_activity_f1([combine(candidates, frames, votes)[result] for candidates, frames in labelled], truths)
+            if f1 > chosen_f1:
+                chosen, chosen_f1 = votes, f1
+        return chosen
+
+    dp_best = best_of(dp_best_votes, lambda value: VoteWeights(dp_best=value), "dp_moves").dp_best
+    return replace(params, votes=best_of(heuristic_votes, lambda value: VoteWeights(dp_best, value), "combined"))
+
+
 def segment_session(frames: FrameQuantities, model: DetectionModel, params: SegmentationParams) -> dict[str, SegmentedSession]:
     """Segment and label one session without its ground truth: 'dp', 'dp_moves', 'heuristic', 'combined'."""
-    return combine(labelled_candidates(frames, model, params), frames)
+    return combine(labelled_candidates(frames, model, params), frames, params.votes)
 
 
 def labeling_from(result: SegmentedSession, frames: FrameQuantities, model: DetectionModel, segmentation: str) -> Labeling:

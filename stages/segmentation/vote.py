@@ -2,7 +2,8 @@
 segment lists and per-frame label arrays that the vote and the frame-level evaluation need.
 
 Each candidate segmentation (DP, moves, heuristics) is labelled by the full model; the labels
-are spread over frames, and every frame takes the label most candidates gave it. The vote runs
+are spread over frames, and every frame takes the label most candidates gave it (or, with
+weights, the label of the largest total weight). The vote runs
 independently per column, so a (frames, 1 + objects) array votes the sub-activity and each
 object's affordance separately. Ties go to the earliest candidate in the given order among the
 tied labels, so putting the DP's best first makes it the tie-breaker.
@@ -71,9 +72,10 @@ def segments_from_labels(frame_labels: np.ndarray) -> tuple[list[Segment], np.nd
     return segments_from_starts(starts + 1, len(frame_labels)), frame_labels[starts]
 
 
-def majority_vote(candidate_labels: np.ndarray) -> np.ndarray:
+def majority_vote(candidate_labels: np.ndarray, weights: Sequence[float] | None = None) -> np.ndarray:
     """Per-frame (and per-column) majority over candidates: input (M, n_frames, ...) of
-    non-negative ints, output (n_frames, ...). Ties: the earliest candidate's label."""
+    non-negative ints, output (n_frames, ...); `weights` (M,), default 1 each, are the candidates'
+    votes. Ties: the earliest candidate's label."""
     candidates = np.asarray(candidate_labels)
     if candidates.ndim < 2 or candidates.shape[0] == 0:
         raise ValueError(f"need (candidates, frames, ...) labels, got shape {candidates.shape}")
@@ -83,23 +85,30 @@ def majority_vote(candidate_labels: np.ndarray) -> np.ndarray:
     flat = candidates.reshape(m, -1)
     n_cells, n_values = flat.shape[1], int(flat.max()) + 1
     cell = np.broadcast_to(np.arange(n_cells), flat.shape)
-    counts = np.bincount((cell * n_values + flat).ravel(), minlength=n_cells * n_values).reshape(n_cells, n_values)
+    votes = None
+    if weights is not None:
+        votes = np.asarray(weights, dtype=np.float64)
+        if votes.shape != (m,) or not np.all(votes > 0):
+            raise ValueError(f"need {m} positive candidate weights, got {votes.tolist()}")
+        votes = np.broadcast_to(votes[:, None], flat.shape).ravel()
+    counts = np.bincount((cell * n_values + flat).ravel(), weights=votes, minlength=n_cells * n_values).reshape(n_cells, n_values)
     is_max = counts[cell, flat] == counts.max(axis=1)[None, :]
     first = np.argmax(is_max, axis=0)
     return flat[first, np.arange(n_cells)].reshape(candidates.shape[1:])
 
 
 def vote_labelings(
-    labelings: Sequence[tuple[Sequence[Segment], np.ndarray]], n_frames: int
+    labelings: Sequence[tuple[Sequence[Segment], np.ndarray]], n_frames: int, weights: Sequence[float] | None = None
 ) -> tuple[np.ndarray, list[Segment], np.ndarray]:
     """Combine labelled candidate segmentations: each (segments, per-segment labels (S,) or
-    (S, C)) is spread over frames, the frames vote, and the voted frames are cut into runs.
-    Returns the per-frame labels, the resulting segments and their labels."""
+    (S, C)) is spread over frames, the frames vote (with the candidates' `weights`, default 1
+    each), and the voted frames are cut into runs. Returns the per-frame labels, the resulting
+    segments and their labels."""
     if not labelings:
         raise ValueError("no candidate labelings to vote over")
     frames = np.stack([labels_from_segments(segments, labels, n_frames) for segments, labels in labelings])
     if frames.min() < 0:
         raise ValueError(f"every candidate must cover frames 1..{n_frames}")
-    voted = majority_vote(frames)
+    voted = majority_vote(frames, weights)
     segments, labels = segments_from_labels(voted)
     return voted, segments, labels
