@@ -38,7 +38,16 @@ boundary shifts (+-5, +-10 frames) accepted by the full-model energy at a fixed 
 (40-45 frames wherever the true boundaries lay).
 
 The vote runs per column (the sub-activity, and each object's affordance), the DP's best first
-so that it breaks ties. Vote, not "the candidate of best full-model energy": energies of
+so that it breaks ties, with weights (VoteWeights: the DP best's votes against 1 for every other
+DP answer and move, and each heuristic candidate's) chosen on the fold's prior sessions
+(choose_vote_weights). Why: with equal votes the top-2 DP answers and their moves split 11 to 11
+wherever the two answers disagree, so the second-best answer is mixed in; on the e2e fold models
+after the boundary evidence (simulated, 4 folds, subjects 1, 3, 4, 5), sub-activity macro F1 of the
+plain vote was dp 49.1 26.5 44.9 42.2 = 40.7, dp_moves 45.4 26.7 45.6 40.9 = 39.7, combined 46.1
+27.0 46.8 42.9 = 40.7, heuristic 37.7; with the chosen weights (DP best 1, 2, 8, 8 votes across the
+folds, heuristics 2, 0.25, 2, 0.25) dp_moves 49.1 26.7 45.5 42.2 = 40.9 and combined 49.1 27.6
+45.5 43.2 = 41.3 (ground-truth segmentation 94.0 66.3 92.4 89.8 = 85.6): the ordering combined >=
+dp_moves >= dp holds in every fold, by small margins; boundary F1 33.6, 33.8, 25.5, 32.5. Vote, not "the candidate of best full-model energy": energies of
 segmentations with different numbers of segments are sums over different numbers of terms, so
 among all candidates the best energy mostly picks the one with the most segments (measured on one
 simulated fold: sub-activity macro F1 0.37 against 0.55 for the vote, segments ratio 3.0). Within
