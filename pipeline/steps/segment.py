@@ -49,7 +49,7 @@ def labelled_sessions(paths: list, rate_hz: float) -> list:
     return out
 
 
-def fitted_scorer_terms(model, train_paths: list, p: dict, params):
+def fitted_segmentation_params(model, train_paths: list, p: dict, params):
     """`params` with the DP's boundary evidence and length prior, then the vote's weights, learnt
     on the fold's training sessions (stages.segmentation.candidates.choose_scorer_terms and
     choose_vote_weights): both are chosen on `prior_sessions` of them, the boundary model fitted
@@ -117,7 +117,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
     model = DetectionModel.load(ctx.inputs["model"])
     params = SegmentationParams(boundary_stride=p["boundary_stride"], top_k=p["top_k"], n_moves=p["n_moves"], feature_stride=training_feature_stride(ctx.inputs["train_features"]), seed=p["seed"])
     train_paths = [path for _, path in sorted(ctx.inputs["train"].items())]
-    params, n_prior, n_boundary = fitted_scorer_terms(model, train_paths, p, params)
+    params, n_prior, n_boundary = fitted_segmentation_params(model, train_paths, p, params)
     fold = fold_number(ctx.fold.test_subject)
     columns: dict[str, list] = {f.name: [] for f in PREDICTIONS_SCHEMA}
     truths: dict[str, list] = {name: [] for name in TRUTH_COLUMNS}

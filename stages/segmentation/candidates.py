@@ -29,8 +29,7 @@ the step's parameters and the evaluate_segmentation metrics; %). Sub-activity ma
 With the evidence, mean sub-activity micro P/R dp 52.1, dp_moves 52.8, heuristic 50.1, combined
 53.9 (ground truth 89.6); affordance macro F1 34.7, 35.3, 28.7, 35.0; boundary F1 (5 frames)
 33.5, 33.3, 25.3, 33.3 (without: 24.5, 24.0, 25.3, 24.0); segments ratio 1.2, 1.1, 2.2, 1.2.
-The chosen evidence weights were 1, 1, 2, 0.5. The ordering combined >= dp_moves >= dp holds in
-every fold. Tried and not kept: moves informed by the evidence (splits drawn proportional to
+The chosen evidence weights were 1, 1, 2, 0.5 (these fold models). Tried and not kept: moves informed by the evidence (splits drawn proportional to
 the boundary probability, merges to 1 - p): dp_moves 41.1, combined 41.8; a greedy search over
 boundary shifts (+-5, +-10 frames) accepted by the full-model energy at a fixed segment count:
 +1.0 and +2.3 on the DP's best without the evidence (two earlier fold models), -0.3 with it
@@ -47,7 +46,12 @@ plain vote was dp 49.1 26.5 44.9 42.2 = 40.7, dp_moves 45.4 26.7 45.6 40.9 = 39.
 27.0 46.8 42.9 = 40.7, heuristic 37.7; with the chosen weights (DP best 1, 2, 8, 8 votes across the
 folds, heuristics 2, 0.25, 2, 0.25) dp_moves 49.1 26.7 45.5 42.2 = 40.9 and combined 49.1 27.6
 45.5 43.2 = 41.3 (ground-truth segmentation 94.0 66.3 92.4 89.8 = 85.6): the ordering combined >=
-dp_moves >= dp holds in every fold, by small margins; boundary F1 33.6, 33.8, 25.5, 32.5. Vote, not "the candidate of best full-model energy": energies of
+dp_moves >= dp holds in every fold, by small margins; boundary F1 33.6, 33.8, 25.5, 32.5. It is
+not robust: with the moves' seed 1 dp_moves was 40.6 and combined 40.2 (dp 40.7), and with 40
+moves per DP answer (seed 0) 39.8 and 39.9: random moves are on average worse than the DP answer
+they perturb, so the three rows are equal within noise (fold standard error about 4.8).
+
+Vote, not "the candidate of best full-model energy": energies of
 segmentations with different numbers of segments are sums over different numbers of terms, so
 among all candidates the best energy mostly picks the one with the most segments (measured on one
 simulated fold: sub-activity macro F1 0.37 against 0.55 for the vote, segments ratio 3.0). Within
