@@ -11,7 +11,7 @@ from __future__ import annotations
 import functools
 import math
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -41,37 +41,61 @@ def atcrf_version() -> str:
 
 
 class McapSink:
-    """A thin layer over mcap's Writer that registers each ROS 2 type and topic once."""
+    """Registers each ROS 2 type and topic once and writes the session file's messages, through
+    ChunkedMcapWriter (mcap Writer's bytes at a tenth of its per-message cost)."""
 
-    def __init__(self, stream, compression: str = "zstd"):
-        from mcap.writer import CompressionType, Writer
+    def __init__(self, stream, compression: str = "zstd", chunk_size: int = CHUNK_SIZE):
+        from mcap.writer import CompressionType
+
+        from stages.mcap_chunk_writer import ChunkedMcapWriter
 
         kind = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
-        self.writer = Writer(stream, chunk_size=CHUNK_SIZE, compression=kind, enable_crcs=True, enable_data_crcs=True)
+        self.writer = ChunkedMcapWriter(stream, chunk_size=chunk_size, compression=kind)
         self.writer.start(profile="ros2", library=f"atcrf {atcrf_version()}")
         self._schemas: dict[str, int] = {}
-        self._channels: dict[str, int] = {}
-        self._sequence: dict[str, int] = {}
+        self._topics: dict[str, list[int]] = {}
+        """topic -> [channel id, sequence number of its last message]"""
 
     def channel(self, topic: str, typename: str) -> int:
-        if topic not in self._channels:
+        return self._topic(topic, typename)[0]
+
+    def _topic(self, topic: str, typename: str) -> list[int]:
+        state = self._topics.get(topic)
+        if state is None:
             if typename not in self._schemas:
                 self._schemas[typename] = self.writer.register_schema(
                     name=typename, encoding="ros2msg", data=m.schema_text(typename).encode()
                 )
-            self._channels[topic] = self.writer.register_channel(
-                topic=topic, message_encoding="cdr", schema_id=self._schemas[typename]
-            )
-            self._sequence[topic] = 0
-        return self._channels[topic]
+            channel_id = self.writer.register_channel(topic=topic, message_encoding="cdr", schema_id=self._schemas[typename])
+            state = self._topics[topic] = [channel_id, 0]
+        return state
 
     def write(self, topic: str, typename: str, stamp_ns: int, message) -> None:
         self.write_raw(topic, typename, stamp_ns, m.serialize(message, typename))
 
     def write_raw(self, topic: str, typename: str, stamp_ns: int, data: bytes) -> None:
-        cid = self.channel(topic, typename)
-        self._sequence[topic] += 1
-        self.writer.add_message(cid, log_time=int(stamp_ns), data=data, publish_time=int(stamp_ns), sequence=self._sequence[topic])
+        state = self._topic(topic, typename)
+        state[1] += 1
+        stamp = int(stamp_ns)
+        self.writer.add_message(state[0], stamp, data, stamp, state[1])
+
+    def write_raw_frames(self, topics: Sequence[tuple[str, str]], stamps_ns: Sequence[int], columns: Sequence[Sequence[bytes]]) -> None:
+        """Per frame i, one message on each (distinct topic, typename) of `topics` in turn, stamped
+        stamps_ns[i], data columns[topic's position][i]: what write_raw would write message by
+        message, at a fraction of its per-message cost."""
+        if len(stamps_ns) == 0:
+            return
+        for (topic, typename), column in zip(topics, columns):  # registers each topic before its first message
+            self.write_raw(topic, typename, stamps_ns[0], column[0])
+        states = [self._topic(topic, typename) for topic, typename in topics]
+        channels = [(channel_id, sequence, column) for (channel_id, sequence), column in zip(states, columns)]
+        add_message = self.writer.add_message
+        for i in range(1, len(stamps_ns)):
+            stamp = int(stamps_ns[i])
+            for channel_id, sequence, column in channels:
+                add_message(channel_id, stamp, column[i], stamp, sequence + i)
+        for state in states:
+            state[1] += len(stamps_ns) - 1
 
     def finish(self, metadata: dict[str, str]) -> None:
         self.writer.add_metadata(METADATA_NAME, metadata)
@@ -127,6 +151,8 @@ def write_session_frames(sink: McapSink, session: Session, after_frame: Callable
     adding its own per-frame topics (annotation) keeps every topic in time order.
     """
     n = session.n_frames
+    if n == 0:  # nothing per frame (and the batch encoder's reshapes need rows)
+        return
     common = {**stamp_fields(session.stamps_ns), "frame": session.frames}
     skeletons = serialize_batch(m.SKELETON, n, {
         **common,
@@ -144,12 +170,19 @@ def write_session_frames(sink: McapSink, session: Session, after_frame: Callable
         "extents": session.object_extents.reshape(n, -1),
         "flags": session.object_flags,
     }, {"header.frame_id": m.FRAME_ID, "ids": session.info.object_ids, "types": list(session.info.object_types)}) if session.n_objects else None
-    for i, stamp in enumerate(session.stamps_ns.tolist()):
-        sink.write_raw(m.TOPIC_SKELETON, m.SKELETON, stamp, skeletons[i])
-        if objects is not None:
-            sink.write_raw(m.TOPIC_OBJECTS, m.OBJECTS, stamp, objects[i])
-        if after_frame is not None:
-            after_frame(i)
+    topics = [(m.TOPIC_SKELETON, m.SKELETON)]
+    columns = [skeletons]
+    if objects is not None:
+        topics.append((m.TOPIC_OBJECTS, m.OBJECTS))
+        columns.append(objects)
+    stamps = session.stamps_ns.tolist()
+    if after_frame is None:
+        sink.write_raw_frames(topics, stamps, columns)
+        return
+    for i, stamp in enumerate(stamps):
+        for (topic, typename), column in zip(topics, columns):
+            sink.write_raw(topic, typename, stamp, column[i])
+        after_frame(i)
 
 
 def session_metadata(session: Session) -> dict[str, str]:

@@ -18,6 +18,11 @@ class RecordingSink:
     def write_raw(self, topic: str, typename: str, stamp_ns: int, data: bytes) -> None:
         self.records.append((topic, typename, stamp_ns, data))
 
+    def write_raw_frames(self, topics, stamps_ns, columns) -> None:
+        for i, stamp in enumerate(stamps_ns):
+            for (topic, typename), column in zip(topics, columns):
+                self.write_raw(topic, typename, stamp, column[i])
+
 
 def rosbags_bytes(session: Session) -> list[tuple[str, str, int, bytes]]:
     """The per-frame messages built as Python objects and serialized by rosbags, one by one."""
