@@ -2,7 +2,8 @@
 
 Prints frames per second of the conversion without and with depth images, and the two floors of
 DESIGN.md: without depth, writing the same already-serialized messages with the mcap Writer alone
-(goal: convert within 2x); with depth, decoding the same Depth_<f>.png files alone (goal: 1.5x).
+(goal: convert within 2x; also shown against ChunkedMcapWriter alone, the lean writer convert
+uses, which writes the same bytes); with depth, decoding the same Depth_<f>.png files alone (goal: 1.5x).
 The rosbag rows (`atcrf convert rosbag` on a simulated robot log, ROS1 and ROS 2): messages per
 second read, against rosbags iterating and decoding the same messages alone, and frames per
 second of the session MCAP written.
@@ -10,8 +11,9 @@ second of the session MCAP written.
 Every timed run of convert and of the writer alone writes into a new, empty folder, as a
 conversion does: on ext4, convert's atomic rename over an existing file flushes the new one
 (measured: a median 3 ms per file, up to 120 ms, against 0.04 ms into a new folder), far more
-than the writer paid for truncating its files in place (0.3-1 ms). The writer-alone files are
-checked to equal convert's byte for byte: the same messages written with the same settings.
+than the writer paid for truncating its files in place (0.3-1 ms). The files of both writers
+alone are checked to equal convert's byte for byte: the same messages written with the same
+settings.
 
     .venv/bin/python bench/convert.py [--activities making_cereal,...] [--videos-per-activity N] [--corpus DIR]
 """
@@ -23,14 +25,25 @@ import itertools
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from mcap.writer import CompressionType, Writer  # noqa: E402
+
 from schemas import messages as m  # noqa: E402
 from stages.ingest.cad120 import convert_video, depth_images, find_videos, read_video  # noqa: E402
 from stages.ingest.depth_lift import read_depth_png  # noqa: E402
-from stages.session_mcap import McapSink, session_metadata, write_session_frames, write_session_header  # noqa: E402
+from stages.mcap_chunk_writer import ChunkedMcapWriter  # noqa: E402
+from stages.session_mcap import (  # noqa: E402
+    CHUNK_SIZE,
+    METADATA_NAME,
+    atcrf_version,
+    session_metadata,
+    write_session_frames,
+    write_session_header,
+)
 
 
 CHEAP_ROWS_REPEATS = 10
@@ -50,15 +63,20 @@ class RecordingSink:
     def write_raw(self, topic: str, typename: str, stamp_ns: int, data: bytes) -> None:
         self.records.append((topic, typename, stamp_ns, data))
 
+    def write_raw_frames(self, topics, stamps_ns, columns) -> None:
+        for i, stamp in enumerate(stamps_ns):
+            for (topic, typename), column in zip(topics, columns):
+                self.write_raw(topic, typename, stamp, column[i])
 
-def serialized_session(ref) -> tuple[list[tuple[str, str, int, bytes]], dict[str, str]]:
-    """Every message of the session MCAP that convert writes for `ref`, serialized, and its
-    metadata record."""
+
+def serialized_session(ref) -> list[tuple[str, tuple]]:
+    """The writer calls of the session MCAP that convert writes for `ref`: its messages
+    serialized, its metadata record."""
     session, _ = read_video(ref)
     sink = RecordingSink()
     write_session_header(sink, session)
     write_session_frames(sink, session)
-    return sink.records, session_metadata(session)
+    return writer_calls(sink.records, session_metadata(session))
 
 
 def best_times(repeats: int, tasks: dict) -> dict[str, float]:
@@ -73,20 +91,48 @@ def best_times(repeats: int, tasks: dict) -> dict[str, float]:
     return best
 
 
-def write_alone(sessions: dict[str, tuple[list[tuple[str, str, int, bytes]], dict[str, str]]], out_dir: Path) -> None:
-    """One MCAP per session (named by video id) into a new folder, as convert writes them, from
-    already-serialized messages."""
+def writer_calls(records: list[tuple[str, str, int, bytes]], metadata: dict[str, str]) -> list[tuple[str, tuple]]:
+    """The writer method calls McapSink makes for `records`: each schema and channel registered
+    before its first message, sequence numbers per topic, the metadata record, finish."""
+    calls: list[tuple[str, tuple]] = []
+    schemas: dict[str, int] = {}
+    topics: dict[str, list[int]] = {}
+    for topic, typename, stamp, data in records:
+        if topic not in topics:
+            if typename not in schemas:
+                schemas[typename] = len(schemas) + 1
+                calls.append(("register_schema", (typename, "ros2msg", m.schema_text(typename).encode())))
+            topics[topic] = [len(topics) + 1, 0]
+            calls.append(("register_channel", (topic, "cdr", schemas[typename])))
+        topics[topic][1] += 1
+        calls.append(("add_message", (topics[topic][0], stamp, data, stamp, topics[topic][1])))
+    return [*calls, ("add_metadata", (METADATA_NAME, metadata)), ("finish", ())]
+
+
+def mcap_writer(stream) -> Writer:
+    """mcap's own Writer with the settings of session files (McapSink's)."""
+    return Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, enable_crcs=True, enable_data_crcs=True)
+
+
+def own_writer(stream) -> ChunkedMcapWriter:
+    return ChunkedMcapWriter(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+
+
+def write_alone(sessions: dict[str, list[tuple[str, tuple]]], out_dir: Path, make_writer: Callable) -> None:
+    """One MCAP per session (named by video id) into a new folder, as convert writes them: the
+    writer's calls alone, on already-serialized messages."""
     out_dir.mkdir()
-    for video_id, (records, metadata) in sessions.items():
+    library = f"atcrf {atcrf_version()}"
+    for video_id, calls in sessions.items():
         with open(out_dir / f"{video_id}.mcap", "wb") as stream:
-            sink = McapSink(stream)
-            for topic, typename, stamp, data in records:
-                sink.write_raw(topic, typename, stamp, data)
-            sink.finish(metadata)
+            writer = make_writer(stream)
+            writer.start(profile="ros2", library=library)
+            for name, args in calls:
+                getattr(writer, name)(*args)
 
 
 def check_same_bytes(converted: Path, alone: Path) -> None:
-    """The writer-alone files equal convert's: the floor does the same writing, no more, no less."""
+    """A writer-alone folder's files equal convert's: the floor does the same writing, no more, no less."""
     for path in sorted(converted.glob("*.mcap")):
         if path.read_bytes() != (alone / path.name).read_bytes():
             raise SystemExit(f"{alone / path.name} differs from {path}: the writer-alone floor does not write what convert writes")
@@ -151,20 +197,25 @@ def main() -> None:
 
         frames = convert_all(without_depth, tmp / "out-no-depth")
         sessions = {ref.video_id: serialized_session(ref) for ref in without_depth}
-        write_alone(sessions, tmp / "writer-alone")
-        check_same_bytes(tmp / "out-no-depth", tmp / "writer-alone")
+        write_alone(sessions, tmp / "mcap-writer-alone", mcap_writer)
+        write_alone(sessions, tmp / "own-writer-alone", own_writer)
+        check_same_bytes(tmp / "out-no-depth", tmp / "mcap-writer-alone")
+        check_same_bytes(tmp / "out-no-depth", tmp / "own-writer-alone")
         cheap_repeats = CHEAP_ROWS_REPEATS * args.repeats
         best = best_times(cheap_repeats, {
             "convert": lambda: convert_all(without_depth, new_folder("convert")),
             "read": lambda: read_all(without_depth),
-            "writer": lambda: write_alone(sessions, new_folder("writer")),
+            "writer": lambda: write_alone(sessions, new_folder("writer"), mcap_writer),
+            "own writer": lambda: write_alone(sessions, new_folder("own-writer"), own_writer),
         })
-        messages = sum(len(records) for records, _ in sessions.values())
+        messages = sum(name == "add_message" for calls in sessions.values() for name, _ in calls)
         print(f"videos {len(without_depth)}, frames {frames}, messages {messages}; best of {cheap_repeats} runs each, each into a new folder")
         print(f"without depth: convert {frames / best['convert']:,.0f} frames/s ({best['convert']:.3f} s; "
               f"reading and parsing alone {best['read']:.3f} s)")
         print(f"  mcap Writer alone on the same serialized messages: {best['writer']:.3f} s ({frames / best['writer']:,.0f} frames/s)")
-        print(f"  ratio convert / writer alone: {best['convert'] / best['writer']:.2f} (goal <= 2)")
+        print(f"  ratio convert / mcap Writer alone: {best['convert'] / best['writer']:.2f} (goal <= 2)")
+        print(f"  ChunkedMcapWriter alone (convert's writer, the same bytes): {best['own writer']:.3f} s "
+              f"({frames / best['own writer']:,.0f} frames/s); ratio convert / it: {best['convert'] / best['own writer']:.2f}")
 
         depth_frames = sum(len(depth_images(ref)) for ref in with_depth)
         best = best_times(args.repeats, {
