@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import struct
 import zlib
+from collections.abc import Callable
 from typing import IO
 
 from mcap.data_stream import RecordBuilder
@@ -54,7 +55,7 @@ MESSAGE_INDEX_HEADER = struct.Struct("<BQHI")
 """opcode, record length, channel id, byte length of the (log time, offset) pairs."""
 
 
-def compressor(compression: CompressionType):
+def compressor(compression: CompressionType) -> tuple[Callable[[bytes | bytearray], bytes] | None, str]:
     """The function mcap's Writer compresses chunks with, and the name it records."""
     if compression == CompressionType.ZSTD:
         import zstandard
