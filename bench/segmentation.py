@@ -20,7 +20,8 @@ Figures (one core, best of REPEATS):
    ratio of every graph-based candidate of the default grid and of the uniform ones.
 4. The per-session pass of the segment step (stages.segmentation.candidates) with boundaries
    every 5 frames, boundary evidence (weight 1) and a segment cost for ~25 DP segments: DP top-2,
-   10 merge/split moves around each, the heuristic candidates, each candidate labelled by the full model (features, bins,
+   a Metropolis chain of merge/split moves from each (10 states, at the default temperature), the
+   heuristic candidates, each distinct candidate labelled by the full model (features, bins,
    exact inference with random weights), the per-frame votes.
 """
 
@@ -49,7 +50,7 @@ from stages.features.frame import frame_quantities  # noqa: E402
 from stages.features.segment import features_for_segments  # noqa: E402
 from stages.features.stride import DEFAULT_STRIDE  # noqa: E402
 from stages.segmentation.boundary import fit_boundary_model_on  # noqa: E402
-from stages.segmentation.candidates import Candidate, SegmentationParams, candidate_segmentations, combine, label_candidate, session_scorer  # noqa: E402
+from stages.segmentation.candidates import Candidate, LabelCache, SegmentationParams, candidate_segmentations, combine, label_candidate, session_scorer  # noqa: E402
 from stages.segmentation.dp import DEFAULT_MAX_SEGMENT_FRAMES, table_scorer, top_k_segmentations  # noqa: E402
 from stages.segmentation.heuristic import heuristic_segmentations  # noqa: E402
 from stages.segmentation.scorer import DEFAULT_BOUNDARY_STRIDE, LengthPrior, fit_segment_cost  # noqa: E402
@@ -175,17 +176,18 @@ def pass_of_one_session(frames, truth, model: DetectionModel) -> None:
     started = time.perf_counter()
     scorer = timed("additive node scores and boundary log-odds", lambda: session_scorer(frames, model, params))
     named = timed("DP top-2, moves, heuristics", lambda: candidate_segmentations(frames, scorer, params))
-    labelled = [
-        timed("full-model labeling", lambda s=segments: Candidate(name, group, tuple(s), *label_candidate(frames, s, model, params.feature_stride)))
-        for name, group, segments in named
-    ]
+    labels: LabelCache = {}  # as labelled_candidates does: each distinct segmentation once
+    for _, _, segments in named:
+        if tuple(segments) not in labels:
+            labels[tuple(segments)] = timed("full-model labeling", lambda s=segments: label_candidate(frames, s, model, params.feature_stride))
+    labelled = [Candidate(name, group, tuple(segments), *labels[tuple(segments)]) for name, group, segments in named]
     results = timed("votes", lambda: combine(labelled, frames))
     total = time.perf_counter() - started
     groups = [c.group for c in labelled]
     print(
         f"  per-session pass (DP boundaries every {params.boundary_stride} frames, segment cost {cost:.2f} for ~{TARGET_SEGMENTS} segments): "
-        f"{len(labelled)} candidates ({groups.count('dp')} DP + {groups.count('moves')} moves + {groups.count('heuristic')} heuristic), "
-        f"{sum(len(c.segments) for c in labelled)} segments labelled, total {total:.2f} s; "
+        f"{len(labelled)} candidates ({groups.count('dp')} DP + {groups.count('moves')} moves + {groups.count('heuristic')} heuristic; "
+        f"{len(labels)} distinct), {sum(len(k) for k in labels)} segments labelled, total {total:.2f} s; "
         f"segments per result: {', '.join(f'{k} {len(r.segments)}' for k, r in results.items())}"
     )
     for name, seconds in timings.items():

@@ -7,6 +7,7 @@ import pytest
 
 from stages.segmentation.dp import (
     FunctionScorer,
+    best_labelling_score,
     default_max_length,
     segmentation_score,
     table_scorer,
@@ -76,6 +77,17 @@ def test_top_k_equals_exhaustive_search(n, max_length, n_labels, integer, distin
                 for r in results:
                     parts = tuple(e - s + 1 for s, e in r.segments)
                     assert r.score == pytest.approx(every[parts].max())
+
+
+def test_best_labelling_score_is_the_best_over_every_labelling():
+    rng = np.random.default_rng(8)
+    n, max_length = 9, 4
+    table, transition, start = random_problem(rng, n, max_length, 3)
+    scorer = table_scorer(table, transition, start)
+    for parts, scores in exhaustive_scores(table, transition, start, n, max_length).items():
+        starts = np.cumsum((1,) + parts[:-1])
+        assert best_labelling_score(starts, n, scorer, max_length) == pytest.approx(scores.max())
+    assert best_labelling_score(np.array([1, 7]), n, scorer, 5) == -np.inf  # a segment of 6 > 5 positions
 
 
 def test_segments_longer_than_max_length_are_never_used():

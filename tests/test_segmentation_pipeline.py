@@ -109,6 +109,14 @@ def test_candidates_and_votes_are_valid_segmentations(frames, model) -> None:
     np.testing.assert_array_equal(results["dp"].labels, candidates[0].labels)
 
 
+def test_each_distinct_segmentation_is_labelled_once(frames, model) -> None:
+    cache: dict = {}
+    candidates = labelled_candidates(frames, model, SegmentationParams(n_moves=6, temperature=0.05), cache)
+    assert len(cache) == len({c.segments for c in candidates}) < len(candidates)  # a cold chain repeats its states
+    for c in candidates:
+        assert c.labels is cache[c.segments][0]
+
+
 def test_segmentation_is_deterministic(frames, model) -> None:
     params = SegmentationParams(n_moves=3, seed=7)
     first, second = segment_session(frames, model, params), segment_session(frames, model, params)
@@ -165,13 +173,15 @@ def test_a_dp_best_outweighing_the_others_makes_the_moves_vote_its_labels(frames
 def test_vote_weights_are_the_best_on_the_training_sessions(frames, model) -> None:
     truth = synthetic_session(n_frames=N_FRAMES, object_positions=OBJECTS, segments=TRUE_SEGMENTS, seed=4).ground_truth
     params = SegmentationParams(n_moves=3)
-    grid = (1.0, 4.0, 16.0)
-    chosen = choose_vote_weights([(frames, truth)], model, params, dp_best_votes=grid, heuristic_votes=grid).votes
-    candidates = labelled_candidates(frames, model, params)
+    grid, temperatures = (1.0, 4.0, 16.0), (0.05, 3.0)
+    fitted = choose_vote_weights([(frames, truth)], model, params, dp_best_votes=grid, heuristic_votes=grid, temperatures=temperatures)
+    chosen = fitted.votes
+    candidates = {t: labelled_candidates(frames, model, replace(params, temperature=t)) for t in temperatures}
 
-    def f1(votes: VoteWeights, result: str) -> float:
-        return sub_activity_f1([combine(candidates, frames, votes)[result]], [truth])
+    def f1(votes: VoteWeights, result: str, temperature: float = fitted.temperature) -> float:
+        return sub_activity_f1([combine(candidates[temperature], frames, votes)[result]], [truth])
 
-    assert chosen.dp_best in grid and chosen.heuristic in grid
-    assert all(f1(VoteWeights(dp_best=chosen.dp_best), "dp_moves") >= f1(VoteWeights(dp_best=v), "dp_moves") for v in grid)
+    assert fitted.temperature in temperatures and chosen.dp_best in grid and chosen.heuristic in grid
+    best_moves = f1(VoteWeights(dp_best=chosen.dp_best), "dp_moves")
+    assert all(best_moves >= f1(VoteWeights(dp_best=v), "dp_moves", t) for v in grid for t in temperatures)
     assert all(f1(chosen, "combined") >= f1(VoteWeights(chosen.dp_best, v), "combined") for v in grid)

@@ -9,7 +9,8 @@ that the predictions view keeps the ground-truth segmentation's nodes only. The 
 boundary evidence and length prior are learnt on the fold's training sessions: the boundary
 model on up to `boundary_sessions` of them, its weight and the prior chosen on `prior_sessions`
 others (evenly spaced in session-id order; stages.segmentation.candidates.choose_scorer_terms),
-and on those same sessions the vote's weights (choose_vote_weights); prior_sessions 0: none.
+and on those same sessions the moves' temperature and the vote's weights (choose_vote_weights);
+prior_sessions 0: none.
 Candidate segments are described with the frame stride of the training features (read from
 their tables), as the model expects.
 """
@@ -50,10 +51,11 @@ def labelled_sessions(paths: list, rate_hz: float) -> list:
 
 
 def fitted_segmentation_params(model, train_paths: list, p: dict, params):
-    """`params` with the DP's boundary evidence and length prior, then the vote's weights, learnt
-    on the fold's training sessions (stages.segmentation.candidates.choose_scorer_terms and
-    choose_vote_weights): both are chosen on `prior_sessions` of them, the boundary model fitted
-    on up to `boundary_sessions` of the others (both evenly spaced in session-id order).
+    """`params` with the DP's boundary evidence and length prior, then the moves' temperature and
+    the vote's weights, learnt on the fold's training sessions
+    (stages.segmentation.candidates.choose_scorer_terms and choose_vote_weights): all are chosen
+    on `prior_sessions` of them, the boundary model fitted on up to `boundary_sessions` of the
+    others (both evenly spaced in session-id order).
     Unchanged when prior_sessions is 0."""
     from stages.segmentation.candidates import choose_scorer_terms, choose_vote_weights
 
@@ -93,7 +95,7 @@ def scorer_facts(params) -> dict[str, float]:
     if params.prior is None:
         return {}
     return {
-        "boundary_weight": params.boundary_weight, "dp_best_votes": params.votes.dp_best, "heuristic_votes": params.votes.heuristic,
+        "boundary_weight": params.boundary_weight, "temperature": params.temperature, "dp_best_votes": params.votes.dp_best, "heuristic_votes": params.votes.heuristic,
         **{f"prior_{name}": round(value, 6) for name, value in vars(params.prior).items()},
     }
 
@@ -140,7 +142,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="segment",
-    version=9,
+    version=10,
     expand="fold",
     func=run,
     params={"boundary_stride": 5, "top_k": 2, "n_moves": 10, "seed": 0, "prior_sessions": 10, "boundary_sessions": 80, "rate_hz": NOMINAL_RATE_HZ},

@@ -83,7 +83,7 @@ from stages.features.stride import DEFAULT_STRIDE
 from stages.segmentation.boundary import BoundaryModel, fit_boundary_model_on
 from stages.segmentation.dp import DEFAULT_TOP_K, top_k_segmentations
 from stages.segmentation.heuristic import heuristic_segmentations
-from stages.segmentation.moves import random_moves
+from stages.segmentation.moves import DEFAULT_TEMPERATURE, sampled_moves
 from stages.segmentation.scorer import DEFAULT_BOUNDARY_STRIDE, AdditiveScorer, LengthPrior, additive_scorer, fit_segment_cost, log_normal_lengths
 from stages.segmentation.segments import Segment, expand_sampled_segments
 from stages.segmentation.vote import labeling_arrays, labels_from_segments, vote_labelings
@@ -98,6 +98,8 @@ BOUNDARY_WEIGHTS = (0.0, 0.5, 1.0, 2.0)
 # DP answer and move (1 each), and of each heuristic candidate; the plain majority vote first.
 DP_BEST_VOTES = (1.0, 2.0, 4.0, 8.0)
 HEURISTIC_VOTES = (1.0, 0.5, 0.25, 2.0)
+# Temperatures of the moves' chains tried on the training fold (stages.segmentation.moves).
+TEMPERATURES = (0.1, 0.25, 0.5, 1.0)
 PRIOR_GRID = ((0.0, 0.5), (0.0, 1.0), (0.5, 0.0), (1.0, 0.0), (2.0, 0.0), (4.0, 0.0), (0.5, 0.25), (1.0, 0.25), (2.0, 0.25))
 
 
@@ -115,6 +117,7 @@ class SegmentationParams:
     boundary_stride: int = DEFAULT_BOUNDARY_STRIDE
     top_k: int = DEFAULT_TOP_K
     n_moves: int = DEFAULT_N_MOVES
+    temperature: float = DEFAULT_TEMPERATURE  # of the moves' chains (chosen on the training fold)
     prior: LengthPrior | None = None  # the DP's length prior (learnt on the training fold)
     boundary: BoundaryModel | None = None  # boundary evidence for the DP (learnt on the training fold)
     boundary_weight: float = 0.0  # its weight in the DP's score (chosen on the training fold)
@@ -170,21 +173,32 @@ def candidate_segmentations(frames: FrameQuantities, scorer: AdditiveScorer, par
     """(name, group, segments) of every candidate, DP answers first (the best one leading)."""
     n = frames.n_frames
     top = top_k_segmentations(scorer.n_positions, scorer, max_length=scorer.max_length, top_k=params.top_k)
-    dp = [expand_sampled_segments(r.segments, scorer.sampled_frames, n) for r in top]
-    out = [(f"dp_{i + 1}", "dp", s) for i, s in enumerate(dp)]
-    for i, segments in enumerate(dp):
-        moved = random_moves(segments, n, params.n_moves, seed=params.seed * 1000 + i, min_length=params.boundary_stride)
-        out += [(f"dp_{i + 1}_move_{j + 1}", "moves", m) for j, m in enumerate(moved)]
+
+    def expand(positions) -> list[Segment]:
+        return expand_sampled_segments(positions, scorer.sampled_frames, n)
+
+    out = [(f"dp_{i + 1}", "dp", expand(r.segments)) for i, r in enumerate(top)]
+    for i, r in enumerate(top):
+        moved = sampled_moves(r.segments, scorer, scorer.n_positions, scorer.max_length, params.n_moves, params.temperature, seed=params.seed * 1000 + i)
+        out += [(f"dp_{i + 1}_move_{j + 1}", "moves", expand(m)) for j, m in enumerate(moved)]
     out += [(name, "heuristic", s) for name, s in heuristic_segmentations(frames.joints_rel_head).items()]
     return out
 
 
-def labelled_candidates(frames: FrameQuantities, model: DetectionModel, params: SegmentationParams) -> list[Candidate]:
+LabelCache = dict[tuple[Segment, ...], tuple[np.ndarray, float]]
+
+
+def labelled_candidates(frames: FrameQuantities, model: DetectionModel, params: SegmentationParams, labelled: LabelCache | None = None) -> list[Candidate]:
+    """Every candidate with its full-model labels. A segmentation is labelled once (the moves'
+    chains repeat states); `labelled` keeps the labels of one session across calls."""
     scorer = session_scorer(frames, model, params)
+    labelled = {} if labelled is None else labelled
     out = []
     for name, group, segments in candidate_segmentations(frames, scorer, params):
-        labels, energy = label_candidate(frames, segments, model, params.feature_stride)
-        out.append(Candidate(name, group, tuple(segments), labels, energy))
+        key = tuple(segments)
+        if key not in labelled:
+            labelled[key] = label_candidate(frames, segments, model, params.feature_stride)
+        out.append(Candidate(name, group, key, *labelled[key]))
     return out
 
 
@@ -274,28 +288,38 @@ def choose_vote_weights(
     params: SegmentationParams,
     dp_best_votes: Sequence[float] = DP_BEST_VOTES,
     heuristic_votes: Sequence[float] = HEURISTIC_VOTES,
+    temperatures: Sequence[float] = TEMPERATURES,
 ) -> SegmentationParams:
-    """`params` with the vote's weights chosen on training sessions (frames and ground truth):
-    the DP best's votes of `dp_best_votes` that give the best frame-level sub-activity macro F1 of
-    'dp_moves' over them, then the heuristic candidates' votes of `heuristic_votes` that give the
-    best F1 of 'combined' (ties: the earlier, the plain vote first). Why weights: the vote over
-    the DP's top-2 and the moves around each mixes the second-best answer in at every frame where
-    the two disagree; how much the best should outweigh it, and how much the heuristics add, is
-    an empirical matter, settled on the fold's training sessions."""
-    labelled = [(labelled_candidates(frames, model, params), frames) for frames, _ in train]
+    """`params` with the moves' temperature and the vote's weights chosen on training sessions
+    (frames and ground truth): the pair of a temperature of `temperatures` and the DP best's votes
+    of `dp_best_votes` that gives the best frame-level sub-activity macro F1 of 'dp_moves' over
+    them, then the heuristic candidates' votes of `heuristic_votes` that give the best F1 of
+    'combined' (ties: the earlier, the plain vote first). Why: how far the chains should wander
+    from the DP's answers, how much the best should outweigh the second-best answer (mixed in at
+    every frame where the two disagree) and how much the heuristics add are empirical matters,
+    settled on the fold's training sessions. Each segmentation is labelled once per session
+    across the temperatures."""
     truths = [truth for _, truth in train]
+    caches: list[LabelCache] = [{} for _ in train]
 
-    def best_of(options: Sequence[float], make: Callable[[float], VoteWeights], result: str) -> VoteWeights:
+    def best_of(labelled, options: Sequence[float], make: Callable[[float], VoteWeights], result: str) -> tuple[VoteWeights, float]:
         chosen, chosen_f1 = make(options[0]), -1.0
         for value in options:
             votes = make(value)
             f1 = sub_activity_f1([combine(candidates, frames, votes)[result] for candidates, frames in labelled], truths)
             if f1 > chosen_f1:
                 chosen, chosen_f1 = votes, f1
-        return chosen
+        return chosen, chosen_f1
 
-    dp_best = best_of(dp_best_votes, lambda value: VoteWeights(dp_best=value), "dp_moves").dp_best
-    return replace(params, votes=best_of(heuristic_votes, lambda value: VoteWeights(dp_best, value), "combined"))
+    best, best_f1, best_labelled = params, -1.0, []
+    for temperature in temperatures:
+        tried = replace(params, temperature=temperature)
+        labelled = [(labelled_candidates(frames, model, tried, cache), frames) for (frames, _), cache in zip(train, caches)]
+        votes, f1 = best_of(labelled, dp_best_votes, lambda value: VoteWeights(dp_best=value), "dp_moves")
+        if f1 > best_f1:
+            best, best_f1, best_labelled = replace(tried, votes=votes), f1, labelled
+    votes, _ = best_of(best_labelled, heuristic_votes, lambda value: VoteWeights(best.votes.dp_best, value), "combined")
+    return replace(best, votes=votes)
 
 
 def segment_session(frames: FrameQuantities, model: DetectionModel, params: SegmentationParams) -> dict[str, SegmentedSession]:

@@ -146,6 +146,21 @@ def segmentation_score(segments: Sequence[Segment], labels: Sequence[int], score
     return float(score)
 
 
+def best_labelling_score(starts: np.ndarray, n_positions: int, scorer: SegmentScorer, max_length: int) -> float:
+    """The score of a segmentation (1-based start positions, the first 1) with its best
+    labelling: the DP's objective with the boundaries fixed (a Viterbi pass over its segments).
+    -inf when a segment is longer than max_length, which the DP does not allow either."""
+    transition, start = _fixed_scores(scorer)
+    ends = np.append(starts[1:] - 1, n_positions)
+    lengths = ends - starts + 1
+    if lengths.max() > max_length:
+        return -math.inf
+    best = start + _checked_node_scores(scorer, int(ends[0]) - 1, int(lengths[0]), scorer.n_labels)[-1]
+    for end, length in zip(ends[1:].tolist(), lengths[1:].tolist()):
+        best = (best[:, None] + transition).max(axis=0) + _checked_node_scores(scorer, end - 1, length, scorer.n_labels)[-1]
+    return float(best.max())
+
+
 def _first_distinct(ids: np.ndarray) -> np.ndarray:
     """Per row of `ids` (already in preference order), True where the id appeared earlier in the row."""
     width = ids.shape[-1]
