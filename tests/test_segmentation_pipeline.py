@@ -21,7 +21,7 @@ from stages.features.frame import frame_quantities
 from stages.features.prefix import AdditiveFeatures
 from stages.features.segment import features_for_segments
 from stages.segmentation.candidates import (
-    SEGMENTATIONS, SegmentationParams, VoteWeights, choose_scorer_terms, choose_vote_weights, combine, labelled_candidates, segment_session,
+    SEGMENTATIONS, SegmentationParams, VoteWeights, choose_scorer_terms, choose_vote_weights, combine, labelled_candidates, segment_session, vote_groups,
     session_scorer, sub_activity_f1,
 )
 from stages.segmentation.dp import segmentation_score, top_k_segmentations
@@ -170,18 +170,29 @@ def test_a_dp_best_outweighing_the_others_makes_the_moves_vote_its_labels(frames
     assert plain["heuristic"].segments == results["heuristic"].segments  # equal weights within a group change nothing
 
 
+def test_the_heuristics_share_the_chosen_fraction_of_the_combined_vote(frames, model) -> None:
+    candidates = labelled_candidates(frames, model, SegmentationParams(n_moves=3))
+    for votes in (VoteWeights(), VoteWeights(dp_best=4.0, heuristic_share=0.25)):
+        groups = vote_groups(candidates, votes)
+        members, weights = groups["combined"]
+        assert members[0] is candidates[0] and weights[0] == votes.dp_best
+        heuristic = sum(w for c, w in zip(members, weights) if c.group == "heuristic")
+        assert heuristic == pytest.approx(votes.heuristic_share * sum(groups["dp_moves"][1]))
+        assert sum(groups["dp_moves"][1]) == votes.dp_best + len(groups["dp_moves"][0]) - 1
+
+
 def test_vote_weights_are_the_best_on_the_training_sessions(frames, model) -> None:
     truth = synthetic_session(n_frames=N_FRAMES, object_positions=OBJECTS, segments=TRUE_SEGMENTS, seed=4).ground_truth
     params = SegmentationParams(n_moves=3)
     grid, temperatures = (1.0, 4.0, 16.0), (0.05, 3.0)
-    fitted = choose_vote_weights([(frames, truth)], model, params, dp_best_votes=grid, heuristic_votes=grid, temperatures=temperatures)
+    fitted = choose_vote_weights([(frames, truth)], model, params, dp_best_votes=grid, heuristic_shares=grid, temperatures=temperatures)
     chosen = fitted.votes
     candidates = {t: labelled_candidates(frames, model, replace(params, temperature=t)) for t in temperatures}
 
     def f1(votes: VoteWeights, result: str, temperature: float = fitted.temperature) -> float:
         return sub_activity_f1([combine(candidates[temperature], frames, votes)[result]], [truth])
 
-    assert fitted.temperature in temperatures and chosen.dp_best in grid and chosen.heuristic in grid
+    assert fitted.temperature in temperatures and chosen.dp_best in grid and chosen.heuristic_share in grid
     best_moves = f1(VoteWeights(dp_best=chosen.dp_best), "dp_moves")
     assert all(best_moves >= f1(VoteWeights(dp_best=v), "dp_moves", t) for v in grid for t in temperatures)
     assert all(f1(chosen, "combined") >= f1(VoteWeights(chosen.dp_best, v), "combined") for v in grid)

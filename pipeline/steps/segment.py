@@ -95,7 +95,7 @@ def scorer_facts(params) -> dict[str, float]:
     if params.prior is None:
         return {}
     return {
-        "boundary_weight": params.boundary_weight, "temperature": params.temperature, "dp_best_votes": params.votes.dp_best, "heuristic_votes": params.votes.heuristic,
+        "boundary_weight": params.boundary_weight, "temperature": params.temperature, "dp_best_votes": params.votes.dp_best, "heuristic_share": params.votes.heuristic_share,
         **{f"prior_{name}": round(value, 6) for name, value in vars(params.prior).items()},
     }
 

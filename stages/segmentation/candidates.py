@@ -1,9 +1,10 @@
 """One session's segmentations without ground truth (paper section 7.1, Table 1 rows 6-9).
 
-Candidates: the DP's top-k (k = 2) segmentations under the DP scorer, `n_moves` random
-merge/split moves around each, and the heuristic segmentations (graph-based and uniform). Every
-candidate is labelled by the full model (features of its segments, exact MAP inference), then
-the four results of Table 1:
+Candidates: the DP's top-k (k = 2) segmentations under the DP scorer, `n_moves` states of a
+Metropolis chain of merge/split moves from each (stages.segmentation.moves: segmentations
+visited in proportion to exp(DP score / temperature)), and the heuristic segmentations
+(graph-based and uniform). Every distinct candidate is labelled by the full model (features of
+its segments, exact MAP inference), then the four results of Table 1:
 
 - 'dp': the DP's best segmentation with its full-model labels;
 - 'dp_moves': per-frame majority vote over the DP answers and their moves;
@@ -38,18 +39,29 @@ boundary shifts (+-5, +-10 frames) accepted by the full-model energy at a fixed 
 
 The vote runs per column (the sub-activity, and each object's affordance), the DP's best first
 so that it breaks ties, with weights (VoteWeights: the DP best's votes against 1 for every other
-DP answer and move, and each heuristic candidate's) chosen on the fold's prior sessions
-(choose_vote_weights). Why: with equal votes the top-2 DP answers and their moves split 11 to 11
-wherever the two answers disagree, so the second-best answer is mixed in; on the e2e fold models
-after the boundary evidence (simulated, 4 folds, subjects 1, 3, 4, 5), sub-activity macro F1 of the
-plain vote was dp 49.1 26.5 44.9 42.2 = 40.7, dp_moves 45.4 26.7 45.6 40.9 = 39.7, combined 46.1
-27.0 46.8 42.9 = 40.7, heuristic 37.7; with the chosen weights (DP best 1, 2, 8, 8 votes across the
-folds, heuristics 2, 0.25, 2, 0.25) dp_moves 49.1 26.7 45.5 42.2 = 40.9 and combined 49.1 27.6
-45.5 43.2 = 41.3 (ground-truth segmentation 94.0 66.3 92.4 89.8 = 85.6): the ordering combined >=
-dp_moves >= dp holds in every fold, by small margins; boundary F1 33.6, 33.8, 25.5, 32.5. It is
-not robust: with the moves' seed 1 dp_moves was 40.6 and combined 40.2 (dp 40.7), and with 40
-moves per DP answer (seed 0) 39.8 and 39.9: random moves are on average worse than the DP answer
-they perturb, so the three rows are equal within noise (fold standard error about 4.8).
+DP answer and move state; the heuristic candidates' share of the DP group's total) chosen with
+the chains' temperature on the fold's prior sessions (choose_vote_weights).
+
+Why chains and not random moves (measured on the e2e fold models, simulated, 4 folds, subjects
+1, 3, 4, 5; sub-activity macro F1 per fold and mean, %). Random merge/split moves around the DP's
+answers, with the weighted vote: dp 49.1 26.5 44.9 42.2 = 40.7, dp_moves 49.1 26.7 45.5 42.2 =
+40.9, combined 49.1 27.6 45.5 43.2 = 41.3 at the moves' seed 0, but dp_moves 40.6 and combined
+40.2 at seed 1 and 39.8 / 39.9 with 40 moves: a random neighbour is on average worse than the DP
+answer and correlated with it, so voting over such neighbours could not beat the DP's best.
+With the chains (this code; /tmp harness running the segment step's choices and
+segment_session on the same fold models and sessions as `atcrf run`):
+
+    moves' seed 0:   dp 40.7  dp_moves 46.3 27.4 45.6 45.4 = 41.2  combined 45.9 29.4 45.7 46.6 = 41.9
+    moves' seed 1:   dp 40.7  dp_moves 48.1 27.3 46.1 49.5 = 42.8  combined 48.9 28.3 46.8 50.4 = 43.6
+    moves' seed 2:   dp 40.7  dp_moves 47.1 27.9 46.4 46.3 = 41.9  combined 47.2 28.2 47.2 51.5 = 43.5
+    40 states, seed 0: dp 40.7  dp_moves 50.0 28.5 46.0 41.9 = 41.6  combined 49.9 28.7 46.6 40.4 = 41.4
+    heuristic 42.4 26.9 38.1 43.5 = 37.7; ground-truth segmentation 94.0 66.3 92.4 89.8 = 85.6
+
+So combined >= dp_moves >= dp on the mean at every seed of the default 10 states (margins 0.5-2.1
+and 0.7-1.6 points), which random moves did not give; but not in every fold (subject 1's
+dp_moves is 1.0-2.8 below its dp at every seed), and with 40 states combined fell 0.2 below
+dp_moves: the heuristics (37.7) add little. Chosen across folds and seeds: temperatures 0.1-1.0,
+the DP best's votes 1-8, heuristic shares 0.1-0.5. Affordance macro F1 moved by under 1 point.
 
 Vote, not "the candidate of best full-model energy": energies of
 segmentations with different numbers of segments are sums over different numbers of terms, so
@@ -57,8 +69,8 @@ among all candidates the best energy mostly picks the one with the most segments
 simulated fold: sub-activity macro F1 0.37 against 0.55 for the vote, segments ratio 3.0). Within
 the DP's neighbourhood (a move changes the count by one) energies compare, but over four
 simulated folds (4 subjects x 3 activities, 12 test sessions) the best-energy
-pick gave sub-activity macro F1 0.42 against 0.42 for the vote, and the vote with 10 moves per
-DP answer was the one variant whose combined row did not fall below it (5 moves: 0.424 / 0.424).
+pick gave sub-activity macro F1 0.42 against 0.42 for the vote, and the vote with 10 random moves
+per DP answer was the one variant whose combined row did not fall below it (5 moves: 0.424 / 0.424).
 Frames here are positions 1..n over the session's frames (FrameQuantities.frame_numbers maps
 them to source frame numbers, which the results use).
 """
@@ -95,9 +107,9 @@ DEFAULT_N_MOVES = 10  # per DP answer
 # Boundary-evidence weights tried on the training fold (1: its log-likelihood scale, 0: none).
 BOUNDARY_WEIGHTS = (0.0, 0.5, 1.0, 2.0)
 # Votes tried on the training fold (choose_vote_weights): of the DP's best, relative to each other
-# DP answer and move (1 each), and of each heuristic candidate; the plain majority vote first.
+# DP answer and move (1 each; the plain vote first), and the heuristic candidates' share.
 DP_BEST_VOTES = (1.0, 2.0, 4.0, 8.0)
-HEURISTIC_VOTES = (1.0, 0.5, 0.25, 2.0)
+HEURISTIC_SHARES = (0.5, 0.25, 1.0, 0.1)
 # Temperatures of the moves' chains tried on the training fold (stages.segmentation.moves).
 TEMPERATURES = (0.1, 0.25, 0.5, 1.0)
 PRIOR_GRID = ((0.0, 0.5), (0.0, 1.0), (0.5, 0.0), (1.0, 0.0), (2.0, 0.0), (4.0, 0.0), (0.5, 0.25), (1.0, 0.25), (2.0, 0.25))
@@ -105,11 +117,13 @@ PRIOR_GRID = ((0.0, 0.5), (0.0, 1.0), (0.5, 0.0), (1.0, 0.0), (2.0, 0.0), (4.0, 
 
 @dataclass(frozen=True)
 class VoteWeights:
-    """Votes in the per-frame vote (stages.segmentation.vote) of the DP's best candidate and of
-    each heuristic one; every other DP answer and move has 1."""
+    """Votes in the per-frame vote (stages.segmentation.vote): the DP's best candidate has
+    `dp_best`, every other DP answer and move 1; in 'combined' the heuristic candidates share
+    `heuristic_share` times the DP answers' and moves' total equally (a share, so that what
+    the heuristics weigh does not change with the number of moves)."""
 
     dp_best: float = 1.0
-    heuristic: float = 1.0
+    heuristic_share: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -202,20 +216,27 @@ def labelled_candidates(frames: FrameQuantities, model: DetectionModel, params: 
     return out
 
 
+def vote_groups(candidates: list[Candidate], votes: VoteWeights) -> dict[str, tuple[list[Candidate], list[float]]]:
+    """The members of each voted result ('dp_moves', 'heuristic', 'combined') and their votes
+    (VoteWeights), the DP's best (candidates[0]) first."""
+    dp_group = [c for c in candidates if c.group in ("dp", "moves")]
+    heuristics = [c for c in candidates if c.group == "heuristic"]
+    best = candidates[0]
+    dp_votes = [votes.dp_best if c is best else 1.0 for c in dp_group]
+    share = votes.heuristic_share * sum(dp_votes) / max(len(heuristics), 1)
+    return {
+        "dp_moves": (dp_group, dp_votes),
+        "heuristic": (heuristics, [1.0] * len(heuristics)),
+        "combined": (list(candidates), [votes.dp_best if c is best else share if c.group == "heuristic" else 1.0 for c in candidates]),
+    }
+
+
 def combine(candidates: list[Candidate], frames: FrameQuantities, votes: VoteWeights = VoteWeights()) -> dict[str, SegmentedSession]:
     """The four results of Table 1 rows 6-9 from the labelled candidates (DP's best first)."""
-    n = frames.n_frames
-    groups = {
-        "dp_moves": [c for c in candidates if c.group in ("dp", "moves")],
-        "heuristic": [c for c in candidates if c.group == "heuristic"],
-        "combined": list(candidates),
-    }
     best = candidates[0]
-    weight = {"dp": 1.0, "moves": 1.0, "heuristic": votes.heuristic}
     results = {"dp": SegmentedSession(to_frame_numbers(best.segments, frames), best.labels)}
-    for name, members in groups.items():
-        weights = [votes.dp_best if c is best else weight[c.group] for c in members]
-        _, segments, labels = vote_labelings([(c.segments, c.labels) for c in members], n, weights)
+    for name, (members, weights) in vote_groups(candidates, votes).items():
+        _, segments, labels = vote_labelings([(c.segments, c.labels) for c in members], frames.n_frames, weights)
         results[name] = SegmentedSession(to_frame_numbers(segments, frames), labels)
     return results
 
@@ -287,14 +308,14 @@ def choose_vote_weights(
     model: DetectionModel,
     params: SegmentationParams,
     dp_best_votes: Sequence[float] = DP_BEST_VOTES,
-    heuristic_votes: Sequence[float] = HEURISTIC_VOTES,
+    heuristic_shares: Sequence[float] = HEURISTIC_SHARES,
     temperatures: Sequence[float] = TEMPERATURES,
 ) -> SegmentationParams:
     """`params` with the moves' temperature and the vote's weights chosen on training sessions
     (frames and ground truth): the pair of a temperature of `temperatures` and the DP best's votes
     of `dp_best_votes` that gives the best frame-level sub-activity macro F1 of 'dp_moves' over
-    them, then the heuristic candidates' votes of `heuristic_votes` that give the best F1 of
-    'combined' (ties: the earlier, the plain vote first). Why: how far the chains should wander
+    them, then the heuristic candidates' share of `heuristic_shares` that gives the best F1 of
+    'combined' (ties: the earlier). Why: how far the chains should wander
     from the DP's answers, how much the best should outweigh the second-best answer (mixed in at
     every frame where the two disagree) and how much the heuristics add are empirical matters,
     settled on the fold's training sessions. Each segmentation is labelled once per session
@@ -318,7 +339,7 @@ def choose_vote_weights(
         votes, f1 = best_of(labelled, dp_best_votes, lambda value: VoteWeights(dp_best=value), "dp_moves")
         if f1 > best_f1:
             best, best_f1, best_labelled = replace(tried, votes=votes), f1, labelled
-    votes, _ = best_of(best_labelled, heuristic_votes, lambda value: VoteWeights(best.votes.dp_best, value), "combined")
+    votes, _ = best_of(best_labelled, heuristic_shares, lambda value: VoteWeights(best.votes.dp_best, value), "combined")
     return replace(best, votes=votes)
 
 
