@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from stages.segmentation.dp import best_labelling_score, table_scorer, top_k_segmentations
-from stages.segmentation.moves import sampled_moves
+from stages.segmentation.moves import ChainState, sampled_moves
 from stages.segmentation.segments import boundaries_of, segments_from_starts, starts_of, validate_segmentation
 
 
@@ -48,6 +48,19 @@ def test_moves_keep_segmentations_valid_over_many_seeds():
             # one proposal per candidate: at most one boundary removed or added
             assert len(set(boundaries_of(previous)) ^ set(boundaries_of(candidate))) <= 1
             previous = candidate
+
+
+def test_a_moves_score_is_the_best_labelling_score_of_the_new_segmentation():
+    rng = np.random.default_rng(4)
+    n, max_length = 30, 7
+    scorer = table_scorer(random_table(rng, n, max_length), rng.normal(size=(3, 3)), rng.normal(size=3))
+    state = ChainState(starts_of(random_segmentation(rng, n, max_length)), n, scorer, max_length)
+    for _ in range(300):
+        new_starts, first, last, rows, score = state.toggle(int(rng.integers(2, n + 1)))
+        assert score == pytest.approx(best_labelling_score(new_starts, n, scorer, max_length), abs=1e-9)
+        if np.isfinite(score) and rng.random() < 0.5:
+            state.accept(new_starts, first, last, rows)
+            assert state.score == pytest.approx(score, abs=1e-9)
 
 
 def test_the_chain_visits_segmentations_in_proportion_to_their_score():

@@ -142,7 +142,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="segment",
-    version=10,
+    version=11,
     expand="fold",
     func=run,
     params={"boundary_stride": 5, "top_k": 2, "n_moves": 10, "seed": 0, "prior_sessions": 10, "boundary_sessions": 80, "rate_hz": NOMINAL_RATE_HZ},

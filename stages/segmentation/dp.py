@@ -123,7 +123,8 @@ def _checked_node_scores(scorer: SegmentScorer, end: int, length: int, n_labels:
     return node
 
 
-def _fixed_scores(scorer: SegmentScorer) -> tuple[np.ndarray, np.ndarray]:
+def fixed_scores(scorer: SegmentScorer) -> tuple[np.ndarray, np.ndarray]:
+    """The scorer's transition (K, K) and start (K,) scores, checked."""
     n_labels = scorer.n_labels
     transition = np.asarray(scorer.transition_scores(), dtype=np.float64)
     start = np.asarray(scorer.start_scores(), dtype=np.float64)
@@ -136,7 +137,7 @@ def _fixed_scores(scorer: SegmentScorer) -> tuple[np.ndarray, np.ndarray]:
 
 def segmentation_score(segments: Sequence[Segment], labels: Sequence[int], scorer: SegmentScorer) -> float:
     """The additive score of one labelled segmentation (the quantity the DP maximises)."""
-    transition, start = _fixed_scores(scorer)
+    transition, start = fixed_scores(scorer)
     labels = [int(k) for k in labels]
     score = start[labels[0]]
     for (first, last), label in zip(segments, labels):
@@ -146,19 +147,44 @@ def segmentation_score(segments: Sequence[Segment], labels: Sequence[int], score
     return float(score)
 
 
+def node_row(scorer: SegmentScorer, first: int, last: int) -> np.ndarray:
+    """(n_labels,) node scores of the segment of positions first..last (1-based, inclusive)."""
+    return _checked_node_scores(scorer, last - 1, last - first + 1, scorer.n_labels)[-1]
+
+
+def segment_node_rows(starts: np.ndarray, n_positions: int, scorer: SegmentScorer) -> np.ndarray:
+    """(S, n_labels) node scores of the segments that start at `starts` (1-based positions, the
+    first 1) and cover 1..n_positions."""
+    ends = np.append(starts[1:] - 1, n_positions)
+    return np.stack([node_row(scorer, first, last) for first, last in zip(starts.tolist(), ends.tolist())])
+
+
+def forward_messages(nodes: np.ndarray, transition: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """(S, K): [i, k] the best score of segments 0..i labelled, segment i with label k."""
+    forward = np.empty_like(nodes)
+    forward[0] = start + nodes[0]
+    for i in range(1, len(nodes)):
+        forward[i] = (forward[i - 1][:, None] + transition).max(axis=0) + nodes[i]
+    return forward
+
+
+def backward_messages(nodes: np.ndarray, transition: np.ndarray) -> np.ndarray:
+    """(S, K): [i, k] the best score of segments i+1.. labelled, given label k at segment i."""
+    backward = np.zeros_like(nodes)
+    for i in range(len(nodes) - 2, -1, -1):
+        backward[i] = (transition + (nodes[i + 1] + backward[i + 1])[None, :]).max(axis=1)
+    return backward
+
+
 def best_labelling_score(starts: np.ndarray, n_positions: int, scorer: SegmentScorer, max_length: int) -> float:
     """The score of a segmentation (1-based start positions, the first 1) with its best
     labelling: the DP's objective with the boundaries fixed (a Viterbi pass over its segments).
     -inf when a segment is longer than max_length, which the DP does not allow either."""
-    transition, start = _fixed_scores(scorer)
-    ends = np.append(starts[1:] - 1, n_positions)
-    lengths = ends - starts + 1
+    lengths = np.append(starts[1:], n_positions + 1) - starts
     if lengths.max() > max_length:
         return -math.inf
-    best = start + _checked_node_scores(scorer, int(ends[0]) - 1, int(lengths[0]), scorer.n_labels)[-1]
-    for end, length in zip(ends[1:].tolist(), lengths[1:].tolist()):
-        best = (best[:, None] + transition).max(axis=0) + _checked_node_scores(scorer, end - 1, length, scorer.n_labels)[-1]
-    return float(best.max())
+    transition, start = fixed_scores(scorer)
+    return float(forward_messages(segment_node_rows(starts, n_positions, scorer), transition, start)[-1].max())
 
 
 def _first_distinct(ids: np.ndarray) -> np.ndarray:
@@ -195,7 +221,7 @@ def top_k_segmentations(
     if n_positions < 1 or max_length < 1 or top_k < 1:
         raise ValueError(f"need n_positions, max_length, top_k >= 1, got {n_positions}, {max_length}, {top_k}")
     n_labels = scorer.n_labels
-    transition, start = _fixed_scores(scorer)
+    transition, start = fixed_scores(scorer)
     shape = (n_positions + 1, n_labels, top_k)
     # value[i, k, r]: r-th best path over positions 0..i-1 whose last segment has label k;
     # enter[j, k, r]: r-th best path over 0..j-1 followed by a transition into label k.
