@@ -145,7 +145,7 @@ STEP = Step(
     version=11,
     expand="fold",
     func=run,
-    params={"boundary_stride": 5, "top_k": 2, "n_moves": 10, "seed": 0, "prior_sessions": 10, "boundary_sessions": 80, "rate_hz": NOMINAL_RATE_HZ},
+    params={"boundary_stride": 5, "top_k": 2, "n_moves": 10, "seed": 0, "prior_sessions": 20, "boundary_sessions": 70, "rate_hz": NOMINAL_RATE_HZ},
     inputs=(
         Input("model", "fit"), Input("test", "convert", sessions="test"), Input("train", "convert", sessions="train"),
         Input("train_features", "features", sessions="train"),

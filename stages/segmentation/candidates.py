@@ -49,19 +49,29 @@ answers, with the weighted vote: dp 49.1 26.5 44.9 42.2 = 40.7, dp_moves 49.1 26
 40.2 at seed 1 and 39.8 / 39.9 with 40 moves: a random neighbour is on average worse than the DP
 answer and correlated with it, so voting over such neighbours could not beat the DP's best.
 With the chains (this code; /tmp harness running the segment step's choices and
-segment_session on the same fold models and sessions as `atcrf run`):
+segment_session on the same fold models and sessions as `atcrf run`), choices made on 10 prior
+sessions and the boundary model learnt on 80 others:
 
     moves' seed 0:   dp 40.7  dp_moves 46.3 27.4 45.6 45.4 = 41.2  combined 45.9 29.4 45.7 46.6 = 41.9
     moves' seed 1:   dp 40.7  dp_moves 48.1 27.3 46.1 49.5 = 42.8  combined 48.9 28.3 46.8 50.4 = 43.6
     moves' seed 2:   dp 40.7  dp_moves 47.1 27.9 46.4 46.3 = 41.9  combined 47.2 28.2 47.2 51.5 = 43.5
     40 states, seed 0: dp 40.7  dp_moves 50.0 28.5 46.0 41.9 = 41.6  combined 49.9 28.7 46.6 40.4 = 41.4
+
+and on 20 prior sessions with the boundary model on 70 others (the segment step's defaults):
+
+    moves' seed 0:   dp 48.5 23.7 42.1 47.4 = 40.4  dp_moves 49.8 28.8 47.5 48.9 = 43.7  combined 50.1 29.1 48.0 49.6 = 44.2
+    moves' seed 1:   dp 40.4  dp_moves 48.2 26.3 46.3 52.5 = 43.3  combined 48.8 26.9 46.0 52.9 = 43.6
+    moves' seed 2:   dp 40.4  dp_moves 49.1 26.4 47.0 49.2 = 42.9  combined 49.2 28.7 45.8 51.4 = 43.8
     heuristic 42.4 26.9 38.1 43.5 = 37.7; ground-truth segmentation 94.0 66.3 92.4 89.8 = 85.6
 
-So combined >= dp_moves >= dp on the mean at every seed of the default 10 states (margins 0.5-2.1
-and 0.7-1.6 points), which random moves did not give; but not in every fold (subject 1's
-dp_moves is 1.0-2.8 below its dp at every seed), and with 40 states combined fell 0.2 below
-dp_moves: the heuristics (37.7) add little. Chosen across folds and seeds: temperatures 0.1-1.0,
-the DP best's votes 1-8, heuristic shares 0.1-0.5. Affordance macro F1 moved by under 1 point.
+So combined >= dp_moves >= dp on the mean at every seed, which random moves did not give; with 20
+prior sessions dp_moves gains 2.5-3.3 points over dp (0.5-2.1 with 10), combined 0.3-0.9 more.
+Not in every fold (with 10 prior sessions subject 1's dp_moves was 1.0-2.8 below its dp; with 20,
+subject 1 at seed 1 by 0.3 and subject 4's combined at seeds 1 and 2), and with 40 states combined
+fell 0.2 below dp_moves: the heuristics (37.7) add little. The choices are fragile: learning the
+boundary model on 70 sessions but choosing on 10 flipped subject 1's length prior to a constant
+cost and its dp to 32.6 (mean dp 35.3). Chosen across folds and seeds: temperatures 0.1-1.0, the
+DP best's votes 1-8, heuristic shares 0.1-1. Affordance macro F1 moved by at most 2.6 points.
 
 Vote, not "the candidate of best full-model energy": energies of
 segmentations with different numbers of segments are sums over different numbers of terms, so
