@@ -62,13 +62,15 @@ and on 20 prior sessions with the boundary model on 70 others (the segment step'
     moves' seed 0:   dp 48.5 23.7 42.1 47.4 = 40.4  dp_moves 49.8 28.8 47.5 48.9 = 43.7  combined 50.1 29.1 48.0 49.6 = 44.2
     moves' seed 1:   dp 40.4  dp_moves 48.2 26.3 46.3 52.5 = 43.3  combined 48.8 26.9 46.0 52.9 = 43.6
     moves' seed 2:   dp 40.4  dp_moves 49.1 26.4 47.0 49.2 = 42.9  combined 49.2 28.7 45.8 51.4 = 43.8
+    40 states, seed 0: dp 40.4  dp_moves 52.0 29.4 47.9 48.0 = 44.3  combined 51.8 29.7 47.3 48.4 = 44.3
     heuristic 42.4 26.9 38.1 43.5 = 37.7; ground-truth segmentation 94.0 66.3 92.4 89.8 = 85.6
 
 So combined >= dp_moves >= dp on the mean at every seed, which random moves did not give; with 20
 prior sessions dp_moves gains 2.5-3.3 points over dp (0.5-2.1 with 10), combined 0.3-0.9 more.
 Not in every fold (with 10 prior sessions subject 1's dp_moves was 1.0-2.8 below its dp; with 20,
 subject 1 at seed 1 by 0.3 and subject 4's combined at seeds 1 and 2), and with 40 states combined
-fell 0.2 below dp_moves: the heuristics (37.7) add little. The choices are fragile: learning the
+fell 0.2 below dp_moves (with 20 prior sessions: equal at the first decimal): the heuristics
+(37.7) add little. The choices are fragile: learning the
 boundary model on 70 sessions but choosing on 10 flipped subject 1's length prior to a constant
 cost and its dp to 32.6 (mean dp 35.3). Chosen across folds and seeds: temperatures 0.1-1.0, the
 DP best's votes 1-8, heuristic shares 0.1-1. Affordance macro F1 moved by at most 2.6 points.
