@@ -7,7 +7,10 @@ import pytest
 
 from stages.segmentation.dp import (
     FunctionScorer,
-    best_labelling_score,
+    backward_messages,
+    fixed_scores,
+    forward_messages,
+    segment_node_rows,
     default_max_length,
     segmentation_score,
     table_scorer,
@@ -79,15 +82,18 @@ def test_top_k_equals_exhaustive_search(n, max_length, n_labels, integer, distin
                     assert r.score == pytest.approx(every[parts].max())
 
 
-def test_best_labelling_score_is_the_best_over_every_labelling():
+def test_viterbi_messages_give_the_best_over_every_labelling():
     rng = np.random.default_rng(8)
     n, max_length = 9, 4
     table, transition, start = random_problem(rng, n, max_length, 3)
     scorer = table_scorer(table, transition, start)
+    assert all(np.array_equal(x, y) for x, y in zip(fixed_scores(scorer), (transition, start)))
     for parts, scores in exhaustive_scores(table, transition, start, n, max_length).items():
-        starts = np.cumsum((1,) + parts[:-1])
-        assert best_labelling_score(starts, n, scorer, max_length) == pytest.approx(scores.max())
-    assert best_labelling_score(np.array([1, 7]), n, scorer, 5) == -np.inf  # a segment of 6 > 5 positions
+        nodes = segment_node_rows(np.cumsum((1,) + parts[:-1]), n, scorer)
+        forward, backward = forward_messages(nodes, transition, start), backward_messages(nodes, transition)
+        assert forward[-1].max() == pytest.approx(scores.max())
+        # through every segment, the best before it and the best after it join to the same best
+        np.testing.assert_allclose((forward + backward).max(axis=1), scores.max(), atol=1e-9)
 
 
 def test_segments_longer_than_max_length_are_never_used():

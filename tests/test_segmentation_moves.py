@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from stages.segmentation.dp import best_labelling_score, table_scorer, top_k_segmentations
+from stages.segmentation.dp import table_scorer, top_k_segmentations
 from stages.segmentation.moves import ChainState, sampled_moves
 from stages.segmentation.segments import boundaries_of, segments_from_starts, starts_of, validate_segmentation
 
@@ -50,17 +50,27 @@ def test_moves_keep_segmentations_valid_over_many_seeds():
             previous = candidate
 
 
-def test_a_moves_score_is_the_best_labelling_score_of_the_new_segmentation():
+def longest(starts: np.ndarray, n: int) -> int:
+    return int((np.append(starts[1:], n + 1) - starts).max())
+
+
+def test_a_moves_score_is_that_of_the_new_segmentation_scored_afresh():
     rng = np.random.default_rng(4)
     n, max_length = 30, 7
     scorer = table_scorer(random_table(rng, n, max_length), rng.normal(size=(3, 3)), rng.normal(size=3))
     state = ChainState(starts_of(random_segmentation(rng, n, max_length)), n, scorer, max_length)
+    refused = 0
     for _ in range(300):
         new_starts, first, last, rows, score = state.toggle(int(rng.integers(2, n + 1)))
-        assert score == pytest.approx(best_labelling_score(new_starts, n, scorer, max_length), abs=1e-9)
-        if np.isfinite(score) and rng.random() < 0.5:
+        if longest(new_starts, n) > max_length:
+            assert score == -np.inf
+            refused += 1
+            continue
+        assert score == pytest.approx(ChainState(new_starts, n, scorer, max_length).score, abs=1e-9)
+        if rng.random() < 0.5:
             state.accept(new_starts, first, last, rows)
             assert state.score == pytest.approx(score, abs=1e-9)
+    assert refused > 0  # some merges would pass max_length
 
 
 def test_the_chain_visits_segmentations_in_proportion_to_their_score():
@@ -70,8 +80,7 @@ def test_the_chain_visits_segmentations_in_proportion_to_their_score():
     transition = rng.normal(size=(3, 3))
     scorer = table_scorer(table, transition)
     every = [np.array((1, *b)) for r in range(n) for b in itertools.combinations(range(2, n + 1), r)]
-    scores = {tuple(s): best_labelling_score(s, n, scorer, max_length) for s in every}
-    allowed = {k: v for k, v in scores.items() if np.isfinite(v)}
+    allowed = {tuple(s): ChainState(s, n, scorer, max_length).score for s in every if longest(s, n) <= max_length}
     weights = np.exp(np.array(list(allowed.values())) / temperature)
     expected = dict(zip(allowed, weights / weights.sum()))
     base = segments_from_starts(np.array([1, 2, 3, 4]), n)

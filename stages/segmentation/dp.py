@@ -176,17 +176,6 @@ def backward_messages(nodes: np.ndarray, transition: np.ndarray) -> np.ndarray:
     return backward
 
 
-def best_labelling_score(starts: np.ndarray, n_positions: int, scorer: SegmentScorer, max_length: int) -> float:
-    """The score of a segmentation (1-based start positions, the first 1) with its best
-    labelling: the DP's objective with the boundaries fixed (a Viterbi pass over its segments).
-    -inf when a segment is longer than max_length, which the DP does not allow either."""
-    lengths = np.append(starts[1:], n_positions + 1) - starts
-    if lengths.max() > max_length:
-        return -math.inf
-    transition, start = fixed_scores(scorer)
-    return float(forward_messages(segment_node_rows(starts, n_positions, scorer), transition, start)[-1].max())
-
-
 def _first_distinct(ids: np.ndarray) -> np.ndarray:
     """Per row of `ids` (already in preference order), True where the id appeared earlier in the row."""
     width = ids.shape[-1]

@@ -6,7 +6,7 @@ A move toggles one boundary slot chosen uniformly among the positions 2..n: wher
 is, it is removed (a merge of the two segments around it); where none is, one is added (a split
 of the segment around it). The proposal is symmetric, so a Metropolis chain that accepts a move
 with probability min(1, exp((score_new - score_old) / temperature)), the score being the
-segmentation's DP score with its best labelling (dp.best_labelling_score), visits segmentations
+segmentation's DP score with its best labelling (a Viterbi pass over its segments), visits segmentations
 in proportion to exp(score / temperature). Every `proposals_per_candidate` proposals the chain's
 state is one candidate, repeats included: the per-frame vote over the candidates then estimates
 the labels' marginal under that distribution rather than counting every random neighbour alike.
@@ -42,7 +42,8 @@ class ChainState:
     def __init__(self, starts: np.ndarray, n_positions: int, scorer: SegmentScorer, max_length: int):
         self.n_positions, self.scorer, self.max_length = n_positions, scorer, max_length
         self.transition, self.start = fixed_scores(scorer)
-        self._set(np.asarray(starts, dtype=np.int64), segment_node_rows(np.asarray(starts), n_positions, scorer))
+        starts = np.asarray(starts, dtype=np.int64)
+        self._set(starts, segment_node_rows(starts, n_positions, scorer))
 
     def _set(self, starts: np.ndarray, nodes: np.ndarray) -> None:
         self.starts, self.nodes = starts, nodes
