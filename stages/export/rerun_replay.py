@@ -106,7 +106,7 @@ def default_blueprint() -> rrb.Blueprint:
             rrb.StateTimelineView(origin="labels", name="Sub-activity timeline"),
             row_shares=[4, 2, 2],
         ),
-        rrb.TimePanel(expanded=True),
+        rrb.TimePanel(state="expanded"),
         collapse_panels=False,
     )
 
