@@ -45,7 +45,6 @@ from stages.session_mcap import (  # noqa: E402
     write_session_header,
 )
 
-
 CHEAP_ROWS_REPEATS = 10
 """The depth-less rows take some 60 ms a run, where a shared machine's disturbances are of the same
 size: they run ten times as often as the others, so that their minimum is an undisturbed run."""
@@ -111,7 +110,9 @@ def writer_calls(records: list[tuple[str, str, int, bytes]], metadata: dict[str,
 
 def mcap_writer(stream) -> Writer:
     """mcap's own Writer with the settings of session files (McapSink's)."""
-    return Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, enable_crcs=True, enable_data_crcs=True)
+    return Writer(
+        stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, enable_crcs=True, enable_data_crcs=True
+    )
 
 
 def own_writer(stream) -> ChunkedMcapWriter:
@@ -135,7 +136,9 @@ def check_same_bytes(converted: Path, alone: Path) -> None:
     """A writer-alone folder's files equal convert's: the floor does the same writing, no more, no less."""
     for path in sorted(converted.glob("*.mcap")):
         if path.read_bytes() != (alone / path.name).read_bytes():
-            raise SystemExit(f"{alone / path.name} differs from {path}: the writer-alone floor does not write what convert writes")
+            raise SystemExit(
+                f"{alone / path.name} differs from {path}: the writer-alone floor does not write what convert writes"
+            )
 
 
 def convert_all(refs, out_dir: Path) -> int:
@@ -163,12 +166,19 @@ def annotations_only(root: Path, into: Path) -> Path:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--corpus", type=Path, help="an existing CAD-120 root with depth images (default: simulate one)")
+    parser.add_argument(
+        "--corpus", type=Path, help="an existing CAD-120 root with depth images (default: simulate one)"
+    )
     parser.add_argument("--subjects", default="1")
     parser.add_argument("--activities", default="making_cereal,stacking_objects,taking_medicine")
     parser.add_argument("--videos-per-activity", type=int, default=1)
     parser.add_argument("--seed", type=int, default=7)
-    parser.add_argument("--repeats", type=int, default=3, help="runs of each measurement (x10 for the cheap depth-less rows); the best is reported")
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="runs of each measurement (x10 for the cheap depth-less rows); the best is reported",
+    )
     args = parser.parse_args()
 
     with tempfile.TemporaryDirectory(prefix="atcrf-bench-convert-") as tmp:
@@ -179,8 +189,11 @@ def main() -> None:
 
             root = tmp / "corpus"
             config = SimulationConfig(
-                subjects=tuple(int(s) for s in args.subjects.split(",")), activities=tuple(args.activities.split(",")),
-                videos_per_activity=args.videos_per_activity, seed=args.seed, depth=True,
+                subjects=tuple(int(s) for s in args.subjects.split(",")),
+                activities=tuple(args.activities.split(",")),
+                videos_per_activity=args.videos_per_activity,
+                seed=args.seed,
+                depth=True,
             )
             started = time.perf_counter()
             simulate_cad120(root, config)
@@ -202,28 +215,46 @@ def main() -> None:
         check_same_bytes(tmp / "out-no-depth", tmp / "mcap-writer-alone")
         check_same_bytes(tmp / "out-no-depth", tmp / "own-writer-alone")
         cheap_repeats = CHEAP_ROWS_REPEATS * args.repeats
-        best = best_times(cheap_repeats, {
-            "convert": lambda: convert_all(without_depth, new_folder("convert")),
-            "read": lambda: read_all(without_depth),
-            "writer": lambda: write_alone(sessions, new_folder("writer"), mcap_writer),
-            "own writer": lambda: write_alone(sessions, new_folder("own-writer"), own_writer),
-        })
+        best = best_times(
+            cheap_repeats,
+            {
+                "convert": lambda: convert_all(without_depth, new_folder("convert")),
+                "read": lambda: read_all(without_depth),
+                "writer": lambda: write_alone(sessions, new_folder("writer"), mcap_writer),
+                "own writer": lambda: write_alone(sessions, new_folder("own-writer"), own_writer),
+            },
+        )
         messages = sum(name == "add_message" for calls in sessions.values() for name, _ in calls)
-        print(f"videos {len(without_depth)}, frames {frames}, messages {messages}; best of {cheap_repeats} runs each, each into a new folder")
-        print(f"without depth: convert {frames / best['convert']:,.0f} frames/s ({best['convert']:.3f} s; "
-              f"reading and parsing alone {best['read']:.3f} s)")
-        print(f"  mcap Writer alone on the same serialized messages: {best['writer']:.3f} s ({frames / best['writer']:,.0f} frames/s)")
+        print(
+            f"videos {len(without_depth)}, frames {frames}, messages {messages}; best of {cheap_repeats} runs each, each into a new folder"
+        )
+        print(
+            f"without depth: convert {frames / best['convert']:,.0f} frames/s ({best['convert']:.3f} s; "
+            f"reading and parsing alone {best['read']:.3f} s)"
+        )
+        print(
+            f"  mcap Writer alone on the same serialized messages: {best['writer']:.3f} s ({frames / best['writer']:,.0f} frames/s)"
+        )
         print(f"  ratio convert / mcap Writer alone: {best['convert'] / best['writer']:.2f} (goal <= 2)")
-        print(f"  ChunkedMcapWriter alone (convert's writer, the same bytes): {best['own writer']:.3f} s "
-              f"({frames / best['own writer']:,.0f} frames/s); ratio convert / it: {best['convert'] / best['own writer']:.2f}")
+        print(
+            f"  ChunkedMcapWriter alone (convert's writer, the same bytes): {best['own writer']:.3f} s "
+            f"({frames / best['own writer']:,.0f} frames/s); ratio convert / it: {best['convert'] / best['own writer']:.2f}"
+        )
 
         depth_frames = sum(len(depth_images(ref)) for ref in with_depth)
-        best = best_times(args.repeats, {
-            "convert": lambda: convert_all(with_depth, new_folder("convert-depth")),
-            "decode": lambda: decode_all(with_depth),
-        })
-        print(f"with depth ({depth_frames} depth images): convert {frames / best['convert']:,.0f} frames/s ({best['convert']:.3f} s)")
-        print(f"  decoding the same Depth PNGs alone: {best['decode']:.3f} s ({depth_frames / best['decode']:,.0f} images/s)")
+        best = best_times(
+            args.repeats,
+            {
+                "convert": lambda: convert_all(with_depth, new_folder("convert-depth")),
+                "decode": lambda: decode_all(with_depth),
+            },
+        )
+        print(
+            f"with depth ({depth_frames} depth images): convert {frames / best['convert']:,.0f} frames/s ({best['convert']:.3f} s)"
+        )
+        print(
+            f"  decoding the same Depth PNGs alone: {best['decode']:.3f} s ({depth_frames / best['decode']:,.0f} images/s)"
+        )
         print(f"  ratio convert / decode alone: {best['convert'] / best['decode']:.2f} (goal <= 1.5)")
 
         rosbag_rows(tmp, args.seed, args.repeats)
@@ -242,21 +273,28 @@ def rosbag_rows(tmp: Path, seed: int, repeats: int) -> None:
     def decode_alone(path: Path) -> int:
         with AnyReader([path], default_typestore=ros_types.ros2_typestore()) as reader:
             conns = [c for c in reader.connections if c.topic in ("/tf", "/objects", "/atcrf/simulated_ground_truth")]
-            return sum(1 for conn, _, raw in reader.messages(connections=conns) if reader.deserialize(raw, conn.msgtype))
+            return sum(
+                1 for conn, _, raw in reader.messages(connections=conns) if reader.deserialize(raw, conn.msgtype)
+            )
 
     for fmt in ("ros1", "ros2"):
         log = simulate_robot_logs(tmp / f"robot-{fmt}", fmt, sessions=2, seed=seed)[-1]  # cleaning_objects, the longer
         messages = decode_alone(log.path)
         session, report = read_rosbag(log.path)
-        best = best_times(repeats, {
-            "decode": lambda: decode_alone(log.path),
-            "read": lambda: read_rosbag(log.path),
-            "write": lambda: write_session_mcap(tmp / f"robot-{fmt}.mcap", session),
-            "convert": lambda: convert_rosbag(log.path, tmp / f"robot-{fmt}-out"),
-        })
-        print(f"rosbag {fmt}: {messages} messages, {session.n_frames} frames: read {report.messages_read / best['read']:,.0f} "
-              f"messages/s ({best['read']:.3f} s; rosbags decoding alone {messages / best['decode']:,.0f} messages/s), session MCAP "
-              f"written {session.n_frames / best['write']:,.0f} frames/s; convert {session.n_frames / best['convert']:,.0f} frames/s")
+        best = best_times(
+            repeats,
+            {
+                "decode": lambda: decode_alone(log.path),
+                "read": lambda: read_rosbag(log.path),
+                "write": lambda: write_session_mcap(tmp / f"robot-{fmt}.mcap", session),
+                "convert": lambda: convert_rosbag(log.path, tmp / f"robot-{fmt}-out"),
+            },
+        )
+        print(
+            f"rosbag {fmt}: {messages} messages, {session.n_frames} frames: read {report.messages_read / best['read']:,.0f} "
+            f"messages/s ({best['read']:.3f} s; rosbags decoding alone {messages / best['decode']:,.0f} messages/s), session MCAP "
+            f"written {session.n_frames / best['write']:,.0f} frames/s; convert {session.n_frames / best['convert']:,.0f} frames/s"
+        )
 
 
 if __name__ == "__main__":

@@ -40,7 +40,14 @@ from stages.crf.energy import compute_potentials  # noqa: E402
 from stages.crf.graph import allowed_from_types  # noqa: E402
 from stages.crf.inference import infer  # noqa: E402
 from stages.crf.learning import SsvmResult, TrainingExample, fit_ssvm  # noqa: E402
-from stages.crf.synthetic import CAD120_SIZES, label_revealing_dataset, random_graph, random_object_count, random_object_types, random_weights  # noqa: E402
+from stages.crf.synthetic import (
+    CAD120_SIZES,
+    label_revealing_dataset,
+    random_graph,
+    random_object_count,
+    random_object_types,
+    random_weights,
+)  # noqa: E402
 
 DEFAULT_FEATURES = REPO / "demo-workspace" / ".atcrf" / "cache" / "features"  # the workspace `make demo` leaves
 
@@ -63,7 +70,9 @@ def load_sessions(folder: Path) -> dict[str, list]:
     from stages.detection.store import is_labelled, load_session_features
 
     if not folder.is_dir():
-        raise SystemExit(f"bench/detection.py: {folder} does not exist (run `make demo`, or give --features WORKSPACE/.atcrf/cache/features)")
+        raise SystemExit(
+            f"bench/detection.py: {folder} does not exist (run `make demo`, or give --features WORKSPACE/.atcrf/cache/features)"
+        )
     newest: dict[str, tuple[str, Path]] = {}
     for session_dir in sorted(p for p in folder.iterdir() if (p / "session.json").is_file() and is_labelled(p)):
         session_id = json.loads((session_dir / "session.json").read_text())["session_id"]
@@ -97,7 +106,13 @@ def bench_real_fold(by_subject: dict[str, list], fold: str, mip_sessions: int, m
     test = by_subject[fold]
     params = FIT_STEP.params
     with Clock() as fit_clock:
-        model, results = fit_detection_model(train, C=params["C"], epsilon=params["epsilon"], loss=params["loss"], max_iterations=params["max_iterations"])
+        model, results = fit_detection_model(
+            train,
+            C=params["C"],
+            epsilon=params["epsilon"],
+            loss=params["loss"],
+            max_iterations=params["max_iterations"],
+        )
     n_train_segments = sum(s.features.n_segments for s in train)
     print(
         f"fold {fold}: fit on {len(train)} sessions ({n_train_segments} segments): {fit_clock.wall:.1f} s wall, {fit_clock.cpu:.1f} s CPU; "
@@ -115,14 +130,25 @@ def bench_real_fold(by_subject: dict[str, list], fold: str, mip_sessions: int, m
             f"{1e3 * clock.wall / n_segments:6.3f} ms per segment, {n_segments / clock.wall:7.0f} segments/s wall "
             f"({n_segments / clock.cpu:7.0f} per CPU second); backend {'/'.join(sorted(backends))}; binning and potentials included"
         )
-    smallest = sorted(test, key=lambda s: (s.features.n_segments * s.features.n_objects, s.features.session_id))[:mip_sessions]
+    smallest = sorted(test, key=lambda s: (s.features.n_segments * s.features.n_objects, s.features.session_id))[
+        :mip_sessions
+    ]
     for session in smallest:
         graph = session_graph(session.features, model.thresholds, False)
         potentials, allowed = compute_potentials(graph, model.weights["full"]), allowed_from_types(graph)
-        report_mip_against_chain(f"  CP-SAT full, session {session.features.session_id}", graph.n_segments, graph.n_objects, potentials, allowed, mip_time_limit_s)
+        report_mip_against_chain(
+            f"  CP-SAT full, session {session.features.session_id}",
+            graph.n_segments,
+            graph.n_objects,
+            potentials,
+            allowed,
+            mip_time_limit_s,
+        )
 
 
-def report_mip_against_chain(label: str, n_segments: int, n_objects: int, potentials, allowed, time_limit_s: float) -> None:
+def report_mip_against_chain(
+    label: str, n_segments: int, n_objects: int, potentials, allowed, time_limit_s: float
+) -> None:
     chain = infer(potentials, allowed, backend="chain")
     mip = infer(potentials, allowed, backend="mip", mip_time_limit_s=time_limit_s)
     share = mip.model_build_seconds / (mip.model_build_seconds + mip.solve_seconds)
@@ -149,7 +175,9 @@ def bench_synthetic_chain(rng: np.random.Generator, n_sessions: int) -> None:
         total_segments += graph.n_segments
         assert result.backend == "chain"
     print(f"synthetic chain inference, {n_sessions} CAD-120-shaped sessions of 10 segments (potentials included):")
-    print(f"  {total_segments / total_seconds:,.0f} segments/s overall, {1e3 * total_seconds / n_sessions:.2f} ms per session mean")
+    print(
+        f"  {total_segments / total_seconds:,.0f} segments/s overall, {1e3 * total_seconds / n_sessions:.2f} ms per session mean"
+    )
     for n_objects in sorted(by_objects):
         times = np.array(by_objects[n_objects])
         print(
@@ -180,11 +208,23 @@ def bench_synthetic_fit(rng: np.random.Generator, n_sessions: int, loss: str) ->
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--features", type=Path, default=DEFAULT_FEATURES, help="the features step's cache folder (one folder per session)")
+    parser.add_argument(
+        "--features",
+        type=Path,
+        default=DEFAULT_FEATURES,
+        help="the features step's cache folder (one folder per session)",
+    )
     parser.add_argument("--folds", default="", help="held-out subjects, comma-separated (default: every subject)")
-    parser.add_argument("--mip-sessions", type=int, default=2, help="test sessions per fold solved by CP-SAT too (the smallest)")
+    parser.add_argument(
+        "--mip-sessions", type=int, default=2, help="test sessions per fold solved by CP-SAT too (the smallest)"
+    )
     parser.add_argument("--mip-time-limit", type=float, default=60.0, help="CP-SAT time limit per graph, seconds")
-    parser.add_argument("--synthetic-sessions", type=int, default=90, help="training sessions of the synthetic fit (0: no synthetic part)")
+    parser.add_argument(
+        "--synthetic-sessions",
+        type=int,
+        default=90,
+        help="training sessions of the synthetic fit (0: no synthetic part)",
+    )
     parser.add_argument("--quick", action="store_true", help="one fold, smaller synthetic part")
     args = parser.parse_args()
 
@@ -192,8 +232,12 @@ def main() -> None:
     folds = args.folds.split(",") if args.folds else sorted(by_subject)
     unknown = [f for f in folds if f not in by_subject]
     if unknown:
-        raise SystemExit(f"bench/detection.py: no sessions of {unknown} under {args.features} (subjects: {sorted(by_subject)})")
-    print(f"real features: {args.features}, {sum(map(len, by_subject.values()))} sessions of subjects {sorted(by_subject)}")
+        raise SystemExit(
+            f"bench/detection.py: no sessions of {unknown} under {args.features} (subjects: {sorted(by_subject)})"
+        )
+    print(
+        f"real features: {args.features}, {sum(map(len, by_subject.values()))} sessions of subjects {sorted(by_subject)}"
+    )
     for fold in folds[:1] if args.quick else folds:
         bench_real_fold(by_subject, fold, args.mip_sessions, args.mip_time_limit)
 

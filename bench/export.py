@@ -26,10 +26,11 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "tests"))  # predictions_data: predictions rows without a model
 
+from predictions_data import prediction_rows_of, predictions_table  # noqa: E402
+
 from pipeline.cli import main as atcrf  # noqa: E402
 from pipeline.engine.step import StepContext  # noqa: E402
 from pipeline.steps import annotate  # noqa: E402
-from predictions_data import prediction_rows_of, predictions_table  # noqa: E402
 from stages.export.annotate import write_annotated_mcap  # noqa: E402
 from stages.export.rerun_replay import cad120_depth_frames, write_rrd  # noqa: E402
 from stages.ingest.cad120 import find_videos, read_video  # noqa: E402
@@ -44,7 +45,9 @@ def longest_video(config: SimulationConfig) -> tuple[int, str, int, int]:
     """(subject, activity, index, frames) of the corpus's longest video."""
     lengths = [
         (simulate_video(config, s, a, i).n_frames, s, a, i)
-        for s in config.subjects for a in config.activities for i in range(config.videos_per_activity)
+        for s in config.subjects
+        for a in config.activities
+        for i in range(config.videos_per_activity)
     ]
     n, s, a, i = max(lengths)
     return s, a, i, n
@@ -81,7 +84,11 @@ def annotate_step_context(session: Session, out: Path) -> StepContext:
 
     sid = session.info.session_id
     write_session_mcap(out / "convert" / "session.mcap", session)
-    rows = [r for m in ("full", "additive") for r in prediction_rows_of(sid, dataclasses.replace(session.ground_truth, method=m))]
+    rows = [
+        r
+        for m in ("full", "additive")
+        for r in prediction_rows_of(sid, dataclasses.replace(session.ground_truth, method=m))
+    ]
     (out / "label").mkdir(exist_ok=True)
     pq.write_table(predictions_table(rows), out / "label" / "predictions.parquet")
     inputs = {"session": out / "convert", "predictions": out / "label"}
@@ -102,21 +109,29 @@ def bench(session: Session, depth_dir: Path, out: Path) -> None:
     write_session_mcap(out / "s.mcap", session)
     figures = {
         "session MCAP write (reference floor)": timed(lambda: write_session_mcap(out / "s.mcap", session)),
-        "annotate (annotated MCAP, 2 detections)": timed(lambda: write_annotated_mcap(out / "a.mcap", session, detections)),
+        "annotate (annotated MCAP, 2 detections)": timed(
+            lambda: write_annotated_mcap(out / "a.mcap", session, detections)
+        ),
         "replay, no depth (write_rrd)": timed(lambda: write_rrd(out / "r.rrd", session, detections)),
         "replay from the annotated MCAP (read + write_rrd)": timed(
             lambda: write_rrd(out / "r.rrd", read_session_mcap(out / "a.mcap"), detections)
         ),
-        "replay with the Depth_<f>.png files": timed(lambda: write_rrd(out / "d.rrd", session, detections, depth_frames=depth)),
+        "replay with the Depth_<f>.png files": timed(
+            lambda: write_rrd(out / "d.rrd", session, detections, depth_frames=depth)
+        ),
     }
     ctx = annotate_step_context(session, out)
     annotated = ctx.out_dir / annotate.ANNOTATED_MCAP
     figures["annotate step (session MCAP + predictions)"] = timed(lambda: annotate.run(ctx))
-    figures["atcrf replay ANNOTATED.mcap --depth DIR"] = timed(lambda: replay_command(annotated, depth_dir, out / "c.rrd"))
+    figures["atcrf replay ANNOTATED.mcap --depth DIR"] = timed(
+        lambda: replay_command(annotated, depth_dir, out / "c.rrd")
+    )
     sizes = {name: (out / name).stat().st_size for name in ("s.mcap", "a.mcap", "r.rrd", "d.rrd")}
     depth_mb = sum(p.stat().st_size for p in depth_dir.glob("Depth_*.png")) / 1e6
-    print(f"export bench: session {session.info.session_id} ({session.info.activity}, simulated), {n} frames, "
-          f"{session.n_objects} objects, {len(truth.segments)} segments, best of {REPEATS}")
+    print(
+        f"export bench: session {session.info.session_id} ({session.info.activity}, simulated), {n} frames, "
+        f"{session.n_objects} objects, {len(truth.segments)} segments, best of {REPEATS}"
+    )
     for name, (best, first) in figures.items():
         print(f"  {name:52s} {n / best:8.0f} frames/s  ({best:.3f} s; first call {first:.3f} s)")
     for name, size in sizes.items():

@@ -16,9 +16,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "tests")]
 
-from features_synthetic import synthetic_session  # noqa: E402
-
 import numpy as np  # noqa: E402
+from features_synthetic import synthetic_session  # noqa: E402
 
 from stages.features.binning import apply_bins, fit_bins, to_graph_arrays  # noqa: E402
 from stages.features.frame import frame_quantities  # noqa: E402
@@ -42,7 +41,12 @@ def best(fn, repeats: int = REPEATS) -> float:
 def session_of(n_frames: int, n_segments: int):
     bounds = np.linspace(0, n_frames, n_segments + 1).astype(int)
     segments = tuple((int(a) + 1, int(b)) for a, b in zip(bounds[:-1], bounds[1:]))
-    return synthetic_session(n_frames=n_frames, object_positions=((2, 0.5, 0.8), (2.5, -0.5, 0.9), (1.8, 0.0, 0.85)), segments=segments, seed=1)
+    return synthetic_session(
+        n_frames=n_frames,
+        object_positions=((2, 0.5, 0.8), (2.5, -0.5, 0.9), (1.8, 0.0, 0.85)),
+        segments=segments,
+        seed=1,
+    )
 
 
 def main() -> None:
@@ -73,7 +77,13 @@ def main() -> None:
             starts, ends = starts[keep], ends[keep]
             t_build = best(lambda: AdditiveFeatures(frames, stride))
             t_all = best(lambda: additive.segment(starts, ends), repeats=3)
-            t_per_end = best(lambda: [additive.segment(np.arange(max(0, e - MAX_LENGTH + 1), e + 1), np.full(min(e + 1, MAX_LENGTH), e)) for e in range(n_frames)], repeats=3)
+            t_per_end = best(
+                lambda: [
+                    additive.segment(np.arange(max(0, e - MAX_LENGTH + 1), e + 1), np.full(min(e + 1, MAX_LENGTH), e))
+                    for e in range(n_frames)
+                ],
+                repeats=3,
+            )
             print(
                 f"  additive DP candidates, stride {stride}: precompute {t_build * 1e3:.2f} ms, {starts.size} segments (L <= {MAX_LENGTH}) "
                 f"in one call {t_all * 1e3:.1f} ms = {t_all / starts.size * 1e6:.2f} us per segment; one call per end frame {t_per_end * 1e3:.1f} ms"

@@ -40,8 +40,17 @@ from stages.session import Session  # noqa: E402
 
 # Activities that, between them, hold every object type (cup, bowl, plate, box, milk, book,
 # cloth, medcinebox, remote).
-ACTIVITIES = ("cleaning_objects", "having_meal", "stacking_objects", "unstacking_objects", "microwaving_food",
-              "taking_medicine", "arranging_objects", "picking_objects", "making_cereal")
+ACTIVITIES = (
+    "cleaning_objects",
+    "having_meal",
+    "stacking_objects",
+    "unstacking_objects",
+    "microwaving_food",
+    "taking_medicine",
+    "arranging_objects",
+    "picking_objects",
+    "making_cereal",
+)
 NEAR_MM = 50.0
 HANDS = (JOINT_INDEX["LEFT_HAND"], JOINT_INDEX["RIGHT_HAND"])  # held_by 0 = left, 1 = right
 
@@ -85,16 +94,25 @@ def figures_line(name: str, lifted: np.ndarray, distance: np.ndarray) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--corpus", type=Path, default=Path(tempfile.gettempdir()) / "atcrf-bench-held-objects",
-                        help="where the simulated corpus is cached (default: %(default)s)")
+    parser.add_argument(
+        "--corpus",
+        type=Path,
+        default=Path(tempfile.gettempdir()) / "atcrf-bench-held-objects",
+        help="where the simulated corpus is cached (default: %(default)s)",
+    )
     parser.add_argument("--subjects", default="1,3,4,5")
     parser.add_argument("--activities", default=",".join(ACTIVITIES))
     parser.add_argument("--videos-per-activity", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--per-video", action="store_true", help="also one line per video and object type")
     args = parser.parse_args()
-    config = SimulationConfig(subjects=tuple(int(s) for s in args.subjects.split(",")), activities=tuple(args.activities.split(",")),
-                              videos_per_activity=args.videos_per_activity, seed=args.seed, depth=True)
+    config = SimulationConfig(
+        subjects=tuple(int(s) for s in args.subjects.split(",")),
+        activities=tuple(args.activities.split(",")),
+        videos_per_activity=args.videos_per_activity,
+        seed=args.seed,
+        depth=True,
+    )
     ensure_corpus(args.corpus, config)
 
     truths = {}

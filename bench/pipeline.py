@@ -31,7 +31,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dir", type=Path, help="workspace folder (default: a temporary one)")
     parser.add_argument("--subjects", default="1,3,4,5,6,7,8")
-    parser.add_argument("--activities", default="arranging_objects,cleaning_objects,having_meal,making_cereal,microwaving_food,picking_objects")
+    parser.add_argument(
+        "--activities",
+        default="arranging_objects,cleaning_objects,having_meal,making_cereal,microwaving_food,picking_objects",
+    )
     parser.add_argument("--videos-per-activity", type=int, default=3)
     parser.add_argument("--jobs", type=int, default=None)
     parser.add_argument("--depth", action="store_true")
@@ -59,12 +62,19 @@ def main() -> int:
     again = workflow.run(ws, workflow.RunOptions(quiet=True))
     noop_in_process = time.perf_counter() - started
     started = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "pipeline.cli", "run", "--workspace", str(root), "--quiet"], cwd=REPO, check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "pipeline.cli", "run", "--workspace", str(root), "--quiet"],
+        cwd=REPO,
+        check=True,
+        capture_output=True,
+    )
     noop_command = time.perf_counter() - started
 
     sessions = len({o.id[1] for o in first.outcomes})
-    print(f"pipeline benchmark: {sessions} simulated sessions, depth images {'on' if args.depth else 'off'}, "
-          f"process executor, {first.as_dict()['steps']} step instances, workspace {root}")
+    print(
+        f"pipeline benchmark: {sessions} simulated sessions, depth images {'on' if args.depth else 'off'}, "
+        f"process executor, {first.as_dict()['steps']} step instances, workspace {root}"
+    )
     print(f"{'stage':<10} {'instances':>9} {'total s':>9} {'mean s':>8} {'max s':>7}")
     for step, secs in per_step.items():
         print(f"{step:<10} {len(secs):>9} {sum(secs):>9.2f} {sum(secs) / len(secs):>8.3f} {max(secs):>7.3f}")

@@ -34,9 +34,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "tests")]
 
-from features_synthetic import synthetic_session  # noqa: E402
-
 import numpy as np  # noqa: E402
+from features_synthetic import synthetic_session  # noqa: E402
 
 from schemas.vocab import ACTIVITIES  # noqa: E402
 from stages.activity.classifier import N_FEATURES, ActivityClassifier  # noqa: E402
@@ -50,7 +49,15 @@ from stages.features.frame import frame_quantities  # noqa: E402
 from stages.features.segment import features_for_segments  # noqa: E402
 from stages.features.stride import DEFAULT_STRIDE  # noqa: E402
 from stages.segmentation.boundary import fit_boundary_model_on  # noqa: E402
-from stages.segmentation.candidates import Candidate, LabelCache, SegmentationParams, candidate_segmentations, combine, label_candidate, session_scorer  # noqa: E402
+from stages.segmentation.candidates import (
+    Candidate,
+    LabelCache,
+    SegmentationParams,
+    candidate_segmentations,
+    combine,
+    label_candidate,
+    session_scorer,
+)  # noqa: E402
 from stages.segmentation.dp import DEFAULT_MAX_SEGMENT_FRAMES, table_scorer, top_k_segmentations  # noqa: E402
 from stages.segmentation.heuristic import heuristic_segmentations  # noqa: E402
 from stages.segmentation.scorer import DEFAULT_BOUNDARY_STRIDE, LengthPrior, fit_segment_cost  # noqa: E402
@@ -85,7 +92,10 @@ def bench_dp_alone() -> None:
 def random_model(full, thresholds, seed: int) -> DetectionModel:
     """A detection model with random weights (timing needs no training)."""
     rng = np.random.default_rng(seed)
-    weights = {name: random_weights(rng, session_graph(full, thresholds, additive).sizes, scale=0.1) for name, additive in (("full", False), ("additive", True))}
+    weights = {
+        name: random_weights(rng, session_graph(full, thresholds, additive).sizes, scale=0.1)
+        for name, additive in (("full", False), ("additive", True))
+    }
     return DetectionModel(
         thresholds=thresholds,
         weights=weights,
@@ -121,7 +131,9 @@ def bench_heuristics_on_simulated() -> None:
             pooled[name] = pooled.get(name, BoundaryScores(0, 0, 0)) + boundary_scores(segments, truth)
             ratios.setdefault(name, []).append(segments_ratio(segments, truth))
     seconds = time.perf_counter() - started
-    print(f"  heuristic candidates on {len(videos)} simulated videos ({seconds / len(videos) * 1e3:.1f} ms per video for all {len(pooled)}):")
+    print(
+        f"  heuristic candidates on {len(videos)} simulated videos ({seconds / len(videos) * 1e3:.1f} ms per video for all {len(pooled)}):"
+    )
     for name, scores in pooled.items():
         print(
             f"    {name:18s} boundary P {scores.precision:.2f} R {scores.recall:.2f} F1 {scores.f1:.2f}, "
@@ -179,7 +191,9 @@ def pass_of_one_session(frames, truth, model: DetectionModel) -> None:
     labels: LabelCache = {}  # as labelled_candidates does: each distinct segmentation once
     for _, _, segments in named:
         if tuple(segments) not in labels:
-            labels[tuple(segments)] = timed("full-model labeling", lambda s=segments: label_candidate(frames, s, model, params.feature_stride))
+            labels[tuple(segments)] = timed(
+                "full-model labeling", lambda s=segments: label_candidate(frames, s, model, params.feature_stride)
+            )
     labelled = [Candidate(name, group, tuple(segments), *labels[tuple(segments)]) for name, group, segments in named]
     results = timed("votes", lambda: combine(labelled, frames))
     total = time.perf_counter() - started

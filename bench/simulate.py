@@ -35,8 +35,10 @@ def main() -> None:
         seconds = time.perf_counter() - start
         frames = sum(w.n_frames for w in written)
         size = sum(p.stat().st_size for p in (Path(tmp) / "depth").rglob("*.png"))
-        print(f"simulate + text + depth PNGs: {frames} frames, {frames / seconds:.0f} frames/s, "
-              f"{size / frames / 1024:.0f} KiB per depth image")
+        print(
+            f"simulate + text + depth PNGs: {frames} frames, {frames / seconds:.0f} frames/s, "
+            f"{size / frames / 1024:.0f} KiB per depth image"
+        )
     video = videos[0]
     renderer = DepthRenderer(video, config)
     n = min(video.n_frames, 150)

@@ -48,8 +48,13 @@ def parquet_view(con, name: str, results: Path, glob: str, schema, hive: bool) -
 
 
 DUCKDB_TYPES = {
-    "bool": "BOOLEAN", "uint8": "UTINYINT", "int32": "INTEGER", "int64": "BIGINT", "double": "DOUBLE",
-    "string": "VARCHAR", "timestamp[us, tz=UTC]": "TIMESTAMPTZ",
+    "bool": "BOOLEAN",
+    "uint8": "UTINYINT",
+    "int32": "INTEGER",
+    "int64": "BIGINT",
+    "double": "DOUBLE",
+    "string": "VARCHAR",
+    "timestamp[us, tz=UTC]": "TIMESTAMPTZ",
 }
 
 
@@ -79,7 +84,9 @@ def ledger_tables(con, ledger) -> None:
     runs = ledger.runs()
     if runs:
         names = list(column_types(RUNS_SCHEMA))
-        con.executemany(f"insert into runs values ({', '.join('?' * len(names))})", [tuple(r.get(n) for n in names) for r in runs])
+        con.executemany(
+            f"insert into runs values ({', '.join('?' * len(names))})", [tuple(r.get(n) for n in names) for r in runs]
+        )
     files = ledger.step_files()
     if not files:
         create_empty(con, "steps", STEPS_SCHEMA)

@@ -13,17 +13,9 @@ import importlib
 import logging
 import sys
 
-from stages.errors import AtcrfError
+from stages.errors import EXIT_USAGE, AtcrfError
 
 COMMANDS = ("simulate", "convert", "inspect", "replay", "init", "run", "status", "sql", "gc", "report")
-
-EXIT_OK = 0
-EXIT_INPUT = 1
-EXIT_USAGE = 2
-
-
-class UsageError(AtcrfError):
-    """Bad command-line use or configuration: exit 2."""
 
 
 def version() -> str:
@@ -52,26 +44,21 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
+    )
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE
     try:
         return int(args.func(args) or 0)
-    except UsageError as exc:
-        print(f"atcrf: {exc}", file=sys.stderr)
-        return EXIT_USAGE
     except AtcrfError as exc:
         print(f"atcrf: {exc}", file=sys.stderr)
-        return EXIT_INPUT
+        return exc.exit_code
     except KeyboardInterrupt:
         print("atcrf: interrupted", file=sys.stderr)
         return 130
 
 
 if __name__ == "__main__":
-    # `python -m pipeline.cli`: run the module under its package name, so that the UsageError
-    # commands raise (imported from pipeline.cli) is the class main() catches (exit 2, not 1)
-    from pipeline.cli import main as package_main
-
-    sys.exit(package_main())
+    sys.exit(main())

@@ -32,8 +32,19 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     ws = args.dir.resolve()
     if not (ws / CONFIG_FILE).is_file():
-        code = atcrf(["init", str(ws), "--simulate", "--subjects", DEMO_SUBJECTS, "--activities", DEMO_ACTIVITIES,
-                      "--videos-per-activity", DEMO_VIDEOS])
+        code = atcrf(
+            [
+                "init",
+                str(ws),
+                "--simulate",
+                "--subjects",
+                DEMO_SUBJECTS,
+                "--activities",
+                DEMO_ACTIVITIES,
+                "--videos-per-activity",
+                DEMO_VIDEOS,
+            ]
+        )
         if code:
             return code
     code = atcrf(["run", "--workspace", str(ws), "--executor", "process"])
@@ -42,11 +53,17 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nworkspace:  {ws}  (atcrf.toml: sources and step parameters)")
     print(f"results:    {ws / 'results'}  (mcap/ session MCAPs; frames/, object_frames/, features/ Parquet by subject;")
     print("            predictions/ and metrics/ Parquet per fold)")
-    print(f"catalog:    {ws / 'catalog.duckdb'}  (sessions, frames, object_frames, predictions, metrics, metrics_summary, runs, steps)")
+    print(
+        f"catalog:    {ws / 'catalog.duckdb'}  (sessions, frames, object_frames, predictions, metrics, metrics_summary, runs, steps)"
+    )
     print(f"report:     {ws / 'reports' / 'report.md'}  (Table 1, confusion matrices, per-session timelines)")
-    print(f"replay:     {ws / 'results' / 'annotated'}  (annotated MCAPs; `atcrf replay SESSION_ID --workspace ...` for Rerun)")
+    print(
+        f"replay:     {ws / 'results' / 'annotated'}  (annotated MCAPs; `atcrf replay SESSION_ID --workspace ...` for Rerun)"
+    )
     print("the data is SIMULATED (stages.ingest.simulate), not CAD-120")
-    exe = shlex.quote(str(Path(sys.executable).parent / "atcrf"))  # the venv's command, wherever the shell's PATH points
+    exe = shlex.quote(
+        str(Path(sys.executable).parent / "atcrf")
+    )  # the venv's command, wherever the shell's PATH points
     print("\ntry:")
     print(f"  {exe} sql --workspace {shlex.quote(str(ws))} {shlex.quote(QUERY)}")
     print(f"  {exe} status --workspace {shlex.quote(str(ws))} --explain")

@@ -52,7 +52,7 @@ def run(ws: Workspace, options: RunOptions) -> Summary:
     from stages.session_mcap import atcrf_version
 
     if options.jobs is not None and options.jobs < 1:
-        from pipeline.cli import UsageError
+        from stages.errors import UsageError
 
         raise UsageError(f"--jobs {options.jobs}: expected at least 1")
     graph = build_graph(ws, options.until, options.sessions)
@@ -63,8 +63,13 @@ def run(ws: Workspace, options: RunOptions) -> Summary:
     progress = Progress(graph, None if options.quiet else sys.stderr)
     serial = options.executor == "serial"
     runner = Runner(
-        graph, store, DigestCache(ws.digests_file), record, progress,
-        max_in_flight=1 if serial else 2 * jobs, cpus_per_task=default_jobs() if serial else max(1, default_jobs() // jobs),
+        graph,
+        store,
+        DigestCache(ws.digests_file),
+        record,
+        progress,
+        max_in_flight=1 if serial else 2 * jobs,
+        cpus_per_task=default_jobs() if serial else max(1, default_jobs() // jobs),
     )
     status = "interrupted"
     try:
@@ -88,7 +93,9 @@ def current_entries(ws: Workspace, graph: Graph) -> dict:
 
 
 def plan_with_entries(ws: Workspace, graph: Graph, explain: bool = True) -> tuple[list[PlanItem], dict]:
-    failures = {(r["step"], r["key"]): r for r in Ledger(ws.runs_dir).steps() if r["status"] == "failed"} if explain else None
+    failures = (
+        {(r["step"], r["key"]): r for r in Ledger(ws.runs_dir).steps() if r["status"] == "failed"} if explain else None
+    )
     return plan(graph, Store(ws.cache_dir), DigestCache(ws.digests_file), explain=explain, failures=failures)
 
 

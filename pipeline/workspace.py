@@ -32,8 +32,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pipeline.cli import UsageError
 from pipeline.engine.step import SessionRef
+from stages.errors import UsageError
 
 CONFIG_FILE = "atcrf.toml"
 STATE_DIR = ".atcrf"
@@ -189,14 +189,16 @@ def discover_sessions(ws: Workspace) -> list[SessionRef]:
     seen: dict[str, SessionRef] = {}
     for s in found:
         if s.session_id in seen:
-            raise UsageError(f"session id {s.session_id} appears in two sources ({seen[s.session_id].kind} and {s.kind})")
+            raise UsageError(
+                f"session id {s.session_id} appears in two sources ({seen[s.session_id].kind} and {s.kind})"
+            )
         seen[s.session_id] = s
     return found
 
 
 def discover_cad120(source: SourceSpec) -> list[SessionRef]:
-    from stages.ingest.cad120 import find_videos, source_files
     from stages.errors import InputError
+    from stages.ingest.cad120 import find_videos, source_files
 
     try:
         refs = find_videos(source.path)
@@ -204,8 +206,13 @@ def discover_cad120(source: SourceSpec) -> list[SessionRef]:
         raise UsageError(f"source cad120:{source.path}: {exc}") from None
     return [
         SessionRef(
-            session_id=ref.video_id, kind="cad120", subject=ref.subject_name, activity=ref.activity_folder,
-            root=source.path, files=tuple(source_files(ref)), locator=ref,
+            session_id=ref.video_id,
+            kind="cad120",
+            subject=ref.subject_name,
+            activity=ref.activity_folder,
+            root=source.path,
+            files=tuple(source_files(ref)),
+            locator=ref,
         )
         for ref in refs
     ]
@@ -217,7 +224,10 @@ def files_of(source: SourceSpec, pattern: str) -> list[Path]:
 
 
 def discover_mcap(source: SourceSpec) -> list[SessionRef]:
-    return [SessionRef(session_id=p.stem, kind="mcap", root=p.parent, files=(p,), locator=p) for p in files_of(source, "*.mcap")]
+    return [
+        SessionRef(session_id=p.stem, kind="mcap", root=p.parent, files=(p,), locator=p)
+        for p in files_of(source, "*.mcap")
+    ]
 
 
 def discover_rosbag(source: SourceSpec) -> list[SessionRef]:
@@ -233,7 +243,9 @@ def discover_rosbag(source: SourceSpec) -> list[SessionRef]:
         logs = [path]
     else:
         folders = sorted(p.parent for p in path.rglob("metadata.yaml"))
-        logs = folders + sorted(p for p in path.rglob("*") if p.suffix in BAG_SUFFIXES and not any(f in p.parents for f in folders))
+        logs = folders + sorted(
+            p for p in path.rglob("*") if p.suffix in BAG_SUFFIXES and not any(f in p.parents for f in folders)
+        )
     refs = []
     for log in logs:
         try:
@@ -242,8 +254,13 @@ def discover_rosbag(source: SourceSpec) -> list[SessionRef]:
             raise UsageError(f"source rosbag:{source.path}: {exc}") from None
         refs.append(
             SessionRef(
-                session_id=log.stem if log.is_file() else log.name, kind="rosbag", subject=SessionSection().subject,
-                root=log.parent, files=files, locator=log, evaluation_only=True,
+                session_id=log.stem if log.is_file() else log.name,
+                kind="rosbag",
+                subject=SessionSection().subject,
+                root=log.parent,
+                files=files,
+                locator=log,
+                evaluation_only=True,
             )
         )
     return refs
@@ -255,4 +272,9 @@ def discover_simulated(source: SourceSpec) -> list[SessionRef]:
     return simulated_sessions(source.params)
 
 
-DISCOVER = {"cad120": discover_cad120, "mcap": discover_mcap, "rosbag": discover_rosbag, "simulated": discover_simulated}
+DISCOVER = {
+    "cad120": discover_cad120,
+    "mcap": discover_mcap,
+    "rosbag": discover_rosbag,
+    "simulated": discover_simulated,
+}

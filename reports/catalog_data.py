@@ -6,7 +6,6 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-
 # rows of the leave-one-subject-out folds, as metrics_summary counts them: robot logs (source
 # rosbag) are labelled in folds of their own by a model of every subject
 IN_CROSS_VALIDATION = "subject not in (select subject from sessions where source = 'rosbag')"
@@ -54,6 +53,10 @@ class DataFacts:
 
 def data_facts(con) -> DataFacts:
     sessions = query_rows(con, "select count(*) as n, count(*) filter (where simulated) as simulated from sessions")[0]
-    folds = query_rows(con, f"select distinct fold from metrics where task = 'detection' and {IN_CROSS_VALIDATION} order by fold")
+    folds = query_rows(
+        con, f"select distinct fold from metrics where task = 'detection' and {IN_CROSS_VALIDATION} order by fold"
+    )
     run = query_rows(con, "select max(run_id) as run_id from metrics")[0]
-    return DataFacts(int(sessions["n"]), int(sessions["simulated"]), tuple(str(r["fold"]) for r in folds), run["run_id"])
+    return DataFacts(
+        int(sessions["n"]), int(sessions["simulated"]), tuple(str(r["fold"]) for r in folds), run["run_id"]
+    )

@@ -37,7 +37,12 @@ def confusion_counts(con, target: str, method: str = "full", segmentation: str =
     )
     unknown = sorted({v for r in rows for v in (r["truth"], r["predicted"]) if v not in index})
     if unknown:
-        raise InputError("predictions", f"target {target}", f"labels {', '.join(map(str, unknown))}", f"one of {', '.join(vocabulary)}")
+        raise InputError(
+            "predictions",
+            f"target {target}",
+            f"labels {', '.join(map(str, unknown))}",
+            f"one of {', '.join(vocabulary)}",
+        )
     truth = np.array([index[r["truth"]] for r in rows], dtype=np.int64)
     predicted = np.array([index[r["predicted"]] for r in rows], dtype=np.int64)
     return confusion_matrix(truth, predicted, len(vocabulary))
@@ -66,12 +71,16 @@ def plot_confusion(counts: np.ndarray, classes: tuple[str, ...], title: str, pat
     ax.set_title(title)
     for (i, j), share in np.ndenumerate(shares):
         if share > 0:
-            ax.text(j, i, f"{share:.2f}", ha="center", va="center", fontsize=9, color="white" if share > 0.5 else "black")
+            ax.text(
+                j, i, f"{share:.2f}", ha="center", va="center", fontsize=9, color="white" if share > 0.5 else "black"
+            )
     fig.tight_layout()
     fig.savefig(path, format="png", metadata=PNG_METADATA)
 
 
-def write_confusion_figures(con, out_dir: Path, method: str = "full", segmentation: str = "ground_truth") -> dict[str, Path]:
+def write_confusion_figures(
+    con, out_dir: Path, method: str = "full", segmentation: str = "ground_truth"
+) -> dict[str, Path]:
     """target -> PNG path, for the targets with labelled predictions of `method`."""
     figures = {}
     for target, vocabulary in VOCABULARIES.items():

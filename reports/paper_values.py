@@ -10,8 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-KGS = "Koppula, Gupta and Saxena, \"Learning human activities and object affordances from RGB-D videos\", IJRR 32(8), 2013"
-ATCRF = "Koppula and Saxena, \"Anticipating human activities using object affordances for reactive robotic response\", TPAMI 38(1), 2016"
+KGS = (
+    'Koppula, Gupta and Saxena, "Learning human activities and object affordances from RGB-D videos", IJRR 32(8), 2013'
+)
+ATCRF = 'Koppula and Saxena, "Anticipating human activities using object affordances for reactive robotic response", TPAMI 38(1), 2016'
 
 UNAVAILABLE = (
     "not available here: the figures of Table 1 of the ATCRF paper (TPAMI 2016) and of the result tables of "
@@ -53,13 +55,17 @@ DETECTION: tuple[DetectionValue, ...] = tuple(
 )
 
 ANTICIPATION: tuple[AnticipationValue, ...] = tuple(
-    AnticipationValue(horizon, percent, f"{ATCRF}, abstract (\"activity anticipation accuracy\" for new subjects)")
+    AnticipationValue(horizon, percent, f'{ATCRF}, abstract ("activity anticipation accuracy" for new subjects)')
     for horizon, percent in ((1.0, 84.1), (3.0, 74.4), (10.0, 62.2))
 )
 
 
 def detection_value(segmentation: str, method: str, target: str, metric: str) -> DetectionValue | None:
     return next(
-        (v for v in DETECTION if (v.segmentation, v.method, v.target, v.metric) == (segmentation, method, target, metric)),
+        (
+            v
+            for v in DETECTION
+            if (v.segmentation, v.method, v.target, v.metric) == (segmentation, method, target, metric)
+        ),
         None,
     )

@@ -22,7 +22,10 @@ SQL = (
 
 def segmentation_markdown(con, facts: DataFacts) -> str | None:
     """The table, or None when no segmentation was scored."""
-    cells = {(r["segmentation"], r["method"], r["metric"]): Cell(r["mean"], r["stderr"], int(r["folds"])) for r in query_rows(con, SQL)}
+    cells = {
+        (r["segmentation"], r["method"], r["metric"]): Cell(r["mean"], r["stderr"], int(r["folds"]))
+        for r in query_rows(con, SQL)
+    }
     if not cells:
         return None
     lines = [
@@ -32,8 +35,17 @@ def segmentation_markdown(con, facts: DataFacts) -> str | None:
     for segmentation in ordered((s for s, _, _ in cells), SEGMENTATIONS):
         for method in ordered((m for s, m, _ in cells if s == segmentation), METHODS):
             values = [cells.get((segmentation, method, metric)) for metric in COLUMNS]
-            lines.append(markdown_row(
-                [SEGMENTATION_NAMES.get(segmentation, segmentation), METHOD_NAMES.get(method, method), facts.ours_label()]
-                + [c.text(scale, digits) if c else "not computed" for c, (_, scale, digits) in zip(values, COLUMNS.values())]
-            ))
+            lines.append(
+                markdown_row(
+                    [
+                        SEGMENTATION_NAMES.get(segmentation, segmentation),
+                        METHOD_NAMES.get(method, method),
+                        facts.ours_label(),
+                    ]
+                    + [
+                        c.text(scale, digits) if c else "not computed"
+                        for c, (_, scale, digits) in zip(values, COLUMNS.values())
+                    ]
+                )
+            )
     return "\n".join(lines) + "\n"

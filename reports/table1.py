@@ -21,11 +21,21 @@ SEGMENTATION_NAMES = {
     "combined": "DP seg. + moves + heuristic seg.",
 }
 METHODS = ("chance", "max_class", "additive", "full")
-METHOD_NAMES = {"chance": "chance", "max_class": "max class", "additive": "only additive features", "full": "full model"}
+METHOD_NAMES = {
+    "chance": "chance",
+    "max_class": "max class",
+    "additive": "only additive features",
+    "full": "full model",
+}
 TARGETS = ("affordance", "sub_activity", "activity")
 TARGET_NAMES = {"affordance": "affordance", "sub_activity": "sub-activity", "activity": "activity"}
 METRICS = ("micro_pr", "macro_precision", "macro_recall", "macro_f1")
-METRIC_NAMES = {"micro_pr": "micro P/R", "macro_precision": "macro prec.", "macro_recall": "macro recall", "macro_f1": "macro F1"}
+METRIC_NAMES = {
+    "micro_pr": "micro P/R",
+    "macro_precision": "macro prec.",
+    "macro_recall": "macro recall",
+    "macro_f1": "macro F1",
+}
 
 SUMMARY_SQL = (
     "select segmentation, method, target, metric, mean, stderr, folds from metrics_summary "
@@ -97,15 +107,23 @@ def table1_markdown(summary: Summary, facts: DataFacts) -> str:
     notes = Footnotes()
     columns = [(t, m) for t in TARGETS for m in METRICS]
     lines = [
-        markdown_row(["segmentation", "method", "figures"] + [f"{TARGET_NAMES[t]} {METRIC_NAMES[m]}" for t, m in columns]),
+        markdown_row(
+            ["segmentation", "method", "figures"] + [f"{TARGET_NAMES[t]} {METRIC_NAMES[m]}" for t, m in columns]
+        ),
         markdown_row(["---"] * 3 + ["---:"] * len(columns)),
     ]
     for segmentation, method in table_rows(summary):
         ours = [summary.get((segmentation, method, t, m)) for t, m in columns]
-        lines.append(markdown_row(
-            [SEGMENTATION_NAMES.get(segmentation, segmentation), METHOD_NAMES.get(method, method), facts.ours_label()]
-            + [c.text() if c else "not computed" for c in ours]
-        ))
+        lines.append(
+            markdown_row(
+                [
+                    SEGMENTATION_NAMES.get(segmentation, segmentation),
+                    METHOD_NAMES.get(method, method),
+                    facts.ours_label(),
+                ]
+                + [c.text() if c else "not computed" for c in ours]
+            )
+        )
         published = [published_cell(detection_value(segmentation, method, t, m), notes) for t, m in columns]
         label = "published" + (notes.mark(UNAVAILABLE) if "—" in published else "")
         lines.append(markdown_row(["", "", label] + published))

@@ -41,12 +41,20 @@ def session_strips(con, session_id: str) -> list[Strip]:
         (session_id,),
     )
     strips = []
-    truth = {(r["start_frame"], r["end_frame"]): r["truth"] for r in rows if r["segmentation"] == "ground_truth" and r["truth"] is not None}
+    truth = {
+        (r["start_frame"], r["end_frame"]): r["truth"]
+        for r in rows
+        if r["segmentation"] == "ground_truth" and r["truth"] is not None
+    }
     if truth:
         strips.append(strip("ground truth", sorted(truth.items())))
     for segmentation in ordered((r["segmentation"] for r in rows), SEGMENTATIONS):
         for method in ordered((r["method"] for r in rows if r["segmentation"] == segmentation), METHODS):
-            mine = [((r["start_frame"], r["end_frame"]), r["predicted"]) for r in rows if (r["segmentation"], r["method"]) == (segmentation, method)]
+            mine = [
+                ((r["start_frame"], r["end_frame"]), r["predicted"])
+                for r in rows
+                if (r["segmentation"], r["method"]) == (segmentation, method)
+            ]
             name = f"{METHOD_NAMES.get(method, method)}, {SEGMENTATION_NAMES.get(segmentation, segmentation)}"
             strips.append(strip(name, mine))
     return strips
@@ -73,7 +81,9 @@ def plot_timeline(title: str, strips: list[Strip], path: Path) -> None:
     ax = fig.add_subplot()
     for row, s in enumerate(strips):
         spans = list(zip((s.start_frames - 0.5).tolist(), (s.end_frames - s.start_frames + 1).tolist()))
-        ax.broken_barh(spans, (row - 0.4, 0.8), facecolors=sub_activity_colours(s.labels), edgecolor="white", linewidth=0.5)
+        ax.broken_barh(
+            spans, (row - 0.4, 0.8), facecolors=sub_activity_colours(s.labels), edgecolor="white", linewidth=0.5
+        )
     ax.set_yticks(range(len(strips)), [s.name for s in strips])
     ax.set_ylim(len(strips) - 0.5, -0.5)
     last = max(int(s.end_frames.max()) for s in strips)
@@ -82,7 +92,9 @@ def plot_timeline(title: str, strips: list[Strip], path: Path) -> None:
     ax.set_title(title)
     present = ordered((label for s in strips for label in s.labels), SUB_ACTIVITIES)
     handles = [Patch(facecolor=c, label=label) for label, c in zip(present, sub_activity_colours(tuple(present)))]
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=8, title="sub-activity")
+    ax.legend(
+        handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=8, title="sub-activity"
+    )
     fig.tight_layout()
     fig.savefig(path, format="png", metadata=PNG_METADATA)
 
@@ -116,6 +128,8 @@ def write_timelines(con, out_dir: Path, session_ids: list[str]) -> dict[str, Pat
         if not strips:
             continue
         path = out_dir / f"timeline_{session_id}.png"
-        plot_timeline(f"session {session_id} ({activity.get(session_id, 'activity unknown').replace('_', ' ')})", strips, path)
+        plot_timeline(
+            f"session {session_id} ({activity.get(session_id, 'activity unknown').replace('_', ' ')})", strips, path
+        )
         figures[session_id] = path
     return figures

@@ -20,8 +20,19 @@ from schemas import messages as m
 
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
 _DTYPES = {
-    "bool": "u1", "byte": "u1", "char": "u1", "int8": "i1", "uint8": "u1", "int16": "<i2", "uint16": "<u2",
-    "int32": "<i4", "uint32": "<u4", "int64": "<i8", "uint64": "<u8", "float32": "<f4", "float64": "<f8",
+    "bool": "u1",
+    "byte": "u1",
+    "char": "u1",
+    "int8": "i1",
+    "uint8": "u1",
+    "int16": "<i2",
+    "uint16": "<u2",
+    "int32": "<i4",
+    "uint32": "<u4",
+    "int64": "<i8",
+    "uint64": "<u8",
+    "float32": "<f4",
+    "float64": "<f8",
 }
 # rosbags' Nodetype values
 _BASE, _NAME, _ARRAY, _SEQUENCE = 1, 2, 3, 4
@@ -87,10 +98,14 @@ class _Layout:
                 count = np.shape(value)[1] if varies else len(value)
                 self._numbers(name, np.dtype(_DTYPES[desc[0][1][0]]), count)
             else:
-                raise NotImplementedError(f"{typename}.{field_name}: only primitives, strings, nested messages and their sequences")
+                raise NotImplementedError(
+                    f"{typename}.{field_name}: only primitives, strings, nested messages and their sequences"
+                )
 
 
-def serialize_batch(typename: str, n: int, per_frame: Mapping[str, np.ndarray], constant: Mapping[str, Any]) -> list[bytes]:
+def serialize_batch(
+    typename: str, n: int, per_frame: Mapping[str, np.ndarray], constant: Mapping[str, Any]
+) -> list[bytes]:
     """n CDR messages of `typename`. Field names are dotted for nested messages
     ("header.stamp.sec"); per_frame values have n rows (n x length for sequences), constant values
     are the same in every message (strings and string sequences must be constant)."""

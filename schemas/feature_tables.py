@@ -94,7 +94,11 @@ def _skeleton_columns() -> tuple[FeatureColumn, ...]:
     spec += [(f"{j}_displacement_{a}", ADDITIVE, "m") for j in joints for a in "xyz"]
     spec += [(f"{j}_distance_moved", ADDITIVE, "m") for j in joints]
     spec += [(f"{j}_displacement_norm", NON_ADDITIVE, "m") for j in joints]
-    spec += [(f"{j}_rel_torso_{a}", SINGLE_FRAME, "m") for j in ("left_hand", "right_hand", "left_foot", "right_foot") for a in "xyz"]
+    spec += [
+        (f"{j}_rel_torso_{a}", SINGLE_FRAME, "m")
+        for j in ("left_hand", "right_hand", "left_foot", "right_foot")
+        for a in "xyz"
+    ]
     spec += [("torso_lean", SINGLE_FRAME, "deg")]
     spec += [(f"{h}_height_rel_head_p{p}", NON_ADDITIVE, "m") for h in ("left_hand", "right_hand") for p in (10, 90)]
     return _columns(spec)
@@ -178,14 +182,22 @@ def feature_table_schema(kind: str, columns: tuple[str, ...] | None = None) -> p
     fields = [
         pa.field("session_id", pa.string(), nullable=False),
         pa.field("subject", pa.string(), nullable=False),
-        pa.field("segment", pa.int32(), nullable=False, metadata={"atcrf.doc": "0-based; the earlier segment for temporal kinds"}),
+        pa.field(
+            "segment",
+            pa.int32(),
+            nullable=False,
+            metadata={"atcrf.doc": "0-based; the earlier segment for temporal kinds"},
+        ),
     ]
     if kind in OBJECT_KINDS or kind == "object_object":
         fields.append(pa.field("object_id", pa.int32(), nullable=False))
     if kind == "object_object":
         fields.append(pa.field("other_object_id", pa.int32(), nullable=False))
     if kind in TEMPORAL_KINDS:
-        fields += [pa.field("middle_frame", pa.int64(), nullable=False), pa.field("next_middle_frame", pa.int64(), nullable=False)]
+        fields += [
+            pa.field("middle_frame", pa.int64(), nullable=False),
+            pa.field("next_middle_frame", pa.int64(), nullable=False),
+        ]
     else:
         fields += [
             pa.field("start_frame", pa.int64(), nullable=False),
@@ -208,7 +220,9 @@ def feature_table_schema(kind: str, columns: tuple[str, ...] | None = None) -> p
     for name in names:
         column = catalogue[name]
         fields.append(
-            pa.field(name, pa.float64(), metadata={"atcrf.feature_class": column.feature_class, "atcrf.unit": column.unit})
+            pa.field(
+                name, pa.float64(), metadata={"atcrf.feature_class": column.feature_class, "atcrf.unit": column.unit}
+            )
         )
     n_additive_only = sum(1 for n in names if catalogue[n].feature_class != NON_ADDITIVE)
     metadata = {

@@ -7,7 +7,7 @@ A session MCAP is a valid ROS 2 recording: its schemas are `ros2msg` text genera
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache, lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -59,7 +59,7 @@ def msg_class(typename: str) -> Any:
     return typestore().types[typename]
 
 
-@lru_cache(maxsize=None)
+@cache
 def schema_text(typename: str) -> str:
     """The ros2msg schema text (with its dependencies) that MCAP stores for `typename`."""
     text, _ = typestore().generate_msgdef(typename, ros_version=2)
@@ -77,4 +77,6 @@ def deserialize(data: bytes | memoryview, typename: str) -> Any:
 def header(stamp_ns: int, frame_id: str = FRAME_ID) -> Any:
     Time = msg_class("builtin_interfaces/msg/Time")
     Header = msg_class("std_msgs/msg/Header")
-    return Header(stamp=Time(sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000)), frame_id=frame_id)
+    return Header(
+        stamp=Time(sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000)), frame_id=frame_id
+    )

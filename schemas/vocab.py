@@ -103,8 +103,20 @@ JOINT_INDEX: dict[str, int] = {name: i for i, name in enumerate(JOINTS)}
 
 # Skeleton bones as joint-index pairs, for markers and Rerun.
 BONES: tuple[tuple[int, int], ...] = (
-    (0, 1), (1, 2), (1, 3), (3, 4), (4, 11), (1, 5), (5, 6), (6, 12),
-    (2, 7), (7, 8), (8, 13), (2, 9), (9, 10), (10, 14),
+    (0, 1),
+    (1, 2),
+    (1, 3),
+    (3, 4),
+    (4, 11),
+    (1, 5),
+    (5, 6),
+    (6, 12),
+    (2, 7),
+    (7, 8),
+    (8, 13),
+    (2, 9),
+    (9, 10),
+    (10, 14),
 )
 
 SUB_ACTIVITY_INDEX: dict[str, int] = {name: i for i, name in enumerate(SUB_ACTIVITIES)}

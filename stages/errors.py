@@ -1,12 +1,28 @@
-"""Exception types for bad input: each names the file, the place in it, and what was expected."""
+"""Exception types atcrf reports as one line, and the exit code each gives on the command line.
+
+Bad input names the file, the place in it and what was expected. Stages, the engine and the
+command line all raise these, so they live below all of them.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+EXIT_OK = 0
+EXIT_INPUT = 1  # bad input or a failed step
+EXIT_USAGE = 2  # bad command-line use or configuration
+
 
 class AtcrfError(Exception):
     """Base of every error atcrf reports to a user as one line, without a traceback."""
+
+    exit_code = EXIT_INPUT
+
+
+class UsageError(AtcrfError):
+    """Bad command-line use or configuration (a flag, atcrf.toml, a source spec)."""
+
+    exit_code = EXIT_USAGE
 
 
 class InputError(AtcrfError):

@@ -126,6 +126,7 @@ def _inspect_with_rosbags(path: Path, tally: _Tally, ros1: bool) -> int:
     from rosbags.highlevel import AnyReader
 
     with AnyReader([path]) as reader:
+
         def key(conn) -> tuple[str, str, str]:
             if ros1:
                 return conn.topic, _ros1_name(conn.msgtype), "ros1"
@@ -173,14 +174,23 @@ def inspect_file(path: Path) -> Inspection:
                 kind = "ros1 bag"
                 claimed = _inspect_with_rosbags(path, tally, ros1=True)
             else:
-                raise InputError(path, None, "neither an MCAP file nor a ROS bag", "an MCAP file, a ROS 1 .bag or a ROS 2 bag folder")
+                raise InputError(
+                    path, None, "neither an MCAP file nor a ROS bag", "an MCAP file, a ROS 1 .bag or a ROS 2 bag folder"
+                )
     except InputError:
         raise
     except Exception as exc:  # mcap, rosbags and the OS raise many types for unreadable files
-        raise InputError(path, None, f"unreadable: {type(exc).__name__}: {exc}".rstrip(": "), "an MCAP file, a ROS 1 .bag or a ROS 2 bag folder") from None
+        raise InputError(
+            path,
+            None,
+            f"unreadable: {type(exc).__name__}: {exc}".rstrip(": "),
+            "an MCAP file, a ROS 1 .bag or a ROS 2 bag folder",
+        ) from None
     inspection = Inspection(path, kind, tally.topics(), tally.start, tally.end, session, metadata, notes)
     if claimed is not None and claimed != inspection.message_count:
-        notes.append(f"its {'metadata' if kind == 'ros2 bag' else 'summary'} claims {claimed} messages, {inspection.message_count} were read")
+        notes.append(
+            f"its {'metadata' if kind == 'ros2 bag' else 'summary'} claims {claimed} messages, {inspection.message_count} were read"
+        )
     return inspection
 
 

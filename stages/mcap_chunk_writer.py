@@ -114,9 +114,16 @@ class ChunkedMcapWriter:
         self._maybe_finalize_chunk()
         return schema.id
 
-    def register_channel(self, topic: str, message_encoding: str, schema_id: int, metadata: dict[str, str] | None = None) -> int:
-        channel = Channel(id=len(self._channels) + 1, topic=topic, message_encoding=message_encoding,
-                          metadata=dict(metadata or {}), schema_id=schema_id)
+    def register_channel(
+        self, topic: str, message_encoding: str, schema_id: int, metadata: dict[str, str] | None = None
+    ) -> int:
+        channel = Channel(
+            id=len(self._channels) + 1,
+            topic=topic,
+            message_encoding=message_encoding,
+            metadata=dict(metadata or {}),
+            schema_id=schema_id,
+        )
         self._channels.append(channel)
         self._chunk += records_bytes(channel)
         self._maybe_finalize_chunk()
@@ -128,7 +135,9 @@ class ChunkedMcapWriter:
         if entries is None:
             entries = self._chunk_entries[channel_id] = []
         entries += (log_time, len(chunk))
-        chunk += MESSAGE_HEADER.pack(Opcode.MESSAGE, MESSAGE_FIELDS_SIZE + len(data), channel_id, sequence, log_time, publish_time)
+        chunk += MESSAGE_HEADER.pack(
+            Opcode.MESSAGE, MESSAGE_FIELDS_SIZE + len(data), channel_id, sequence, log_time, publish_time
+        )
         chunk += data
         if len(chunk) > self._chunk_size:
             self._finalize_chunk()
@@ -161,8 +170,14 @@ class ChunkedMcapWriter:
 
         compressed = chunk if self._compress is None else self._compress(chunk)
         name = self._compression.encode()
-        head = CHUNK_HEADER.pack(Opcode.CHUNK, 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(compressed),
-                                 start_time, end_time, len(chunk), zlib.crc32(chunk))
+        head = CHUNK_HEADER.pack(
+            Opcode.CHUNK,
+            8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(compressed),
+            start_time,
+            end_time,
+            len(chunk),
+            zlib.crc32(chunk),
+        )
         chunk_start = self._position
         self._write_data(head + struct.pack("<I", len(name)) + name + struct.pack("<Q", len(compressed)))
         self._write_data(compressed)
@@ -179,11 +194,19 @@ class ChunkedMcapWriter:
             indexes.append(record)
             index_length += len(record)
         self._write_data(b"".join(indexes))
-        self._chunk_indexes.append(ChunkIndex(
-            message_start_time=start_time, message_end_time=end_time, chunk_start_offset=chunk_start,
-            chunk_length=chunk_length, message_index_offsets=offsets, message_index_length=index_length,
-            compression=self._compression, compressed_size=len(compressed), uncompressed_size=len(chunk),
-        ))
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=start_time,
+                message_end_time=end_time,
+                chunk_start_offset=chunk_start,
+                chunk_length=chunk_length,
+                message_index_offsets=offsets,
+                message_index_length=index_length,
+                compression=self._compression,
+                compressed_size=len(compressed),
+                uncompressed_size=len(chunk),
+            )
+        )
         self._chunk = bytearray()
         self._chunk_entries = {}
 
@@ -193,10 +216,15 @@ class ChunkedMcapWriter:
         self._write_data(records_bytes(DataEnd(self._data_crc)))
         summary_start = self._position
         statistics = Statistics(
-            attachment_count=0, channel_count=len(self._channels), channel_message_counts=self._message_counts,
-            chunk_count=len(self._chunk_indexes), message_count=sum(self._message_counts.values()),
-            message_end_time=self._message_end_time, message_start_time=self._message_start_time,
-            metadata_count=len(self._metadata_indexes), schema_count=len(self._schemas),
+            attachment_count=0,
+            channel_count=len(self._channels),
+            channel_message_counts=self._message_counts,
+            chunk_count=len(self._chunk_indexes),
+            message_count=sum(self._message_counts.values()),
+            message_end_time=self._message_end_time,
+            message_start_time=self._message_start_time,
+            metadata_count=len(self._metadata_indexes),
+            schema_count=len(self._schemas),
         )
         groups = [
             (Opcode.SCHEMA, self._schemas),
@@ -210,12 +238,18 @@ class ChunkedMcapWriter:
         group_offsets = []
         for opcode, records in groups:
             group = records_bytes(*records)
-            group_offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + len(summary), group_length=len(group)))
+            group_offsets.append(
+                SummaryOffset(group_opcode=opcode, group_start=summary_start + len(summary), group_length=len(group))
+            )
             summary += group
         summary_offset_start = summary_start + len(summary)
         summary += records_bytes(*group_offsets)
         footer_fields = struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, summary_offset_start)
         summary_crc = zlib.crc32(footer_fields, zlib.crc32(summary))
         self._stream.write(summary)
-        self._stream.write(records_bytes(Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=summary_crc)))
+        self._stream.write(
+            records_bytes(
+                Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=summary_crc)
+            )
+        )
         self._stream.write(MCAP0_MAGIC)

@@ -50,13 +50,28 @@ def resample_session(session: Session, rate_hz: float) -> Session:
     arrays = {
         name: getattr(session, name)[chosen]
         for name in (
-            "tracked", "joint_positions", "joint_confidence", "joint_orientations", "orientation_confidence",
-            "object_boxes", "object_transforms", "object_centroids", "object_extents", "object_flags",
+            "tracked",
+            "joint_positions",
+            "joint_confidence",
+            "joint_orientations",
+            "orientation_confidence",
+            "object_boxes",
+            "object_transforms",
+            "object_centroids",
+            "object_extents",
+            "object_flags",
         )
     }
     if lost.any():
         arrays["tracked"][lost] = False
-        for name in ("joint_positions", "joint_orientations", "object_boxes", "object_transforms", "object_centroids", "object_extents"):
+        for name in (
+            "joint_positions",
+            "joint_orientations",
+            "object_boxes",
+            "object_transforms",
+            "object_centroids",
+            "object_extents",
+        ):
             arrays[name][lost] = np.nan
         for name in ("joint_confidence", "orientation_confidence"):
             arrays[name][lost] = 0.0
@@ -82,7 +97,9 @@ def resample_session(session: Session, rate_hz: float) -> Session:
     return out
 
 
-def segments_over(segments: tuple[SegmentLabel, ...] | list[SegmentLabel], source_frames: np.ndarray) -> tuple[SegmentLabel, ...]:
+def segments_over(
+    segments: tuple[SegmentLabel, ...] | list[SegmentLabel], source_frames: np.ndarray
+) -> tuple[SegmentLabel, ...]:
     """Each segment over the output frames (1-based) whose source frame number it covers.
 
     `source_frames` (M,) holds, per output frame, the source frame number it was taken from
@@ -96,4 +113,3 @@ def segments_over(segments: tuple[SegmentLabel, ...] | list[SegmentLabel], sourc
     return tuple(
         replace(s, start_frame=int(a) + 1, end_frame=int(b) + 1) for s, a, b in zip(segments, first, last) if b >= a
     )
-

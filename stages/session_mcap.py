@@ -66,7 +66,9 @@ class McapSink:
                 self._schemas[typename] = self.writer.register_schema(
                     name=typename, encoding="ros2msg", data=m.schema_text(typename).encode()
                 )
-            channel_id = self.writer.register_channel(topic=topic, message_encoding="cdr", schema_id=self._schemas[typename])
+            channel_id = self.writer.register_channel(
+                topic=topic, message_encoding="cdr", schema_id=self._schemas[typename]
+            )
             state = self._topics[topic] = [channel_id, 0]
         return state
 
@@ -79,7 +81,9 @@ class McapSink:
         stamp = int(stamp_ns)
         self.writer.add_message(state[0], stamp, data, stamp, state[1])
 
-    def write_raw_frames(self, topics: Sequence[tuple[str, str]], stamps_ns: Sequence[int], columns: Sequence[Sequence[bytes]]) -> None:
+    def write_raw_frames(
+        self, topics: Sequence[tuple[str, str]], stamps_ns: Sequence[int], columns: Sequence[Sequence[bytes]]
+    ) -> None:
         """Per frame i, one message on each (distinct topic, typename) of `topics` in turn, stamped
         stamps_ns[i], data columns[topic's position][i]: what write_raw would write message by
         message, at a fraction of its per-message cost."""
@@ -154,22 +158,36 @@ def write_session_frames(sink: McapSink, session: Session, after_frame: Callable
     if n == 0:  # nothing per frame (and the batch encoder's reshapes need rows)
         return
     common = {**stamp_fields(session.stamps_ns), "frame": session.frames}
-    skeletons = serialize_batch(m.SKELETON, n, {
-        **common,
-        "tracked": session.tracked,
-        "positions": session.joint_positions.reshape(n, -1),
-        "position_confidence": session.joint_confidence,
-        "orientations": session.joint_orientations.reshape(n, -1),
-        "orientation_confidence": session.orientation_confidence,
-    }, {"header.frame_id": m.FRAME_ID})
-    objects = serialize_batch(m.OBJECTS, n, {
-        **common,
-        "boxes": session.object_boxes.reshape(n, -1),
-        "transforms": session.object_transforms.reshape(n, -1),
-        "centroids": session.object_centroids.reshape(n, -1),
-        "extents": session.object_extents.reshape(n, -1),
-        "flags": session.object_flags,
-    }, {"header.frame_id": m.FRAME_ID, "ids": session.info.object_ids, "types": list(session.info.object_types)}) if session.n_objects else None
+    skeletons = serialize_batch(
+        m.SKELETON,
+        n,
+        {
+            **common,
+            "tracked": session.tracked,
+            "positions": session.joint_positions.reshape(n, -1),
+            "position_confidence": session.joint_confidence,
+            "orientations": session.joint_orientations.reshape(n, -1),
+            "orientation_confidence": session.orientation_confidence,
+        },
+        {"header.frame_id": m.FRAME_ID},
+    )
+    objects = (
+        serialize_batch(
+            m.OBJECTS,
+            n,
+            {
+                **common,
+                "boxes": session.object_boxes.reshape(n, -1),
+                "transforms": session.object_transforms.reshape(n, -1),
+                "centroids": session.object_centroids.reshape(n, -1),
+                "extents": session.object_extents.reshape(n, -1),
+                "flags": session.object_flags,
+            },
+            {"header.frame_id": m.FRAME_ID, "ids": session.info.object_ids, "types": list(session.info.object_types)},
+        )
+        if session.n_objects
+        else None
+    )
     topics = [(m.TOPIC_SKELETON, m.SKELETON)]
     columns = [skeletons]
     if objects is not None:
@@ -258,7 +276,9 @@ def read_session_mcap(path: Path) -> Session:
                 try:
                     msg = m.deserialize(message.data, typename)
                 except Exception as exc:  # rosbags raises several types for bad CDR
-                    raise InputError(path, f"message {index} on {channel.topic}", f"cannot decode {typename}: {exc}") from None
+                    raise InputError(
+                        path, f"message {index} on {channel.topic}", f"cannot decode {typename}: {exc}"
+                    ) from None
                 if channel.topic == m.TOPIC_SESSION:
                     info_msg = msg
                 elif channel.topic == m.TOPIC_GROUND_TRUTH:
@@ -286,7 +306,9 @@ def read_session_mcap(path: Path) -> Session:
     )
     n, k = len(skeletons), len(info.object_ids)
     if k and len(objects) != n:
-        raise InputError(path, m.TOPIC_OBJECTS, f"{len(objects)} object messages for {n} skeleton messages", "one per frame")
+        raise InputError(
+            path, m.TOPIC_OBJECTS, f"{len(objects)} object messages for {n} skeleton messages", "one per frame"
+        )
 
     def stack(msgs: list, field: str, shape: tuple[int, ...], dtype=np.float64) -> np.ndarray:
         if not msgs:
@@ -296,7 +318,9 @@ def read_session_mcap(path: Path) -> Session:
     session = Session(
         info=info,
         frames=np.array([s.frame for s in skeletons], dtype=np.int64),
-        stamps_ns=np.array([s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec for s in skeletons], dtype=np.int64),
+        stamps_ns=np.array(
+            [s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec for s in skeletons], dtype=np.int64
+        ),
         tracked=np.array([s.tracked for s in skeletons], dtype=bool),
         joint_positions=stack(skeletons, "positions", (N_JOINTS, 3)),
         joint_confidence=stack(skeletons, "position_confidence", (N_JOINTS,)),

@@ -20,8 +20,11 @@ N_FRAMES = 30
 WALL_MM = 3500.0
 CUBE_MM = 80.0  # edge of the object cubes
 HAND_OFFSET_MM = np.array([0.0, -20.0, 0.0])  # cube centre relative to the hand while held
-SEGMENTS = ((1, 10, "reaching", ("reachable", "stationary")), (11, 20, "moving", ("movable", "stationary")),
-            (21, 30, "placing", ("placeable", "stationary")))
+SEGMENTS = (
+    (1, 10, "reaching", ("reachable", "stationary")),
+    (11, 20, "moving", ("movable", "stationary")),
+    (21, 30, "placing", ("placeable", "stationary")),
+)
 
 
 @dataclass(frozen=True)
@@ -39,11 +42,26 @@ class WrittenVideo:
 
 def _joints(n: int) -> np.ndarray:
     """A standing person 2.2 m away; the right hand goes to object 1, carries it up, puts it down."""
-    base = np.array([
-        [0, 600, 2200], [0, 400, 2200], [0, 150, 2200], [-180, 380, 2200], [-250, 120, 2200],
-        [180, 380, 2200], [250, 120, 2150], [-100, -100, 2200], [-100, -500, 2200], [100, -100, 2200],
-        [100, -500, 2200], [-280, -100, 2150], [300, -100, 2000], [-100, -900, 2200], [100, -900, 2200],
-    ], dtype=float)
+    base = np.array(
+        [
+            [0, 600, 2200],
+            [0, 400, 2200],
+            [0, 150, 2200],
+            [-180, 380, 2200],
+            [-250, 120, 2200],
+            [180, 380, 2200],
+            [250, 120, 2150],
+            [-100, -100, 2200],
+            [-100, -500, 2200],
+            [100, -100, 2200],
+            [100, -500, 2200],
+            [-280, -100, 2150],
+            [300, -100, 2000],
+            [-100, -900, 2200],
+            [100, -900, 2200],
+        ],
+        dtype=float,
+    )
     joints = np.repeat(base[None], n, axis=0)
     t = np.arange(n)
     lift = np.clip(np.minimum(t - 10, 20 - t), 0, None) * 30.0  # up and down while carrying
@@ -120,8 +138,11 @@ def write_video(
     skeleton.write_text("\n".join(_skeleton_lines(frames, joints)) + "\nEND\n")
     objects = []
     for k in range(2):
-        rows = [",".join(f"{v:g}" for v in [f, k + 1, *boxes[i, k], 1, 0, 0, 0, 1, 0]) + ("," if object_trailing_comma else "")
-                for i, f in enumerate(frames)]
+        rows = [
+            ",".join(f"{v:g}" for v in [f, k + 1, *boxes[i, k], 1, 0, 0, 0, 1, 0])
+            + ("," if object_trailing_comma else "")
+            for i, f in enumerate(frames)
+        ]
         path = folder / f"{video_id}_obj{k + 1}.txt"
         path.write_text("\n".join(rows) + "\nEND\n")
         objects.append(path)
@@ -143,7 +164,9 @@ def write_video(
     return WrittenVideo(folder, video_id, skeleton, tuple(objects), activity_label, labeling, joints, centres, boxes)
 
 
-def write_rawtext(root: Path, written: WrittenVideo, frames: int, subject: int = 1, activity_folder: str = "making_cereal") -> Path:
+def write_rawtext(
+    root: Path, written: WrittenVideo, frames: int, subject: int = 1, activity_folder: str = "making_cereal"
+) -> Path:
     """`<video_id>_rgbd.txt` for the first `frames` frames (R, G, B zero, depth as rendered)."""
     folder = Path(root) / f"Subject{subject}_rgbd_rawtext" / activity_folder
     folder.mkdir(parents=True, exist_ok=True)

@@ -15,15 +15,31 @@ from stages.geometry import canonical_to_openni_mm, openni_mm_to_pixel
 from stages.session import Labeling, SegmentLabel, Session, SessionInfo
 
 # A standing pose in canonical metres (x forward from the camera, y left, z up), CAD-120 joint order.
-POSE = np.array([
-    [0.0, 0.0, 0.75], [0.0, 0.0, 0.5], [0.0, 0.0, 0.25], [0.0, 0.2, 0.5], [0.0, 0.3, 0.25],
-    [0.0, -0.2, 0.5], [0.0, -0.3, 0.25], [0.0, 0.1, 0.0], [0.0, 0.1, -0.45], [0.0, -0.1, 0.0],
-    [0.0, -0.1, -0.45], [0.0, 0.3, 0.0], [0.0, -0.3, 0.0], [0.0, 0.1, -0.9], [0.0, -0.1, -0.9],
-]) + [2.5, 0.0, 0.2]
+POSE = np.array(
+    [
+        [0.0, 0.0, 0.75],
+        [0.0, 0.0, 0.5],
+        [0.0, 0.0, 0.25],
+        [0.0, 0.2, 0.5],
+        [0.0, 0.3, 0.25],
+        [0.0, -0.2, 0.5],
+        [0.0, -0.3, 0.25],
+        [0.0, 0.1, 0.0],
+        [0.0, 0.1, -0.45],
+        [0.0, -0.1, 0.0],
+        [0.0, -0.1, -0.45],
+        [0.0, 0.3, 0.0],
+        [0.0, -0.3, 0.0],
+        [0.0, 0.1, -0.9],
+        [0.0, -0.1, -0.9],
+    ]
+) + [2.5, 0.0, 0.2]
 TYPES = ("bowl", "box", "milk", "cup", "plate")
 
 
-def segments(n: int, k: int, types: tuple[str, ...], rng: np.random.Generator, first: int = 1) -> tuple[SegmentLabel, ...]:
+def segments(
+    n: int, k: int, types: tuple[str, ...], rng: np.random.Generator, first: int = 1
+) -> tuple[SegmentLabel, ...]:
     out = []
     start = first
     while start <= n:
@@ -39,7 +55,9 @@ def synthetic_session(n: int = 60, k: int = 2, seed: int = 0, session_id: str = 
     types = TYPES[:k]
     t = np.arange(n) / 14.0
     pos = np.broadcast_to(POSE, (n, 15, 3)).copy() + rng.normal(scale=0.01, size=(n, 15, 3))
-    pos[:, 12] += np.stack([-0.3 * np.abs(np.sin(t)), -0.1 * np.sin(0.7 * t), 0.3 * np.sin(t)], axis=1)  # right hand reaches
+    pos[:, 12] += np.stack(
+        [-0.3 * np.abs(np.sin(t)), -0.1 * np.sin(0.7 * t), 0.3 * np.sin(t)], axis=1
+    )  # right hand reaches
     tracked = np.ones(n, bool)
     tracked[n // 3 : n // 3 + 3] = False
     pos[~tracked] = np.nan
@@ -68,7 +86,9 @@ def synthetic_session(n: int = 60, k: int = 2, seed: int = 0, session_id: str = 
         object_centroids=centroids,
         object_extents=np.full((n, k, 3), np.nan),
         object_flags=flags,
-        ground_truth=Labeling("ground_truth", "ground_truth", "making_cereal", object_ids, segments(n, k, types, rng, first=3)),
+        ground_truth=Labeling(
+            "ground_truth", "ground_truth", "making_cereal", object_ids, segments(n, k, types, rng, first=3)
+        ),
     )
 
 
@@ -76,5 +96,7 @@ def detected(session: Session, method: str = "full", segmentation: str = "dp", s
     """A labeling of `session` as a method might give it: its own segments with scores."""
     rng = np.random.default_rng(seed)
     segs = segments(session.n_frames, session.n_objects, session.info.object_types, rng)
-    scored = tuple(SegmentLabel(s.start_frame, s.end_frame, s.sub_activity, s.affordances, float(rng.normal())) for s in segs)
+    scored = tuple(
+        SegmentLabel(s.start_frame, s.end_frame, s.sub_activity, s.affordances, float(rng.normal())) for s in segs
+    )
     return Labeling(method, segmentation, session.info.activity, session.info.object_ids, scored)

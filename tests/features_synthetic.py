@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from schemas.vocab import JOINT_INDEX, N_JOINTS, N_ORIENTED_JOINTS
-from stages.session import Labeling, Session, SegmentLabel, SessionInfo, empty_object_arrays
+from stages.session import Labeling, SegmentLabel, Session, SessionInfo, empty_object_arrays
 
 HAND_VELOCITY = np.array([0.01, -0.02, 0.005])  # metres per frame, right hand
 HEAD = np.array([2.0, 0.0, 1.6])
@@ -25,13 +25,21 @@ def synthetic_session(
     n, k = n_frames, len(object_positions)
     t = np.arange(n, dtype=np.float64)
     offsets = {
-        "HEAD": (0, 0, 0), "NECK": (0, 0, -0.2), "TORSO": (0, 0, -0.5),
-        "LEFT_SHOULDER": (0, 0.2, -0.25), "RIGHT_SHOULDER": (0, -0.2, -0.25),
-        "LEFT_ELBOW": (0, 0.25, -0.5), "RIGHT_ELBOW": (0, -0.25, -0.5),
-        "LEFT_HIP": (0, 0.1, -0.9), "RIGHT_HIP": (0, -0.1, -0.9),
-        "LEFT_KNEE": (0, 0.1, -1.2), "RIGHT_KNEE": (0, -0.1, -1.2),
-        "LEFT_HAND": (-0.1, 0.3, -0.7), "RIGHT_HAND": (-0.2, -0.3, -0.6),
-        "LEFT_FOOT": (0, 0.1, -1.55), "RIGHT_FOOT": (0, -0.1, -1.55),
+        "HEAD": (0, 0, 0),
+        "NECK": (0, 0, -0.2),
+        "TORSO": (0, 0, -0.5),
+        "LEFT_SHOULDER": (0, 0.2, -0.25),
+        "RIGHT_SHOULDER": (0, -0.2, -0.25),
+        "LEFT_ELBOW": (0, 0.25, -0.5),
+        "RIGHT_ELBOW": (0, -0.25, -0.5),
+        "LEFT_HIP": (0, 0.1, -0.9),
+        "RIGHT_HIP": (0, -0.1, -0.9),
+        "LEFT_KNEE": (0, 0.1, -1.2),
+        "RIGHT_KNEE": (0, -0.1, -1.2),
+        "LEFT_HAND": (-0.1, 0.3, -0.7),
+        "RIGHT_HAND": (-0.2, -0.3, -0.6),
+        "LEFT_FOOT": (0, 0.1, -1.55),
+        "RIGHT_FOOT": (0, -0.1, -1.55),
     }
     joints = np.zeros((n, N_JOINTS, 3))
     for name, offset in offsets.items():
@@ -50,7 +58,18 @@ def synthetic_session(
     objects["object_transforms"][:] = np.array([1.0, 0.0, 0.0, 1.0, 2.0, -1.0])
     object_ids = tuple(range(1, k + 1))
     types = tuple(["cup", "bowl", "box", "plate", "book"][:k])
-    info = SessionInfo(session_id, subject, "having_meal", object_ids, types, "simulated", "0" * 64, 14.0, simulated=True, has_depth=True)
+    info = SessionInfo(
+        session_id,
+        subject,
+        "having_meal",
+        object_ids,
+        types,
+        "simulated",
+        "0" * 64,
+        14.0,
+        simulated=True,
+        has_depth=True,
+    )
     labels = tuple(SegmentLabel(a, b, "reaching", ("stationary",) * k) for a, b in segments)
     return Session(
         info=info,

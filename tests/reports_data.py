@@ -15,9 +15,24 @@ from schemas.tables import SESSIONS_SCHEMA
 
 # session id -> (subject, activity, ground-truth segments (start, end, sub-activity), object affordance per segment)
 SESSIONS = {
-    "1000000001": ("Subject1", "picking_objects", [(1, 30, "reaching"), (31, 80, "moving"), (81, 120, "placing")], ["reachable", "movable", "placeable"]),
-    "1000000002": ("Subject1", "arranging_objects", [(1, 40, "reaching"), (41, 90, "moving")], ["reachable", "movable"]),
-    "3000000001": ("Subject3", "arranging_objects", [(1, 50, "null"), (51, 100, "reaching")], ["stationary", "reachable"]),
+    "1000000001": (
+        "Subject1",
+        "picking_objects",
+        [(1, 30, "reaching"), (31, 80, "moving"), (81, 120, "placing")],
+        ["reachable", "movable", "placeable"],
+    ),
+    "1000000002": (
+        "Subject1",
+        "arranging_objects",
+        [(1, 40, "reaching"), (41, 90, "moving")],
+        ["reachable", "movable"],
+    ),
+    "3000000001": (
+        "Subject3",
+        "arranging_objects",
+        [(1, 50, "null"), (51, 100, "reaching")],
+        ["stationary", "reachable"],
+    ),
 }
 # a robot log (source rosbag): labelled in a fold of its own, outside the cross-validation
 ROBOT_LOGS = {"robot_log_01": ("robot", "picking_objects", [(1, 60, "reaching")], ["reachable"])}
@@ -42,12 +57,24 @@ def write_sessions(results: Path, simulated: bool, robot: bool = False) -> None:
     (results / "sessions").mkdir(parents=True, exist_ok=True)
     for session_id, (subject, activity, segments, _) in {**SESSIONS, **(ROBOT_LOGS if robot else {})}.items():
         row = {
-            "session_id": session_id, "subject": subject, "activity": activity, "n_frames": segments[-1][1], "n_objects": 1,
-            "object_ids": [1], "object_types": ["cup"], "duration_s": segments[-1][1] / 14.0, "rate_hz": 14.0,
-            "source": "rosbag" if subject == "robot" else "simulated-cad120" if simulated else "cad120", "source_digest": "0" * 64, "simulated": simulated,
-            "has_depth": False, "has_ground_truth": True,
+            "session_id": session_id,
+            "subject": subject,
+            "activity": activity,
+            "n_frames": segments[-1][1],
+            "n_objects": 1,
+            "object_ids": [1],
+            "object_types": ["cup"],
+            "duration_s": segments[-1][1] / 14.0,
+            "rate_hz": 14.0,
+            "source": "rosbag" if subject == "robot" else "simulated-cad120" if simulated else "cad120",
+            "source_digest": "0" * 64,
+            "simulated": simulated,
+            "has_depth": False,
+            "has_ground_truth": True,
         }
-        pq.write_table(pa.Table.from_pylist([row], schema=SESSIONS_SCHEMA), results / "sessions" / f"{session_id}.parquet")
+        pq.write_table(
+            pa.Table.from_pylist([row], schema=SESSIONS_SCHEMA), results / "sessions" / f"{session_id}.parquet"
+        )
 
 
 def prediction_rows(session_id: str, method: str, segmentation: str) -> list[dict]:
@@ -58,15 +85,53 @@ def prediction_rows(session_id: str, method: str, segmentation: str) -> list[dic
     subject, activity, segments, affordances = {**SESSIONS, **ROBOT_LOGS}[session_id]
     fold = FOLDS[subject]
     right = method == "full" and subject != "robot"
-    base = {"session_id": session_id, "subject": subject, "fold": fold, "method": method, "segmentation": segmentation, "energy": 0.0, "backend": "chain"}
+    base = {
+        "session_id": session_id,
+        "subject": subject,
+        "fold": fold,
+        "method": method,
+        "segmentation": segmentation,
+        "energy": 0.0,
+        "backend": "chain",
+    }
     rows = []
     for k, ((start, end, sub), aff) in enumerate(zip(segments, affordances)):
-        rows.append({**base, "target": "sub_activity", "segment": k, "object_id": -1, "start_frame": start, "end_frame": end,
-                     "predicted": sub if right else wrong(sub, SUB_ACTIVITIES), "truth": sub})
-        rows.append({**base, "target": "affordance", "segment": k, "object_id": 1, "start_frame": start, "end_frame": end,
-                     "predicted": aff if right and k > 0 else wrong(aff, AFFORDANCES), "truth": aff})
-    rows.append({**base, "target": "activity", "segment": -1, "object_id": -1, "start_frame": 1, "end_frame": segments[-1][1],
-                 "predicted": activity if right else wrong(activity, ACTIVITIES), "truth": activity})
+        rows.append(
+            {
+                **base,
+                "target": "sub_activity",
+                "segment": k,
+                "object_id": -1,
+                "start_frame": start,
+                "end_frame": end,
+                "predicted": sub if right else wrong(sub, SUB_ACTIVITIES),
+                "truth": sub,
+            }
+        )
+        rows.append(
+            {
+                **base,
+                "target": "affordance",
+                "segment": k,
+                "object_id": 1,
+                "start_frame": start,
+                "end_frame": end,
+                "predicted": aff if right and k > 0 else wrong(aff, AFFORDANCES),
+                "truth": aff,
+            }
+        )
+    rows.append(
+        {
+            **base,
+            "target": "activity",
+            "segment": -1,
+            "object_id": -1,
+            "start_frame": 1,
+            "end_frame": segments[-1][1],
+            "predicted": activity if right else wrong(activity, ACTIVITIES),
+            "truth": activity,
+        }
+    )
     return rows
 
 
@@ -75,7 +140,12 @@ def metric_value(method: str, target: str, metric: str, fold: str) -> float:
         return 0.0
     if (method, target, metric) == ("full", "affordance", "micro_pr"):
         return FULL_AFFORDANCE_MICRO[fold]
-    return 0.1 * (METHODS.index(method) + 1) + 0.01 * TARGETS.index(target) + 0.001 * METRICS.index(metric) + (0.02 if fold == "3" else 0.0)
+    return (
+        0.1 * (METHODS.index(method) + 1)
+        + 0.01 * TARGETS.index(target)
+        + 0.001 * METRICS.index(metric)
+        + (0.02 if fold == "3" else 0.0)
+    )
 
 
 def segmented(segmentation: str, fold: str) -> bool:
@@ -83,7 +153,9 @@ def segmented(segmentation: str, fold: str) -> bool:
     return fold != "robot" and (segmentation != "dp" or fold == "1")
 
 
-def write_detection_results(results: Path, extra_segmentations: tuple[str, ...] = ("heuristic", "dp"), robot: bool = False) -> None:
+def write_detection_results(
+    results: Path, extra_segmentations: tuple[str, ...] = ("heuristic", "dp"), robot: bool = False
+) -> None:
     """Predictions and metrics of both folds (and of the robot log's fold with `robot`)."""
     (results / "predictions").mkdir(parents=True, exist_ok=True)
     (results / "metrics").mkdir(parents=True, exist_ok=True)
@@ -91,26 +163,67 @@ def write_detection_results(results: Path, extra_segmentations: tuple[str, ...] 
     for subject, fold in FOLDS.items():
         if subject == "robot" and not robot:
             continue
-        predictions = [r for s, v in {**SESSIONS, **ROBOT_LOGS}.items() if v[0] == subject for m in ("chance", "full") for r in prediction_rows(s, m, "ground_truth")]
-        pq.write_table(pa.Table.from_pylist(predictions, schema=PREDICTIONS_SCHEMA), results / "predictions" / f"fold-{subject}.parquet")
+        predictions = [
+            r
+            for s, v in {**SESSIONS, **ROBOT_LOGS}.items()
+            if v[0] == subject
+            for m in ("chance", "full")
+            for r in prediction_rows(s, m, "ground_truth")
+        ]
+        pq.write_table(
+            pa.Table.from_pylist(predictions, schema=PREDICTIONS_SCHEMA),
+            results / "predictions" / f"fold-{subject}.parquet",
+        )
         segmented_rows = [r for s, v in SESSIONS.items() if v[0] == subject for r in prediction_rows(s, "full", "dp")]
-        pq.write_table(pa.Table.from_pylist(segmented_rows, schema=PREDICTIONS_SCHEMA), results / "segment_predictions" / f"fold-{subject}.parquet")
+        pq.write_table(
+            pa.Table.from_pylist(segmented_rows, schema=PREDICTIONS_SCHEMA),
+            results / "segment_predictions" / f"fold-{subject}.parquet",
+        )
         rows = [(m, "ground_truth") for m in METHODS] + [("full", s) for s in extra_segmentations if segmented(s, fold)]
         metrics = [
-            {"method": m, "task": "detection", "target": t, "segmentation": seg, "fold": fold, "subject": subject, "horizon_s": None,
-             "metric": metric, "value": metric_value(m, t, metric, fold), "n": 10}
-            for m, seg in rows for t in TARGETS for metric in METRICS
+            {
+                "method": m,
+                "task": "detection",
+                "target": t,
+                "segmentation": seg,
+                "fold": fold,
+                "subject": subject,
+                "horizon_s": None,
+                "metric": metric,
+                "value": metric_value(m, t, metric, fold),
+                "n": 10,
+            }
+            for m, seg in rows
+            for t in TARGETS
+            for metric in METRICS
         ] + [
-            {"method": "full", "task": "detection", "target": "segmentation", "segmentation": seg, "fold": fold, "subject": subject,
-             "horizon_s": None, "metric": metric, "value": value, "n": 10}
-            for seg in extra_segmentations if segmented(seg, fold)
+            {
+                "method": "full",
+                "task": "detection",
+                "target": "segmentation",
+                "segmentation": seg,
+                "fold": fold,
+                "subject": subject,
+                "horizon_s": None,
+                "metric": metric,
+                "value": value,
+                "n": 10,
+            }
+            for seg in extra_segmentations
+            if segmented(seg, fold)
             for metric, value in SEGMENTATION_QUALITY[fold].items()
         ]
-        pq.write_table(pa.Table.from_pylist(metrics, schema=METRICS_SCHEMA), results / "metrics" / f"fold-{subject}.parquet")
+        pq.write_table(
+            pa.Table.from_pylist(metrics, schema=METRICS_SCHEMA), results / "metrics" / f"fold-{subject}.parquet"
+        )
 
 
 def build_fake_catalog(
-    root: Path, simulated: bool = True, metrics: bool = True, extra_segmentations: tuple[str, ...] = ("heuristic", "dp"), robot: bool = False
+    root: Path,
+    simulated: bool = True,
+    metrics: bool = True,
+    extra_segmentations: tuple[str, ...] = ("heuristic", "dp"),
+    robot: bool = False,
 ) -> Path:
     """results/ under root and root/catalog.duckdb, with one finished run in root/runs."""
     results = root / "results"
@@ -118,5 +231,7 @@ def build_fake_catalog(
     if metrics:
         write_detection_results(results, extra_segmentations, robot)
     ledger = Ledger(root / "runs")
-    ledger.start("atcrf run", "serial", 1, "test").finish("finished", {"steps": 1, "ran": 1, "cached": 0, "failed": 0, "seconds": 1.0})
+    ledger.start("atcrf run", "serial", 1, "test").finish(
+        "finished", {"steps": 1, "ran": 1, "cached": 0, "failed": 0, "seconds": 1.0}
+    )
     return build_catalog(root / "catalog.duckdb", results, ledger, root / "tmp")

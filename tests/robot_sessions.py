@@ -24,7 +24,10 @@ def session_at(rate_hz: float, duration_s: float = 6.0, cut_s: tuple[float, ...]
     objects["object_flags"][:] = FLAG_CENTROID
     frames = np.arange(1, n + 1, dtype=np.int64)
     bounds = [1, *(int(np.searchsorted(t, c)) + 1 for c in cut_s), n + 1]
-    segments = tuple(SegmentLabel(a, b - 1, "reaching" if i % 2 else "moving", ("movable",)) for i, (a, b) in enumerate(zip(bounds, bounds[1:])))
+    segments = tuple(
+        SegmentLabel(a, b - 1, "reaching" if i % 2 else "moving", ("movable",))
+        for i, (a, b) in enumerate(zip(bounds, bounds[1:]))
+    )
     info = SessionInfo("s", "robot", "arranging_objects", (1,), ("box",), "rosbag", "0" * 64, rate_hz, simulated=True)
     return Session(
         info=info,

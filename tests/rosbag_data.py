@@ -10,13 +10,21 @@ from stages.session import Labeling, SegmentLabel
 
 # A standing person 2.2 m in front of the sensor, canonical metres (x depth, y left, z up).
 STANDING = {
-    "HEAD": (2.2, 0.0, 1.60), "NECK": (2.2, 0.0, 1.45), "TORSO": (2.2, 0.0, 1.20),
-    "LEFT_SHOULDER": (2.2, 0.20, 1.45), "LEFT_ELBOW": (2.2, 0.25, 1.20),
-    "RIGHT_SHOULDER": (2.2, -0.20, 1.45), "RIGHT_ELBOW": (2.2, -0.25, 1.20),
-    "LEFT_HIP": (2.2, 0.10, 0.95), "LEFT_KNEE": (2.2, 0.10, 0.50),
-    "RIGHT_HIP": (2.2, -0.10, 0.95), "RIGHT_KNEE": (2.2, -0.10, 0.50),
-    "LEFT_HAND": (2.0, 0.25, 1.00), "RIGHT_HAND": (2.0, -0.25, 1.00),
-    "LEFT_FOOT": (2.2, 0.10, 0.05), "RIGHT_FOOT": (2.2, -0.10, 0.05),
+    "HEAD": (2.2, 0.0, 1.60),
+    "NECK": (2.2, 0.0, 1.45),
+    "TORSO": (2.2, 0.0, 1.20),
+    "LEFT_SHOULDER": (2.2, 0.20, 1.45),
+    "LEFT_ELBOW": (2.2, 0.25, 1.20),
+    "RIGHT_SHOULDER": (2.2, -0.20, 1.45),
+    "RIGHT_ELBOW": (2.2, -0.25, 1.20),
+    "LEFT_HIP": (2.2, 0.10, 0.95),
+    "LEFT_KNEE": (2.2, 0.10, 0.50),
+    "RIGHT_HIP": (2.2, -0.10, 0.95),
+    "RIGHT_KNEE": (2.2, -0.10, 0.50),
+    "LEFT_HAND": (2.0, 0.25, 1.00),
+    "RIGHT_HAND": (2.0, -0.25, 1.00),
+    "LEFT_FOOT": (2.2, 0.10, 0.05),
+    "RIGHT_FOOT": (2.2, -0.10, 0.05),
 }
 START_NS = 1_700_000_000_123_456_789
 PERIOD_NS = 33_333_333  # 30 Hz
@@ -38,7 +46,10 @@ def recording(n: int = 240, session_id: str = "robot_log") -> RobotRecording:
     cup = positions[:, JOINT_INDEX["RIGHT_HAND"]] + [0.0, 0.0, -0.05]
     bowl = np.broadcast_to([1.9, 0.3, 0.8], (n, 3))
     labels = Labeling(
-        method="ground_truth", segmentation="ground_truth", activity="making_cereal", object_ids=(1, 2),
+        method="ground_truth",
+        segmentation="ground_truth",
+        activity="making_cereal",
+        object_ids=(1, 2),
         segments=(
             SegmentLabel(1, n // 2, "reaching", ("reachable", "stationary")),
             SegmentLabel(n // 2 + 1, n, "moving", ("movable", "stationary")),

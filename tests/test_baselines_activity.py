@@ -33,7 +33,9 @@ def _labeling(subs: list[str], affs: list[str]) -> Labeling:
 
 
 def test_descriptor_shape_and_content() -> None:
-    d = session_descriptor(_labeling(["reaching", "moving", "placing"], ["reachable", "movable", "placeable"]), ("box",))
+    d = session_descriptor(
+        _labeling(["reaching", "moving", "placing"], ["reachable", "movable", "placeable"]), ("box",)
+    )
     assert d.shape == (N_FEATURES,)
     assert d[:10].sum() == 1.0  # frame shares of sub-activities
 
@@ -41,8 +43,16 @@ def test_descriptor_shape_and_content() -> None:
 def test_classifier_separates_distinct_activity_patterns() -> None:
     patterns = {
         "arranging_objects": (["reaching", "moving", "placing"], ["reachable", "movable", "placeable"], ("box",)),
-        "having_meal": (["eating", "reaching", "moving", "drinking"], ["stationary", "reachable", "movable", "drinkable"], ("cup",)),
-        "making_cereal": (["reaching", "moving", "pouring", "placing"], ["reachable", "movable", "pourable", "placeable"], ("bowl", "box", "milk")),
+        "having_meal": (
+            ["eating", "reaching", "moving", "drinking"],
+            ["stationary", "reachable", "movable", "drinkable"],
+            ("cup",),
+        ),
+        "making_cereal": (
+            ["reaching", "moving", "pouring", "placing"],
+            ["reachable", "movable", "pourable", "placeable"],
+            ("bowl", "box", "milk"),
+        ),
     }
     x, y = [], []
     for name, (subs, affs, types) in patterns.items():

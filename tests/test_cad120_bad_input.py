@@ -7,8 +7,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-
 from cad120_files import VIDEO_ID, WrittenVideo, write_video
+
 from pipeline.cli import main
 from stages.session_mcap import read_session_mcap
 
@@ -52,12 +52,16 @@ def unknown_sub_activity(v: WrittenVideo) -> tuple[Path, str]:
 
 
 def unknown_affordance(v: WrittenVideo) -> tuple[Path, str]:
-    v.labeling.write_text(v.labeling.read_text().replace(f"{VIDEO_ID},11,20,moving,movable", f"{VIDEO_ID},11,20,moving,throwable"))
+    v.labeling.write_text(
+        v.labeling.read_text().replace(f"{VIDEO_ID},11,20,moving,movable", f"{VIDEO_ID},11,20,moving,throwable")
+    )
     return v.labeling, ":5: unknown affordance 'throwable'"
 
 
 def missing_activity_label(v: WrittenVideo) -> tuple[Path, str]:
-    v.activity_label.write_text("".join(line for line in v.activity_label.read_text().splitlines(True) if not line.startswith(VIDEO_ID)))
+    v.activity_label.write_text(
+        "".join(line for line in v.activity_label.read_text().splitlines(True) if not line.startswith(VIDEO_ID))
+    )
     return v.activity_label, f": no line for video {VIDEO_ID}"
 
 
@@ -66,9 +70,22 @@ def empty_object_file(v: WrittenVideo) -> tuple[Path, str]:
     return v.objects[0], ":1: empty file"
 
 
-@pytest.mark.parametrize("corrupt", [short_skeleton_line, non_numeric_field, frame_gap, short_object_file, unknown_sub_activity,
-                                     unknown_affordance, missing_activity_label, empty_object_file])
-def test_bad_video_is_reported_and_the_other_converted(tmp_path: Path, capsys: pytest.CaptureFixture[str], corrupt) -> None:
+@pytest.mark.parametrize(
+    "corrupt",
+    [
+        short_skeleton_line,
+        non_numeric_field,
+        frame_gap,
+        short_object_file,
+        unknown_sub_activity,
+        unknown_affordance,
+        missing_activity_label,
+        empty_object_file,
+    ],
+)
+def test_bad_video_is_reported_and_the_other_converted(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], corrupt
+) -> None:
     write_video(tmp_path / "in", video_id=GOOD_ID)
     bad_file, message = corrupt(write_video(tmp_path / "in"))
     out = tmp_path / "out"
@@ -77,7 +94,9 @@ def test_bad_video_is_reported_and_the_other_converted(tmp_path: Path, capsys: p
     assert captured.err.count("\n") == 1 and "Traceback" not in captured.err
     assert captured.err.startswith(f"{bad_file}{message}")
     assert captured.out.startswith("converted 1 of 2 videos (30 frames)")
-    assert [p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()] == [f"Subject1/making_cereal/{GOOD_ID}.mcap"]
+    assert [p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()] == [
+        f"Subject1/making_cereal/{GOOD_ID}.mcap"
+    ]
 
 
 def test_truncated_file_converts_up_to_the_cut(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -86,7 +105,10 @@ def test_truncated_file_converts_up_to_the_cut(tmp_path: Path, capsys: pytest.Ca
     video.skeleton.write_text(text[: text.index("\n20,") + 40])  # cut inside the line of frame 20
     assert main(["convert", "cad120", str(tmp_path / "in"), "--out", str(tmp_path / "out")]) == 1
     captured = capsys.readouterr()
-    assert captured.err == f"{video.skeleton}:20: file ends without END; read 19 complete lines up to the cut (expected a last line END)\n"
+    assert (
+        captured.err
+        == f"{video.skeleton}:20: file ends without END; read 19 complete lines up to the cut (expected a last line END)\n"
+    )
     session = read_session_mcap(tmp_path / "out" / "Subject1" / "making_cereal" / f"{VIDEO_ID}.mcap")
     assert session.n_frames == 19 and session.ground_truth.segments[-1].end_frame == 19
     assert any("file ends without END" in note for note in session.info.notes)

@@ -6,14 +6,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from cad120_files import CUBE_MM, N_FRAMES, VIDEO_ID, write_rawtext, write_video
+
 from pipeline.cli import main
 from schemas import messages as m
-from stages.geometry import canonical_to_openni_mm, openni_mm_to_pixel
 from stages.errors import InputError
+from stages.geometry import canonical_to_openni_mm, openni_mm_to_pixel
 from stages.ingest.cad120 import find_videos, read_video, source_files
-from stages.ingest.depth_lift import TYPICAL_FOOTPRINT_MM, check_depth_scale, clip_box, flat_objects, footprint_depth, lift_box, lift_frame
+from stages.ingest.depth_lift import (
+    TYPICAL_FOOTPRINT_MM,
+    check_depth_scale,
+    clip_box,
+    flat_objects,
+    footprint_depth,
+    lift_box,
+    lift_frame,
+)
 
 
 def test_centroids_and_extents_of_cubes_before_a_wall(tmp_path: Path) -> None:
@@ -67,7 +75,9 @@ def test_wrong_depth_scale_is_reported(tmp_path: Path, capsys: pytest.CaptureFix
     assert main(["convert", "cad120", str(tmp_path / "in"), "--out", str(out)]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1
-    assert err.startswith(f"{tmp_path / 'in'}/Subject1_rgbd_images/making_cereal/{VIDEO_ID}: depth scale 1 looks wrong:")
+    assert err.startswith(
+        f"{tmp_path / 'in'}/Subject1_rgbd_images/making_cereal/{VIDEO_ID}: depth scale 1 looks wrong:"
+    )
     assert "suggests about 0.08" in err
     assert main(["convert", "cad120", str(tmp_path / "in"), "--out", str(out), "--depth-scale", "0.08"]) == 0
 
@@ -105,7 +115,9 @@ def test_bad_raw_text_line_is_reported(tmp_path: Path) -> None:
     lines = path.read_text().splitlines()
     lines[1] = lines[1][: len(lines[1]) // 2]
     path.write_text("\n".join(lines) + "\n")
-    with pytest.raises(InputError, match=r"_rgbd.txt:2: \d+ values \(expected per line the frame number, then 640 x 480 x 4"):
+    with pytest.raises(
+        InputError, match=r"_rgbd.txt:2: \d+ values \(expected per line the frame number, then 640 x 480 x 4"
+    ):
         read_video(find_videos(tmp_path)[0])
 
 
@@ -149,12 +161,16 @@ def test_a_flat_objects_depth_is_the_other_side_of_its_footprint() -> None:
     assert footprint_depth(remote, 180.0) == pytest.approx(50.0)  # seen broadside
     assert footprint_depth(remote, 50.0) == pytest.approx(180.0)  # seen end-on
     assert footprint_depth(remote, 90.0) == pytest.approx(100.0)  # seen obliquely: between the two
-    assert footprint_depth(remote, 400.0) == pytest.approx(50.0)  # a box widened by the hand: never thinner than the short side
+    assert footprint_depth(remote, 400.0) == pytest.approx(
+        50.0
+    )  # a box widened by the hand: never thinner than the short side
     assert footprint_depth(remote, 20.0) == pytest.approx(180.0)  # half hidden: never deeper than the long side
 
 
 def test_objects_wider_than_tall_in_most_frames_are_flat() -> None:
-    boxes = np.array([[[0, 0, 40, 10], [0, 0, 10, 40]], [[0, 0, 40, 12], [0, 0, 40, 12]], [[0, 0, 40, 8], [0, 0, 12, 40]]], float)
+    boxes = np.array(
+        [[[0, 0, 40, 10], [0, 0, 10, 40]], [[0, 0, 40, 12], [0, 0, 40, 12]], [[0, 0, 40, 8], [0, 0, 12, 40]]], float
+    )
     usable = np.ones((3, 2), bool)
     assert flat_objects(boxes, usable).tolist() == [True, False]
     usable[[0, 2], 1] = False  # only the frame in which the upright object lay tilted
@@ -176,7 +192,9 @@ def test_a_wall_in_front_of_the_object_gives_no_centroid() -> None:
     """A cloth wiping inside a microwave: its box shows only the microwave's front wall, which
     continues beyond the box on every side (or on three, at the wall's edge)."""
     depth = np.full((480, 640), 3500, dtype=np.uint16)
-    depth[100:400, 150:450] = np.linspace(1680, 1700, 300).round().astype(np.uint16)[None, :]  # the wall, a little oblique
+    depth[100:400, 150:450] = (
+        np.linspace(1680, 1700, 300).round().astype(np.uint16)[None, :]
+    )  # the wall, a little oblique
     boxes = np.array([[250.0, 230.0, 320.0, 250.0], [380.0, 230.0, 449.0, 250.0], [250.0, 230.0, 320.0, 250.0]])
     depth[200:280, 470:560] = 1500  # an object standing free of the wall: lifted
     boxes[2] = [465.0, 195.0, 565.0, 285.0]

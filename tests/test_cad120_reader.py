@@ -7,13 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from cad120_files import N_FRAMES, SEGMENTS, VIDEO_ID, write_video
+
 from pipeline.cli import main
 from schemas import messages as m
+from stages.fileio import sha256_files
 from stages.geometry import openni_mm_to_canonical
 from stages.ingest.cad120 import SIMULATED_MARKER, find_videos, read_video, source_files
-from stages.fileio import sha256_files
 from stages.session_mcap import read_session_mcap
 
 
@@ -33,7 +33,9 @@ def test_values_and_conventions(tmp_path: Path) -> None:
     assert np.array_equal(session.object_transforms[0, 0], [1, 0, 0, 0, 1, 0])
     assert np.isnan(session.object_centroids).all()
     assert (session.object_flags == m.FLAG_BOX_VALID).all()
-    assert [(s.start_frame, s.end_frame, s.sub_activity, s.affordances) for s in session.ground_truth.segments] == list(SEGMENTS)
+    assert [(s.start_frame, s.end_frame, s.sub_activity, s.affordances) for s in session.ground_truth.segments] == list(
+        SEGMENTS
+    )
     assert any("no depth images" in w for w in warnings)
     assert session.extra["problems"] == []
 
@@ -42,18 +44,31 @@ def test_layout_variants_are_accepted(tmp_path: Path) -> None:
     """Extra top folder, full activity token, no trailing commas, END in activityLabel.txt,
     labels starting after frame 1, two subjects: all read, sorted by subject."""
     top = tmp_path / "CAD120"
-    write_video(top, subject=4, activity_folder="having_meal", activity_token="having_meal", object_types=("cup", "plate"),
-                object_trailing_comma=False)
+    write_video(
+        top,
+        subject=4,
+        activity_folder="having_meal",
+        activity_token="having_meal",
+        object_types=("cup", "plate"),
+        object_trailing_comma=False,
+    )
     written = write_video(top, subject=1, video_id="0126141638")
     with open(written.activity_label, "a") as f:
         f.write("END\n")
     written.labeling.write_text(written.labeling.read_text().replace("0126141638,1,10,", "0126141638,5,10,"))
     refs = find_videos(tmp_path)
-    assert [(r.subject, r.activity_folder, r.video_id) for r in refs] == [(1, "making_cereal", "0126141638"), (4, "having_meal", VIDEO_ID)]
+    assert [(r.subject, r.activity_folder, r.video_id) for r in refs] == [
+        (1, "making_cereal", "0126141638"),
+        (4, "having_meal", VIDEO_ID),
+    ]
     first, _ = read_video(refs[0])
     assert first.ground_truth.segments[0].start_frame == 5
     second, _ = read_video(refs[1])
-    assert (second.info.subject, second.info.activity, second.info.object_types) == ("Subject4", "having_meal", ("cup", "plate"))
+    assert (second.info.subject, second.info.activity, second.info.object_types) == (
+        "Subject4",
+        "having_meal",
+        ("cup", "plate"),
+    )
     assert np.isfinite(second.object_boxes).all()
 
 
@@ -89,8 +104,14 @@ def test_source_files_and_digest(tmp_path: Path) -> None:
 
 def test_convert_command_writes_the_layout(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     write_video(tmp_path / "in")
-    write_video(tmp_path / "in", subject=3, activity_folder="taking_medicine", activity_token="taking_medicine",
-                object_types=("medcinebox", "cup"), video_id="1130144242")
+    write_video(
+        tmp_path / "in",
+        subject=3,
+        activity_folder="taking_medicine",
+        activity_token="taking_medicine",
+        object_types=("medcinebox", "cup"),
+        video_id="1130144242",
+    )
     assert main(["convert", "cad120", str(tmp_path / "in"), "--out", str(tmp_path / "out")]) == 0
     out = capsys.readouterr()
     assert out.err == ""

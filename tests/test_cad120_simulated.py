@@ -21,10 +21,21 @@ CONFIG = SimulationConfig(subjects=(1, 3), activities=("picking_objects",), vide
 TASKS = [(s, a) for s in CONFIG.subjects for a in CONFIG.activities]
 # Held objects of every type: upright ones (cup, box, milk, medicine box) and flat ones (book,
 # plate, bowl, cloth, remote).
-DEPTH_CONFIG = SimulationConfig(subjects=(1, 3), activities=("arranging_objects", "taking_medicine", "making_cereal",
-                                                             "stacking_objects", "unstacking_objects", "cleaning_objects",
-                                                             "picking_objects"),
-                                videos_per_activity=1, seed=11, depth=False)
+DEPTH_CONFIG = SimulationConfig(
+    subjects=(1, 3),
+    activities=(
+        "arranging_objects",
+        "taking_medicine",
+        "making_cereal",
+        "stacking_objects",
+        "unstacking_objects",
+        "cleaning_objects",
+        "picking_objects",
+    ),
+    videos_per_activity=1,
+    seed=11,
+    depth=False,
+)
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +67,9 @@ def depth_corpus(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict, 
             folder = depth_folder(root, subject, activity, video.video_id)
             for f in np.flatnonzero((video.held_by >= 0).any(axis=1))[::2]:
                 depths[video.video_id, int(f)] = renderer.render(int(f))
-                write_png_depth(folder / f"Depth_{f + 1}.png", depths[video.video_id, int(f)], DEPTH_CONFIG.png_compress_level)
+                write_png_depth(
+                    folder / f"Depth_{f + 1}.png", depths[video.video_id, int(f)], DEPTH_CONFIG.png_compress_level
+                )
             truths[video.video_id] = video
     return root, truths, depths
 
@@ -95,7 +108,12 @@ def test_round_trip_equals_the_text_files(corpus, converted, subject: int, activ
     topics = read_messages(converted / f"Subject{subject}" / activity / f"{video_id}.mcap")
     info = topics["/session"][0]
     assert (info.session_id, info.subject, info.activity, info.source, info.simulated) == (
-        video_id, f"Subject{subject}", activity, "simulated-cad120", True)
+        video_id,
+        f"Subject{subject}",
+        activity,
+        "simulated-cad120",
+        True,
+    )
 
     skeleton = text_rows(folder / f"{video_id}.txt")
     assert [s.frame for s in topics["/skeleton"]] == [int(r[0]) for r in skeleton]
@@ -104,10 +122,13 @@ def test_round_trip_equals_the_text_files(corpus, converted, subject: int, activ
     stamps = [s.header.stamp.sec * 10**9 + s.header.stamp.nanosec for s in topics["/skeleton"]]
     assert stamps == [round((int(r[0]) - 1) * 1e9 / 14) for r in skeleton]
 
-    labels = [line.split(",") for line in (folder / "labeling.txt").read_text().splitlines() if line.startswith(video_id)]
+    labels = [
+        line.split(",") for line in (folder / "labeling.txt").read_text().splitlines() if line.startswith(video_id)
+    ]
     segments = topics["/labels/ground_truth"][0].segments
     assert [(s.start_frame, s.end_frame, s.sub_activity, list(s.affordances)) for s in segments] == [
-        (int(r[1]), int(r[2]), r[3], r[4:]) for r in labels]
+        (int(r[1]), int(r[2]), r[3], r[4:]) for r in labels
+    ]
 
     for k, object_id in enumerate(info.object_ids):
         rows = text_rows(folder / f"{video_id}_obj{object_id}.txt")
@@ -145,8 +166,12 @@ def test_held_objects_lie_within_5_cm_of_the_hand(depth_corpus) -> None:
         for f, k in np.argwhere(counted):
             if (ref.video_id, int(f)) not in depths:
                 continue
-            if visible(depths[ref.video_id, int(f)], truth.true_boxes[f, k], truth.true_object_centroids_mm[f, k, 2],
-                       truth.object_sizes_mm[k].max()):
+            if visible(
+                depths[ref.video_id, int(f)],
+                truth.true_boxes[f, k],
+                truth.true_object_centroids_mm[f, k, 2],
+                truth.object_sizes_mm[k].max(),
+            ):
                 hand = truth.true_joints_mm[f, 11 if truth.held_by[f, k] == 0 else 12]
                 near.append(bool(np.linalg.norm(centroids[f, k] - hand) < 50.0))
             else:
@@ -157,7 +182,9 @@ def test_held_objects_lie_within_5_cm_of_the_hand(depth_corpus) -> None:
 
 
 @pytest.mark.slow
-def test_wrong_depth_scale_is_reported_on_simulated_data(depth_corpus, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_wrong_depth_scale_is_reported_on_simulated_data(
+    depth_corpus, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     root, truths, _ = depth_corpus
     assert main(["convert", "cad120", str(root), "--out", str(tmp_path), "--depth-scale", "12.5"]) == 1
     lines = capsys.readouterr().err.splitlines()

@@ -45,7 +45,13 @@ def test_energy_from_psi_equals_sum_of_node_and_edge_terms(seed):
 def test_flat_layout_matches_the_original_weight_stacking():
     """FEATURES_SPEC 5.3: class (pair) outer, feature inner, blocks o, s, oo, so, to, ts."""
     weights = Weights.from_flat(np.arange(Weights.dimension(SIZES), dtype=float), SIZES)
-    fo, fs, foo, fso, fot = SIZES.object, SIZES.skeleton, SIZES.object_object, SIZES.skeleton_object, SIZES.temporal_object
+    fo, fs, foo, fso, fot = (
+        SIZES.object,
+        SIZES.skeleton,
+        SIZES.object_object,
+        SIZES.skeleton_object,
+        SIZES.temporal_object,
+    )
     k1, k2 = 12, 10
     assert weights.o[3, 2] == 3 * fo + 2
     assert weights.s[4, 1] == k1 * fo + 4 * fs + 1
@@ -77,4 +83,6 @@ def test_malformed_graph_is_refused_with_the_array_named():
     rng = np.random.default_rng(4)
     graph = random_graph(rng, 3, ("cup", "box"), SIZES)
     with pytest.raises(ValueError, match="phi_to"):
-        SegmentGraph(graph.phi_o, graph.phi_s, graph.phi_oo, graph.phi_so, graph.phi_to[:1], graph.phi_ts, graph.object_types)
+        SegmentGraph(
+            graph.phi_o, graph.phi_s, graph.phi_oo, graph.phi_so, graph.phi_to[:1], graph.phi_ts, graph.object_types
+        )

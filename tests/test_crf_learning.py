@@ -15,7 +15,10 @@ SIZES = FeatureSizes(16, 14, 4, 4, 4, 4)
 
 def dataset(seed: int, noise: float, n_sessions: int = 12) -> list[TrainingExample]:
     rng = np.random.default_rng(seed)
-    return [TrainingExample(g, y, a) for g, y, a in label_revealing_dataset(rng, n_sessions, 3, (0.5, 0.5), SIZES, noise=noise)]
+    return [
+        TrainingExample(g, y, a)
+        for g, y, a in label_revealing_dataset(rng, n_sessions, 3, (0.5, 0.5), SIZES, noise=noise)
+    ]
 
 
 def training_loss(examples, weights) -> float:
@@ -54,7 +57,10 @@ def test_loss_unaries_reproduce_the_loss():
     predicted = Labels(np.array([0, 5]), np.array([[1, 7], [4, 2]]))
     for kind in ("hamming", "segment_normalised"):
         sub, aff = loss_unaries(truth, kind)
-        direct = sub[np.arange(2), predicted.sub_activity].sum() + aff[np.arange(2)[:, None], np.arange(2), predicted.affordance].sum()
+        direct = (
+            sub[np.arange(2), predicted.sub_activity].sum()
+            + aff[np.arange(2)[:, None], np.arange(2), predicted.affordance].sum()
+        )
         assert direct == pytest.approx(labeling_loss(truth, predicted, kind))
     assert labeling_loss(truth, predicted, "hamming") == 3.0
     assert labeling_loss(truth, predicted, "segment_normalised") == pytest.approx(2 / 10 + 2 * 2 / (2 * 12))
@@ -78,4 +84,3 @@ def test_ground_truth_outside_the_restriction_is_refused():
     bad = TrainingExample(example.graph, example.labels, type(example.allowed)(example.allowed.sub_activity, allowed))
     with pytest.raises(ValueError, match="not allowed"):
         fit_ssvm([bad])
-

@@ -7,12 +7,9 @@ import json
 from pathlib import Path
 
 import pytest
-
 from workspaces import simulated_workspace, sql
 
 SUBJECTS = ("1", "3", "4")
-
-
 
 
 @pytest.fixture(scope="module")
@@ -21,10 +18,10 @@ def workspace(tmp_path_factory) -> Path:
     return simulated_workspace(ws, ",".join(SUBJECTS), "arranging_objects,picking_objects", seed=2, max_iterations=60)
 
 
-
-
 def test_each_fold_trains_without_its_test_subject(workspace: Path, capsys) -> None:
-    sessions = {r["session_id"]: r["subject"] for r in sql(capsys, workspace, "select session_id, subject from sessions")}
+    sessions = {
+        r["session_id"]: r["subject"] for r in sql(capsys, workspace, "select session_id, subject from sessions")
+    }
     for model_json in sorted(workspace.glob(".atcrf/cache/fit/*/model.json")):
         manifest = json.loads((model_json.parent / "manifest.json").read_text())
         held_out = manifest["ingredients"]["target"].removeprefix("fold-")
@@ -34,7 +31,11 @@ def test_each_fold_trains_without_its_test_subject(workspace: Path, capsys) -> N
 
 
 def test_every_test_segment_is_predicted_once_per_method(workspace: Path, capsys) -> None:
-    rows = sql(capsys, workspace, "select method, count(*) as n from predictions where target = 'sub_activity' group by 1 order by 1")
+    rows = sql(
+        capsys,
+        workspace,
+        "select method, count(*) as n from predictions where target = 'sub_activity' group by 1 order by 1",
+    )
     counts = {r["method"]: r["n"] for r in rows}
     assert set(counts) == {"chance", "max_class", "full", "additive"}
     assert len(set(counts.values())) == 1
@@ -43,12 +44,20 @@ def test_every_test_segment_is_predicted_once_per_method(workspace: Path, capsys
 
 
 def test_metrics_and_summary_views(workspace: Path, capsys) -> None:
-    per_subject = sql(capsys, workspace, "select subject, value from metrics where method = 'full' and task = 'detection' "
-                                         "and target = 'sub_activity' and metric = 'micro_pr' and segmentation = 'ground_truth' order by subject")
+    per_subject = sql(
+        capsys,
+        workspace,
+        "select subject, value from metrics where method = 'full' and task = 'detection' "
+        "and target = 'sub_activity' and metric = 'micro_pr' and segmentation = 'ground_truth' order by subject",
+    )
     assert [r["subject"] for r in per_subject] == [f"Subject{s}" for s in SUBJECTS]
     assert all(0.0 <= r["value"] <= 1.0 for r in per_subject)
-    summary = sql(capsys, workspace, "select * from metrics_summary where method = 'full' and target = 'affordance' and metric = 'macro_f1' "
-                                    "and segmentation = 'ground_truth'")
+    summary = sql(
+        capsys,
+        workspace,
+        "select * from metrics_summary where method = 'full' and target = 'affordance' and metric = 'macro_f1' "
+        "and segmentation = 'ground_truth'",
+    )
     assert len(summary) == 1 and summary[0]["folds"] == len(SUBJECTS) and summary[0]["stderr"] >= 0
     run_ids = sql(capsys, workspace, "select distinct run_id from metrics")
     assert run_ids == [{"run_id": 1}]

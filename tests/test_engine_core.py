@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.cli import UsageError
 from pipeline.engine.digests import DigestCache
 from pipeline.engine.executors import open_executor
 from pipeline.engine.explain import CACHED, STALE, WAITS, plan
@@ -19,7 +18,7 @@ from pipeline.engine.ledger import Ledger
 from pipeline.engine.runner import Progress, Runner
 from pipeline.engine.step import SOURCE, Input, SessionRef, Step
 from pipeline.engine.store import MANIFEST, Store
-from stages.errors import InputError
+from stages.errors import InputError, UsageError
 
 
 def shout(ctx):
@@ -47,8 +46,24 @@ def crash(ctx):
 
 def toy_steps(shout_version: int = 1) -> list[Step]:
     return [
-        Step("shout", shout_version, "session", shout, params={"times": 2}, inputs=(Input("src", SOURCE),), outputs=("out.txt",)),
-        Step("measure", 1, "session", measure, params={"unit": "chars"}, inputs=(Input("loud", "shout"),), outputs=("len.txt",)),
+        Step(
+            "shout",
+            shout_version,
+            "session",
+            shout,
+            params={"times": 2},
+            inputs=(Input("src", SOURCE),),
+            outputs=("out.txt",),
+        ),
+        Step(
+            "measure",
+            1,
+            "session",
+            measure,
+            params={"unit": "chars"},
+            inputs=(Input("loud", "shout"),),
+            outputs=("len.txt",),
+        ),
         Step("total", 1, "fold", total, inputs=(Input("lengths", "measure", "train"),), outputs=("total.txt",)),
     ]
 
@@ -62,7 +77,10 @@ class Toy:
         self.src.mkdir(parents=True, exist_ok=True)
         for i, text in enumerate(("hello", "bonjour", "hej")):
             (self.src / f"s{i}.txt").write_text(text)
-        self.sessions = [SessionRef(f"s{i}", "toy", subject, "", self.src, (self.src / f"s{i}.txt",)) for i, subject in enumerate("113")]
+        self.sessions = [
+            SessionRef(f"s{i}", "toy", subject, "", self.src, (self.src / f"s{i}.txt",))
+            for i, subject in enumerate("113")
+        ]
         self.store = Store(root / "cache")
         self.ledger = Ledger(root / "runs")
 
@@ -73,7 +91,14 @@ class Toy:
         graph = self.graph(params, steps, **kw)
         record = self.ledger.start("test", executor, jobs, "test")
         with open_executor(executor, jobs) as ex:
-            summary = Runner(graph, self.store, DigestCache(self.root / "digests.json"), record, Progress(graph, None), 1 if executor == "serial" else 2 * jobs).run(ex)
+            summary = Runner(
+                graph,
+                self.store,
+                DigestCache(self.root / "digests.json"),
+                record,
+                Progress(graph, None),
+                1 if executor == "serial" else 2 * jobs,
+            ).run(ex)
         return {o.id: o.status for o in summary.outcomes}, summary
 
     def plan(self, params=None, steps=None):
@@ -92,9 +117,14 @@ def toy(tmp_path) -> Toy:
 def test_expansion_per_session_and_fold(toy):
     graph = toy.graph()
     assert list(graph.instances) == [
-        ("shout", "s0"), ("shout", "s1"), ("shout", "s2"),
-        ("measure", "s0"), ("measure", "s1"), ("measure", "s2"),
-        ("total", "fold-1"), ("total", "fold-3"),
+        ("shout", "s0"),
+        ("shout", "s1"),
+        ("shout", "s2"),
+        ("measure", "s0"),
+        ("measure", "s1"),
+        ("measure", "s2"),
+        ("total", "fold-1"),
+        ("total", "fold-3"),
     ]
     # fold-1 holds out subject 1: it trains on s2 only
     assert graph.instances[("total", "fold-1")].deps == (("measure", "s2"),)
@@ -195,7 +225,9 @@ def test_sweep_removes_only_dead_writers_temporaries(toy):
 
 def test_run_ids_increase_and_never_collide(toy):
     ids: list[int] = []
-    threads = [threading.Thread(target=lambda: ids.append(toy.ledger.start("t", "serial", 1, "x").run_id)) for _ in range(8)]
+    threads = [
+        threading.Thread(target=lambda: ids.append(toy.ledger.start("t", "serial", 1, "x").run_id)) for _ in range(8)
+    ]
     for t in threads:
         t.start()
     for t in threads:
@@ -220,7 +252,8 @@ def test_digests_are_read_once_per_stat(toy, monkeypatch):
 def outputs(store: Store) -> dict[str, bytes]:
     return {
         str(p.relative_to(store.root)): p.read_bytes()
-        for p in sorted(store.root.rglob("*")) if p.is_file() and p.name != MANIFEST
+        for p in sorted(store.root.rglob("*"))
+        if p.is_file() and p.name != MANIFEST
     }
 
 
@@ -260,8 +293,14 @@ def test_explain_names_each_kind_of_ingredient():
     from pipeline.engine.explain import differences
 
     before = ingredients("frames", "s0", 1, {"a": 1}, {"session": "x", "many": {"s0": "1", "s1": "2"}})
-    now = {**before, "version": 2, "params": {"a": 2}, "inputs": {"session": "y", "many": {"s0": "1", "s1": "3"}},
-           "schema_version": before["schema_version"] + 1, "env": {**before["env"], "numpy": "9.9"}}
+    now = {
+        **before,
+        "version": 2,
+        "params": {"a": 2},
+        "inputs": {"session": "y", "many": {"s0": "1", "s1": "3"}},
+        "schema_version": before["schema_version"] + 1,
+        "env": {**before["env"], "numpy": "9.9"},
+    }
     assert differences(before, now) == [
         "version 1 -> 2",
         "parameter a: 1 -> 2",
@@ -280,7 +319,18 @@ def test_status_warns_when_code_changes_under_the_same_version(toy, tmp_path, mo
     module = tmp_path / "toy_code.py"
     module.write_text("VALUE = 1\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    steps = [Step("shout", 1, "session", shout, params={"times": 2}, inputs=(Input("src", SOURCE),), outputs=("out.txt",), code=("toy_code",))]
+    steps = [
+        Step(
+            "shout",
+            1,
+            "session",
+            shout,
+            params={"times": 2},
+            inputs=(Input("src", SOURCE),),
+            outputs=("out.txt",),
+            code=("toy_code",),
+        )
+    ]
     toy.run(steps=steps)
     graph = toy.graph(steps=steps)
     entries = plan(graph, toy.store, DigestCache(None))[1]
@@ -288,4 +338,6 @@ def test_status_warns_when_code_changes_under_the_same_version(toy, tmp_path, mo
     module.write_text("VALUE = 2\n")
     keys.code_digest.cache_clear()
     (warning,) = code_warnings(graph, entries)
-    assert warning.startswith("shout: the source of toy_code changed since 3 cached entries were written, but its version is still 1")
+    assert warning.startswith(
+        "shout: the source of toy_code changed since 3 cached entries were written, but its version is still 1"
+    )

@@ -23,7 +23,10 @@ def copy_text(ctx):
 
 def tally(ctx):
     """Per fold: one line per test session, `<session> <length>` (lengths modulo `mod`)."""
-    lines = [f"{sid} {len((p / 'text.txt').read_text()) % ctx.params['mod']}" for sid, p in sorted(ctx.inputs["tested"].items())]
+    lines = [
+        f"{sid} {len((p / 'text.txt').read_text()) % ctx.params['mod']}"
+        for sid, p in sorted(ctx.inputs["tested"].items())
+    ]
     ctx.output("tally.txt").write_text("\n".join(lines) + "\n")
 
 
@@ -36,7 +39,15 @@ def own_line(ctx):
 def steps(mod: int = 100) -> list[Step]:
     return [
         Step("copy", 1, "session", copy_text, inputs=(Input("src", SOURCE),), outputs=("text.txt",)),
-        Step("tally", 1, "fold", tally, params={"mod": mod}, inputs=(Input("tested", "copy", "test"),), outputs=("tally.txt",)),
+        Step(
+            "tally",
+            1,
+            "fold",
+            tally,
+            params={"mod": mod},
+            inputs=(Input("tested", "copy", "test"),),
+            outputs=("tally.txt",),
+        ),
         Step("mine", 1, "session", own_line, inputs=(Input("tally", "tally", "fold"),), outputs=("mine.txt",)),
     ]
 
@@ -52,7 +63,10 @@ class World:
         texts = {"a": "hello", "b": "bonjour", "c": "hej", "d": "ciao"}
         for sid, text in texts.items():
             (src / f"{sid}.txt").write_text(text)
-        self.sessions = [SessionRef(sid, "toy", subject, "", src, (src / f"{sid}.txt",)) for sid, subject in zip(texts, ("1", "1", "3", ""))]
+        self.sessions = [
+            SessionRef(sid, "toy", subject, "", src, (src / f"{sid}.txt",))
+            for sid, subject in zip(texts, ("1", "1", "3", ""))
+        ]
         self.store = Store(root / "cache")
         self.ledger = Ledger(root / "runs")
         self.digests = root / "digests.json"
@@ -94,8 +108,12 @@ def test_the_step_gets_the_fold_entry_and_keys_follow_its_bytes(world: World) ->
 def test_early_cutoff_through_a_fold_input(world: World) -> None:
     world.run(steps())
     # mod 1000 instead of 100: the tallies rerun, write the same bytes, and stop there
-    items = {i.id: i for i in plan(expand(steps(mod=1000), world.sessions, {}), world.store, DigestCache(world.digests))[0]}
-    assert items[("tally", "fold-1")].state == STALE and items[("tally", "fold-1")].reasons == ("parameter mod: 100 -> 1000",)
+    items = {
+        i.id: i for i in plan(expand(steps(mod=1000), world.sessions, {}), world.store, DigestCache(world.digests))[0]
+    }
+    assert items[("tally", "fold-1")].state == STALE and items[("tally", "fold-1")].reasons == (
+        "parameter mod: 100 -> 1000",
+    )
     statuses, _ = world.run(steps(mod=1000))
     assert statuses[("tally", "fold-1")] == "ran"
     assert all(statuses[("mine", s)] == "cached" for s in "abc")
@@ -105,6 +123,8 @@ def test_a_fold_input_outside_a_per_session_step_is_refused(world: World) -> Non
     per_fold = Step("bad", 1, "fold", own_line, inputs=(Input("tally", "tally", "fold"),), outputs=("mine.txt",))
     with pytest.raises(ValueError, match="sessions='fold'"):
         expand([*steps()[:2], per_fold], world.sessions, {})
-    from_session_step = Step("bad", 1, "session", own_line, inputs=(Input("tally", "copy", "fold"),), outputs=("mine.txt",))
+    from_session_step = Step(
+        "bad", 1, "session", own_line, inputs=(Input("tally", "copy", "fold"),), outputs=("mine.txt",)
+    )
     with pytest.raises(ValueError, match="sessions='fold'"):
         expand([*steps()[:2], from_session_step], world.sessions, {})

@@ -12,20 +12,22 @@ import time
 from pathlib import Path
 
 import pytest
+from workspaces import atcrf
 
 from pipeline.cli import main
-from workspaces import atcrf
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = ["--subjects", "1,3", "--activities", "making_cereal", "--videos-per-activity", "2", "--no-depth"]
 
 
-
-
 def spawn(*argv) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "pipeline.cli", *map(str, argv)], cwd=REPO,
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        [sys.executable, "-m", "pipeline.cli", *map(str, argv)],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
     )
 
 
@@ -71,7 +73,15 @@ def test_first_run_then_nothing_to_do(tmp_path, capsys, reference):
     code, out, _ = atcrf(capsys, "status", "--until", "frames", "--workspace", ws, "--explain")
     assert "everything is up to date" in out
     assert results(ws) == reference
-    code, out, _ = atcrf(capsys, "sql", "--workspace", ws, "select subject, count(*) from sessions group by 1 order by 1", "--format", "json")
+    code, out, _ = atcrf(
+        capsys,
+        "sql",
+        "--workspace",
+        ws,
+        "select subject, count(*) from sessions group by 1 order by 1",
+        "--format",
+        "json",
+    )
     assert json.loads(out) == [{"subject": "Subject1", "count_star()": 2}, {"subject": "Subject3", "count_star()": 2}]
 
 
@@ -83,7 +93,9 @@ def test_parameter_change_reruns_that_step_and_dependents(tmp_path, capsys):
     code, out, _ = atcrf(capsys, "status", "--until", "frames", "--workspace", ws, "--explain", "--json")
     doc = json.loads(out)
     assert doc["steps"]["simulate"]["cached"] == 4 and doc["steps"]["convert"]["stale"] == 4
-    assert {tuple(i["reasons"]) for i in doc["instances"] if i["step"] == "convert"} == {("parameter rate_hz: 14.0 -> 10.0",)}
+    assert {tuple(i["reasons"]) for i in doc["instances"] if i["step"] == "convert"} == {
+        ("parameter rate_hz: 14.0 -> 10.0",)
+    }
     code, out, _ = atcrf(capsys, "run", "--until", "frames", "--workspace", ws, "--json", "--quiet")
     assert {k: json.loads(out)[k] for k in ("ran", "cached")} == {"ran": 8, "cached": 4}
     code, out, _ = atcrf(capsys, "sql", "--workspace", ws, "select distinct rate_hz from sessions", "--format", "csv")
@@ -104,7 +116,12 @@ def cad120_workspace(tmp_path, capsys) -> tuple[Path, Path]:
     from stages.ingest.simulate import SimulationConfig, simulate_cad120
 
     corpus = tmp_path / "CAD-120"
-    simulate_cad120(corpus, SimulationConfig(subjects=(1,), activities=("making_cereal", "stacking_objects"), videos_per_activity=1, depth=False))
+    simulate_cad120(
+        corpus,
+        SimulationConfig(
+            subjects=(1,), activities=("making_cereal", "stacking_objects"), videos_per_activity=1, depth=False
+        ),
+    )
     ws = tmp_path / "ws"
     assert atcrf(capsys, "init", ws, "--source", f"cad120:{corpus}")[0] == 0
     return ws, corpus
@@ -130,7 +147,15 @@ def test_touch_reruns_nothing_and_one_video_reruns_its_chain(cad120_workspace, c
     assert f"convert {first.stem}: input source changed" in out
     code, out, _ = atcrf(capsys, "run", "--until", "frames", "--workspace", ws, "--json", "--quiet")
     assert {k: json.loads(out)[k] for k in ("ran", "cached")} == {"ran": 2, "cached": 2}
-    code, out, _ = atcrf(capsys, "sql", "--workspace", ws, "select target from steps where run_id = 3 and status = 'ran' group by 1", "--format", "csv")
+    code, out, _ = atcrf(
+        capsys,
+        "sql",
+        "--workspace",
+        ws,
+        "select target from steps where run_id = 3 and status = 'ran' group by 1",
+        "--format",
+        "csv",
+    )
     assert out.splitlines()[1:] == [first.stem]
 
 
@@ -142,7 +167,9 @@ def test_corrupt_video_fails_alone_with_the_readers_message(cad120_workspace, ca
     assert code == 1 and out.strip() == "4 steps: 2 ran, 0 cached, 2 failed"
     code, out, _ = atcrf(capsys, "status", "--until", "frames", "--workspace", ws, "--explain")
     assert f"convert {bad.stem}: failed in run 1: {bad}" in out
-    code, out, _ = atcrf(capsys, "sql", "--workspace", ws, "select * from steps where status = 'failed'", "--format", "json")
+    code, out, _ = atcrf(
+        capsys, "sql", "--workspace", ws, "select * from steps where status = 'failed'", "--format", "json"
+    )
     rows = {r["step"]: r for r in json.loads(out)}
     assert rows["convert"]["target"] == bad.stem and str(bad) in rows["convert"]["error"]
     assert rows["frames"]["error"] == f"not run: upstream convert {bad.stem} failed"
@@ -170,7 +197,9 @@ def test_killed_run_then_rerun_completes_identically(tmp_path, capsys, reference
     assert not list(cache.glob("*/.tmp-*"))
     assert all((p / "manifest.json").is_file() for p in cache.glob("*/*") if not p.name.startswith("."))
     assert results(ws) == reference
-    code, out, _ = atcrf(capsys, "sql", "--workspace", ws, "select run_id, status from runs order by 1", "--format", "csv")
+    code, out, _ = atcrf(
+        capsys, "sql", "--workspace", ws, "select run_id, status from runs order by 1", "--format", "csv"
+    )
     assert out.splitlines()[1:] == ["1,interrupted", "2,finished"]
 
 
@@ -187,7 +216,12 @@ def test_two_runs_at_once_both_succeed_identically(tmp_path, capsys, reference):
 
 def test_process_pool_matches_serial(tmp_path, capsys, reference):
     ws = simulated_workspace(tmp_path / "ws", capsys)
-    assert atcrf(capsys, "run", "--until", "frames", "--workspace", ws, "--executor", "process", "--jobs", "2", "--quiet")[0] == 0
+    assert (
+        atcrf(capsys, "run", "--until", "frames", "--workspace", ws, "--executor", "process", "--jobs", "2", "--quiet")[
+            0
+        ]
+        == 0
+    )
     assert results(ws) == reference
 
 
@@ -195,7 +229,10 @@ def test_process_pool_matches_serial(tmp_path, capsys, reference):
 def test_dask_local_cluster_matches_serial(tmp_path, capsys, reference):
     pytest.importorskip("distributed")
     ws = simulated_workspace(tmp_path / "ws", capsys)
-    assert atcrf(capsys, "run", "--until", "frames", "--workspace", ws, "--executor", "dask", "--jobs", "2", "--quiet")[0] == 0
+    assert (
+        atcrf(capsys, "run", "--until", "frames", "--workspace", ws, "--executor", "dask", "--jobs", "2", "--quiet")[0]
+        == 0
+    )
     assert results(ws) == reference
 
 
@@ -204,14 +241,28 @@ def test_dask_joins_a_running_scheduler(tmp_path, capsys, reference):
     distributed = pytest.importorskip("distributed")
     ws = simulated_workspace(tmp_path / "ws", capsys)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
-        code, out, _ = atcrf(capsys, "run", "--until", "frames", "--workspace", ws, "--executor", "dask", "--scheduler", cluster.scheduler_address, "--quiet")
+        code, out, _ = atcrf(
+            capsys,
+            "run",
+            "--until",
+            "frames",
+            "--workspace",
+            ws,
+            "--executor",
+            "dask",
+            "--scheduler",
+            cluster.scheduler_address,
+            "--quiet",
+        )
     assert (code, out.strip()) == (0, "12 steps: 12 ran, 0 cached, 0 failed")
     assert results(ws) == reference
 
 
 @pytest.mark.slow
 def test_forty_sessions_first_run_then_up_to_date(tmp_path, capsys):
-    ws = simulated_workspace(tmp_path / "ws", capsys, "--subjects", "1,3,4,5", "--videos-per-activity", "1", "--no-depth")
+    ws = simulated_workspace(
+        tmp_path / "ws", capsys, "--subjects", "1,3,4,5", "--videos-per-activity", "1", "--no-depth"
+    )
     code, out, _ = atcrf(capsys, "run", "--until", "frames", "--workspace", ws, "--executor", "process", "--quiet")
     assert (code, out.strip()) == (0, "120 steps: 120 ran, 0 cached, 0 failed")
     code, out, _ = atcrf(capsys, "run", "--until", "frames", "--workspace", ws, "--quiet")

@@ -93,7 +93,9 @@ def test_markers_show_bones_affordance_colours_and_labels(annotated) -> None:
     assert cube.type == cube.CUBE and cube.action == cube.ADD
     expected = AFFORDANCE_RGBA[AFFORDANCE_INDEX[seg.affordances[0]]] / 255.0
     assert np.allclose([cube.color.r, cube.color.g, cube.color.b, cube.color.a], expected, atol=1e-6)
-    assert np.allclose([cube.pose.position.x, cube.pose.position.y, cube.pose.position.z], session.object_centroids[i, 0])
+    assert np.allclose(
+        [cube.pose.position.x, cube.pose.position.y, cube.pose.position.z], session.object_centroids[i, 0]
+    )
     gt = next(s for s in session.ground_truth.segments if s.start_frame <= frame <= s.end_frame)
     text = markers[("labels", 0)]
     assert text.type == text.TEXT_VIEW_FACING
@@ -137,7 +139,9 @@ def test_rerun_checks_it_and_maps_tf_to_transforms(annotated, tmp_path: Path) ->
     check = subprocess.run([str(rerun), "mcap", "check", str(path)], capture_output=True, text=True, timeout=60)
     assert check.returncode == 0, check.stderr[-2000:]
     out = tmp_path / "converted.rrd"
-    subprocess.run([str(rerun), "mcap", "convert", str(path), "-o", str(out)], capture_output=True, timeout=60, check=True)
+    subprocess.run(
+        [str(rerun), "mcap", "convert", str(path), "-o", str(out)], capture_output=True, timeout=60, check=True
+    )
     from rerun.chunk import RrdReader
 
     tf_rows = sum(c.num_rows for c in RrdReader(out).stream().filter(content="/tf").to_chunks() if not c.is_static)

@@ -19,14 +19,10 @@ from stages.export.annotate import read_detected_labelings
 MODEL_METHODS = ("full", "additive")
 
 
-
-
 @pytest.fixture(scope="module")
 def workspace(tmp_path_factory) -> Path:
     ws = simulated_workspace(tmp_path_factory.mktemp("annotate") / "ws", "1,3", "arranging_objects")
     return ws
-
-
 
 
 def session_ids(capsys, ws: Path) -> list[str]:
@@ -61,20 +57,32 @@ def test_every_session_has_an_annotated_mcap_that_decodes(workspace: Path, capsy
 def test_detected_labels_equal_the_catalog_predictions(workspace: Path, capsys) -> None:
     for sid in session_ids(capsys, workspace):
         columns = "method, segmentation, target, segment, object_id, start_frame, end_frame, predicted"
-        rows = sql(capsys, workspace, f"select {columns} from predictions where session_id = '{sid}' and method in ('full', 'additive') "
-                                      f"union all select {columns} from segment_predictions where session_id = '{sid}'")
+        rows = sql(
+            capsys,
+            workspace,
+            f"select {columns} from predictions where session_id = '{sid}' and method in ('full', 'additive') "
+            f"union all select {columns} from segment_predictions where session_id = '{sid}'",
+        )
         labelings = read_detected_labelings(workspace / "results" / "annotated" / f"{sid}.mcap")
         found = [(d.method, d.segmentation) for d in labelings]
         assert {(m, "ground_truth") for m in MODEL_METHODS} <= set(found) and len(set(found)) == len(found)
-        assert [m for m, _ in found] == sorted((m for m, _ in found), key=MODEL_METHODS.index)  # full first: it colours the boxes
+        assert [m for m, _ in found] == sorted(
+            (m for m, _ in found), key=MODEL_METHODS.index
+        )  # full first: it colours the boxes
         for d in labelings:
             mine = [r for r in rows if (r["method"], r["segmentation"]) == (d.method, d.segmentation)]
             assert mine, f"{d.method}/{d.segmentation} is not in the catalog"
             subs = sorted((r for r in mine if r["target"] == "sub_activity"), key=lambda r: r["segment"])
             assert len(subs) == len(d.segments) > 0
             for t, (row, seg) in enumerate(zip(subs, d.segments)):
-                assert (seg.start_frame, seg.end_frame, seg.sub_activity) == (row["start_frame"], row["end_frame"], row["predicted"])
-                affordance = {r["object_id"]: r["predicted"] for r in mine if r["target"] == "affordance" and r["segment"] == t}
+                assert (seg.start_frame, seg.end_frame, seg.sub_activity) == (
+                    row["start_frame"],
+                    row["end_frame"],
+                    row["predicted"],
+                )
+                affordance = {
+                    r["object_id"]: r["predicted"] for r in mine if r["target"] == "affordance" and r["segment"] == t
+                }
                 assert seg.affordances == tuple(affordance[o] for o in d.object_ids)
             (activity,) = [r["predicted"] for r in mine if r["target"] == "activity"]
             assert d.activity == activity
@@ -86,10 +94,16 @@ def test_a_workspace_session_replays_with_its_detections(workspace: Path, capsys
     code, out, err = atcrf(capsys, "replay", sid, "--workspace", workspace, "--out", tmp_path / "r.rrd")
     assert code == 0, err
     assert "0 detected labelings" not in out and "no annotated MCAP" not in err
-    done = subprocess.run([rerun_cli(), "rrd", "verify", str(tmp_path / "r.rrd")], capture_output=True, text=True, timeout=60)
+    done = subprocess.run(
+        [rerun_cli(), "rrd", "verify", str(tmp_path / "r.rrd")], capture_output=True, text=True, timeout=60
+    )
     assert done.returncode == 0, done.stderr[-2000:]
-    (segment,) = sql(capsys, workspace, f"select start_frame, end_frame, predicted from predictions where session_id = '{sid}' "
-                                        "and method = 'full' and segmentation = 'ground_truth' and target = 'sub_activity' and segment = 1")
+    (segment,) = sql(
+        capsys,
+        workspace,
+        f"select start_frame, end_frame, predicted from predictions where session_id = '{sid}' "
+        "and method = 'full' and segmentation = 'ground_truth' and target = 'sub_activity' and segment = 1",
+    )
     frame = (segment["start_frame"] + segment["end_frame"]) // 2
     strip = chunks(tmp_path / "r.rrd", "/labels/detected/full/ground_truth")
     assert latest_at(strip, "StateChange:state", frame) == [segment["predicted"]]
@@ -128,7 +142,9 @@ def test_the_step_takes_the_model_methods_of_its_session(tmp_path: Path) -> None
     assert facts["detected"] == ["full/ground_truth", "full/dp", "additive/ground_truth"]
     got = read_detected_labelings(tmp_path / "a" / annotate.ANNOTATED_MCAP)
     expected = [made["full"], segmented, made["additive"]]
-    assert [[s.sub_activity for s in d.segments] for d in got] == [[s.sub_activity for s in e.segments] for e in expected]
+    assert [[s.sub_activity for s in d.segments] for d in got] == [
+        [s.sub_activity for s in e.segments] for e in expected
+    ]
     with pytest.raises(InputError, match=f"no predictions of methods max_class for session {sid}"):
         run(["max_class"], "b")
 

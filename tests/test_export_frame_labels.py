@@ -30,9 +30,13 @@ def test_labeling_problems_are_named() -> None:
     session = synthetic_session(n=10, k=1)
     ok = labeling(SegmentLabel(1, 10, "reaching", ("reachable",)))
     assert labeling_problem(ok, session) is None
-    assert "unknown sub-activity 'running'" in labeling_problem(labeling(SegmentLabel(1, 10, "running", ("reachable",))), session)
+    assert "unknown sub-activity 'running'" in labeling_problem(
+        labeling(SegmentLabel(1, 10, "running", ("reachable",))), session
+    )
     assert "unknown affordance" in labeling_problem(labeling(SegmentLabel(1, 10, "reaching", ("edible",))), session)
-    assert "2 affordances for 1 objects" in labeling_problem(labeling(SegmentLabel(1, 10, "reaching", ("reachable",) * 2)), session)
+    assert "2 affordances for 1 objects" in labeling_problem(
+        labeling(SegmentLabel(1, 10, "reaching", ("reachable",) * 2)), session
+    )
     overlap = labeling(SegmentLabel(1, 5, "reaching", ("reachable",)), SegmentLabel(5, 10, "moving", ("movable",)))
     assert "inside the previous segment" in labeling_problem(overlap, session)
     assert labeling_name(session.ground_truth) == "ground_truth" and labeling_name(ok) == "full/dp"

@@ -8,9 +8,8 @@ from pathlib import Path
 import pytest
 from export_data import detected, synthetic_session
 
-from pipeline.cli import UsageError
 from pipeline.commands import replay
-from stages.errors import InputError, MissingInputError
+from stages.errors import InputError, MissingInputError, UsageError
 from stages.export.annotate import write_annotated_mcap
 from stages.session_mcap import write_session_mcap
 
@@ -86,7 +85,9 @@ def test_a_session_id_is_found_through_the_workspace(tmp_path: Path) -> None:
 def test_a_simulated_session_of_a_workspace_replays_with_its_depth(tmp_path: Path) -> None:
     from pipeline import workflow, workspace
 
-    spec = workspace.SourceSpec("simulated", None, {"subjects": [1], "activities": ["picking_objects"], "videos_per_activity": 1})
+    spec = workspace.SourceSpec(
+        "simulated", None, {"subjects": [1], "activities": ["picking_objects"], "videos_per_activity": 1}
+    )
     ws = workspace.init(tmp_path / "ws", [spec])
     workflow.run(ws, workflow.RunOptions(until="convert", quiet=True))
     (session_id,) = [i.target for i in workflow.build_graph(ws, until="convert").of_step("convert")]
@@ -94,6 +95,12 @@ def test_a_simulated_session_of_a_workspace_replays_with_its_depth(tmp_path: Pat
     assert replay.run(args) == 0
     from rerun.chunk import RrdReader
 
-    depth_rows = sum(c.num_rows for c in RrdReader(tmp_path / "r.rrd").stream().filter(content="/world/camera/depth").to_chunks())
-    frames = sum(c.num_rows for c in RrdReader(tmp_path / "r.rrd").stream().filter(content="/world/skeleton").to_chunks() if not c.is_static)
+    depth_rows = sum(
+        c.num_rows for c in RrdReader(tmp_path / "r.rrd").stream().filter(content="/world/camera/depth").to_chunks()
+    )
+    frames = sum(
+        c.num_rows
+        for c in RrdReader(tmp_path / "r.rrd").stream().filter(content="/world/skeleton").to_chunks()
+        if not c.is_static
+    )
     assert depth_rows == frames > 0

@@ -76,13 +76,20 @@ def test_labels_hold_the_detected_sub_activity_of_a_known_frame(recording) -> No
     truth = next(s.sub_activity for s in detections[0].segments if s.start_frame <= frame <= s.end_frame)
     strip = chunks(path, "/" + detected_entity(detections[0]))
     assert latest_at(strip, "StateChange:state", frame) == [truth]
-    current = dict(zip(column(chunks(path, "/labels/current"), "frame"), column(chunks(path, "/labels/current"), "TextDocument:text")))
+    current = dict(
+        zip(
+            column(chunks(path, "/labels/current"), "frame"),
+            column(chunks(path, "/labels/current"), "TextDocument:text"),
+        )
+    )
     assert f"full/dp: {truth}" in current[frame][0]
 
 
 def test_objects_are_boxes_where_the_centroid_is_known(recording) -> None:
     session, detections, _, path = recording
-    rows = dict(zip(column(chunks(path, "/world/objects"), "frame"), column(chunks(path, "/world/objects"), "Boxes3D:labels")))
+    rows = dict(
+        zip(column(chunks(path, "/world/objects"), "frame"), column(chunks(path, "/world/objects"), "Boxes3D:labels"))
+    )
     assert rows[1] == []  # no centroid in the first frames
     frame = 50
     seg = next(s for s in detections[0].segments if s.start_frame <= frame <= s.end_frame)
@@ -126,7 +133,10 @@ def test_time_timeline_is_a_duration_or_a_wall_clock_timestamp(tmp_path: Path) -
     write_rrd(tmp_path / "cad.rrd", session, [])
     session.stamps_ns = session.stamps_ns + 1_700_000_000_000_000_000  # a robot log's own clock
     write_rrd(tmp_path / "robot.rrd", session, [])
-    kinds = [str(chunks(tmp_path / name, "/world/skeleton")[0].schema.field("time").type) for name in ("cad.rrd", "robot.rrd")]
+    kinds = [
+        str(chunks(tmp_path / name, "/world/skeleton")[0].schema.field("time").type)
+        for name in ("cad.rrd", "robot.rrd")
+    ]
     assert kinds == ["duration[ns]", "timestamp[ns]"]
 
 
@@ -136,7 +146,9 @@ def test_the_camera_projects_the_skeleton_as_cad120_does(recording) -> None:
     from stages.geometry import canonical_to_openni_mm, openni_mm_to_pixel
 
     session, _, _, path = recording
-    (camera,) = [c.to_record_batch() for c in RrdReader(path).stream().filter(content="/world/camera").to_chunks() if c.is_static]
+    (camera,) = [
+        c.to_record_batch() for c in RrdReader(path).stream().filter(content="/world/camera").to_chunks() if c.is_static
+    ]
     world_from_camera = np.array(camera.column("Transform3D:mat3x3").to_pylist()[0][0]).reshape(3, 3).T  # column-major
     image_from_camera = np.array(camera.column("Pinhole:image_from_camera").to_pylist()[0][0]).reshape(3, 3).T
     head = session.joint_positions[0, 0]
@@ -153,5 +165,13 @@ def test_the_default_blueprint_lays_out_3d_image_labels_and_timeline(recording) 
     for chunk in reader.stream(store=blueprint).to_chunks():
         batch = chunk.to_record_batch()
         if "ViewBlueprint:class_identifier" in batch.schema.names:
-            views[batch.column("ViewBlueprint:class_identifier").to_pylist()[0][0]] = batch.column("ViewBlueprint:space_origin").to_pylist()[0][0]
-    assert views == {"3D": "world", "2D": "world/camera", "TextDocument": "labels/current", "TextLog": "/", "StateTimeline": "labels"}
+            views[batch.column("ViewBlueprint:class_identifier").to_pylist()[0][0]] = batch.column(
+                "ViewBlueprint:space_origin"
+            ).to_pylist()[0][0]
+    assert views == {
+        "3D": "world",
+        "2D": "world/camera",
+        "TextDocument": "labels/current",
+        "TextLog": "/",
+        "StateTimeline": "labels",
+    }

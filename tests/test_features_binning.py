@@ -6,12 +6,19 @@ import dataclasses
 
 import numpy as np
 import pyarrow as pa
-
 from features_synthetic import synthetic_session
+
 from schemas.feature_tables import KINDS
 from stages.crf.energy import Weights
 from stages.crf.inference import predict
-from stages.features.binning import BinThresholds, apply_bins, fit_bins, fit_fold_bins, quantile_thresholds, to_graph_arrays
+from stages.features.binning import (
+    BinThresholds,
+    apply_bins,
+    fit_bins,
+    fit_fold_bins,
+    quantile_thresholds,
+    to_graph_arrays,
+)
 from stages.features.segment import RawBlocks, additive_only, raw_features
 
 
@@ -68,12 +75,18 @@ def test_pooling_counts():
 
 
 def corrupted(features, rng):
-    arrays = {f.name: rng.normal(1e3, 1e3, getattr(features.arrays, f.name).shape) for f in dataclasses.fields(RawBlocks)}
+    arrays = {
+        f.name: rng.normal(1e3, 1e3, getattr(features.arrays, f.name).shape) for f in dataclasses.fields(RawBlocks)
+    }
     return dataclasses.replace(features, arrays=RawBlocks(**arrays))
 
 
 def test_thresholds_never_depend_on_the_held_out_subject():
-    sets = [raw_features(synthetic_session(seed=10 * int(subject) + v, session_id=f"{subject}-{v}", subject=subject)) for subject in "1345" for v in range(2)]
+    sets = [
+        raw_features(synthetic_session(seed=10 * int(subject) + v, session_id=f"{subject}-{v}", subject=subject))
+        for subject in "1345"
+        for v in range(2)
+    ]
     fitted = fit_fold_bins(sets, "3")
     rng = np.random.default_rng(0)
     swapped = [corrupted(f, rng) if f.subject == "3" else f for f in sets]

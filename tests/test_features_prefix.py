@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from features_synthetic import synthetic_session
+
 from schemas.feature_tables import KINDS
 from stages.features.frame import frame_quantities
 from stages.features.prefix import AdditiveFeatures
@@ -34,7 +34,9 @@ def test_path_length_equals_direct_sum(stride):
 
 @pytest.mark.parametrize("stride", [1, 5])
 def test_additive_features_equal_the_segment_features(stride):
-    session = synthetic_session(n_frames=90, seed=11, object_positions=((2, 0, 1), (2, 1, 1), (3, 0, 1)), segments=((1, 90),))
+    session = synthetic_session(
+        n_frames=90, seed=11, object_positions=((2, 0, 1), (2, 1, 1), (3, 0, 1)), segments=((1, 90),)
+    )
     frames = frame_quantities(session)
     additive = AdditiveFeatures(frames, stride)
     rng = np.random.default_rng(0)

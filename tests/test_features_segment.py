@@ -6,8 +6,8 @@ import dataclasses
 
 import numpy as np
 import pytest
-
 from features_synthetic import HAND_VELOCITY, HEAD, synthetic_session
+
 from schemas.feature_tables import FEATURE_COLUMNS, KINDS, NON_ADDITIVE, column_names, feature_columns_of, raw_sizes
 from stages.errors import MissingInputError
 from stages.features.frame import frame_quantities
@@ -36,14 +36,22 @@ def test_moving_hand_and_carried_object(stride):
     starts, ends = np.array([0, 10, 25]), np.array([9, 24, 39])
     steps = (ends - starts)[:, None]
     np.testing.assert_allclose(features.n_sampled, (ends - starts) // stride + 1 + ((ends - starts) % stride != 0))
-    middles = np.where((features.n_sampled - 1) // 2 < (ends - starts) // stride + 1, starts + (features.n_sampled - 1) // 2 * stride, ends)
+    middles = np.where(
+        (features.n_sampled - 1) // 2 < (ends - starts) // stride + 1,
+        starts + (features.n_sampled - 1) // 2 * stride,
+        ends,
+    )
     assert (features.middle_frames == middles + 1).all()
     # object 1 rides 0.1 m in front of the right hand
     obj = features.array("object")[:, 0]
     names = features.columns["object"]
-    np.testing.assert_allclose(obj[:, [names.index(f"displacement_{a}") for a in "xyz"]], steps * HAND_VELOCITY, atol=1e-12)
+    np.testing.assert_allclose(
+        obj[:, [names.index(f"displacement_{a}") for a in "xyz"]], steps * HAND_VELOCITY, atol=1e-12
+    )
     np.testing.assert_allclose(column(features, "object", "distance_moved")[:, 0], (ends - starts) * SPEED, atol=1e-12)
-    np.testing.assert_allclose(column(features, "object", "displacement_norm")[:, 0], (ends - starts) * SPEED, atol=1e-12)
+    np.testing.assert_allclose(
+        column(features, "object", "displacement_norm")[:, 0], (ends - starts) * SPEED, atol=1e-12
+    )
     hand_start = HEAD + np.array([-0.2, -0.3, -0.6])
     centroid = hand_start + [0.1, 0, 0] + middles[:, None] * HAND_VELOCITY
     np.testing.assert_allclose(obj[:, [names.index(f"centroid_{a}") for a in "xyz"]], centroid, atol=1e-12)
@@ -51,18 +59,30 @@ def test_moving_hand_and_carried_object(stride):
     # skeleton: only the right hand moves, relative to the head
     skel = features.array("skeleton")
     s = features.columns["skeleton"]
-    np.testing.assert_allclose(skel[:, [s.index(f"right_hand_displacement_{a}") for a in "xyz"]], steps * HAND_VELOCITY, atol=1e-12)
+    np.testing.assert_allclose(
+        skel[:, [s.index(f"right_hand_displacement_{a}") for a in "xyz"]], steps * HAND_VELOCITY, atol=1e-12
+    )
     np.testing.assert_allclose(skel[:, s.index("right_hand_distance_moved")], (ends - starts) * SPEED, atol=1e-12)
-    np.testing.assert_allclose(skel[:, [s.index(f"right_hand_rel_head_{a}") for a in "xyz"]], [-0.2, -0.3, -0.6] + middles[:, None] * HAND_VELOCITY, atol=1e-12)
-    np.testing.assert_allclose(skel[:, [s.index(f"neck_rel_head_{a}") for a in "xyz"]], np.tile([0, 0, -0.2], (3, 1)), atol=1e-12)
+    np.testing.assert_allclose(
+        skel[:, [s.index(f"right_hand_rel_head_{a}") for a in "xyz"]],
+        [-0.2, -0.3, -0.6] + middles[:, None] * HAND_VELOCITY,
+        atol=1e-12,
+    )
+    np.testing.assert_allclose(
+        skel[:, [s.index(f"neck_rel_head_{a}") for a in "xyz"]], np.tile([0, 0, -0.2], (3, 1)), atol=1e-12
+    )
     assert (skel[:, s.index("left_hand_distance_moved")] == 0).all()
     np.testing.assert_allclose(skel[:, s.index("torso_lean")], 0.0, atol=1e-9)
-    np.testing.assert_allclose(skel[:, [s.index(f"left_hand_rel_torso_{a}") for a in "xyz"]], np.tile([-0.1, 0.3, -0.2], (3, 1)), atol=1e-12)
+    np.testing.assert_allclose(
+        skel[:, [s.index(f"left_hand_rel_torso_{a}") for a in "xyz"]], np.tile([-0.1, 0.3, -0.2], (3, 1)), atol=1e-12
+    )
     # hand height: linear in t, so its percentiles over the sampled frames are those of the sampled t
     for i, (a, b) in enumerate(zip(starts, ends)):
         sampled = np.unique(np.append(np.arange(a, b + 1, stride), b))
         expected = -0.6 + np.percentile(sampled, [10, 90]) * HAND_VELOCITY[2]
-        np.testing.assert_allclose(skel[i, [s.index("right_hand_height_rel_head_p10"), s.index("right_hand_height_rel_head_p90")]], expected)
+        np.testing.assert_allclose(
+            skel[i, [s.index("right_hand_height_rel_head_p10"), s.index("right_hand_height_rel_head_p90")]], expected
+        )
 
 
 def test_pair_and_skeleton_object_edges_at_known_positions():
@@ -120,8 +140,22 @@ def test_sizes_schema_metadata_and_round_trip():
     session = synthetic_session(seed=3)
     session.info = dataclasses.replace(session.info, object_ids=(7, 2))  # not ascending
     features = raw_features(session, stride=2)
-    assert raw_sizes() == {"object": 18, "skeleton": 65, "object_object": 20, "skeleton_object": 30, "temporal_object": 4, "temporal_skeleton": 12}
-    assert raw_sizes(additive_only=True) == {"object": 17, "skeleton": 55, "object_object": 12, "skeleton_object": 18, "temporal_object": 2, "temporal_skeleton": 0}
+    assert raw_sizes() == {
+        "object": 18,
+        "skeleton": 65,
+        "object_object": 20,
+        "skeleton_object": 30,
+        "temporal_object": 4,
+        "temporal_skeleton": 12,
+    }
+    assert raw_sizes(additive_only=True) == {
+        "object": 17,
+        "skeleton": 55,
+        "object_object": 12,
+        "skeleton_object": 18,
+        "temporal_object": 2,
+        "temporal_skeleton": 0,
+    }
     tables = features.tables()
     for kind in KINDS:
         schema = tables[kind].schema

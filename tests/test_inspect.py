@@ -6,8 +6,8 @@ import json
 from pathlib import Path
 
 import pytest
-
 from cad120_files import VIDEO_ID, write_video
+
 from pipeline.cli import main
 
 
@@ -43,7 +43,11 @@ def test_ros2_talker(third_party: Path, capsys: pytest.CaptureFixture[str], path
     result = inspect_json(third_party / path, capsys)
     assert result["message_count"] == 20
     assert counts(result) == {"/parameter_events": 0, "/rosout": 10, "/topic": 10}
-    assert {t["schema"] for t in result["topics"]} == {"rcl_interfaces/msg/ParameterEvent", "rcl_interfaces/msg/Log", "std_msgs/msg/String"}
+    assert {t["schema"] for t in result["topics"]} == {
+        "rcl_interfaces/msg/ParameterEvent",
+        "rcl_interfaces/msg/Log",
+        "std_msgs/msg/String",
+    }
     assert {t["encoding"] for t in result["topics"]} == {"cdr"}
 
 
@@ -61,30 +65,47 @@ def test_session_mcap_shows_its_session(tmp_path: Path, capsys: pytest.CaptureFi
     mcap = tmp_path / "out" / "Subject1" / "making_cereal" / f"{VIDEO_ID}.mcap"
     result = inspect_json(mcap, capsys)
     assert counts(result) == {"/labels/ground_truth": 1, "/objects": 30, "/session": 1, "/skeleton": 30}
-    assert (result["session"]["session_id"], result["session"]["subject"], result["session"]["frame_count"]) == (VIDEO_ID, "Subject1", 30)
+    assert (result["session"]["session_id"], result["session"]["subject"], result["session"]["frame_count"]) == (
+        VIDEO_ID,
+        "Subject1",
+        30,
+    )
     assert result["metadata"]["atcrf"]["session_id"] == VIDEO_ID
     assert main(["inspect", str(mcap)]) == 0
     assert f"session {VIDEO_ID}: Subject1 making_cereal, 30 frames at 14 Hz" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("content", [b"", b"garbage, not a recording\n" * 10, b"\x89MCAP0\r\n" + b"\0" * 40, b"#ROSBAG V2.0\n" + b"\1" * 40])
+@pytest.mark.parametrize(
+    "content", [b"", b"garbage, not a recording\n" * 10, b"\x89MCAP0\r\n" + b"\0" * 40, b"#ROSBAG V2.0\n" + b"\1" * 40]
+)
 def test_unreadable_file_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str], content: bytes) -> None:
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(content)
     assert main(["inspect", str(bad)]) == 1
     captured = capsys.readouterr()
-    assert captured.out == "" and captured.err.count("\n") == 1 and str(bad) in captured.err and "Traceback" not in captured.err
+    assert (
+        captured.out == ""
+        and captured.err.count("\n") == 1
+        and str(bad) in captured.err
+        and "Traceback" not in captured.err
+    )
 
 
-def test_count_differing_from_metadata_is_noted(third_party: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_count_differing_from_metadata_is_noted(
+    third_party: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     import shutil
 
     bag = tmp_path / "talker"
     shutil.copytree(third_party / "rosbag2_talker_mcap", bag)
     (bag / "metadata.yaml").chmod(0o644)
     text = (bag / "metadata.yaml").read_text()
-    (bag / "metadata.yaml").write_text(text.replace("  - message_count: 10\n    topic_metadata:\n      name: /topic",
-                                                    "  - message_count: 12\n    topic_metadata:\n      name: /topic"))
+    (bag / "metadata.yaml").write_text(
+        text.replace(
+            "  - message_count: 10\n    topic_metadata:\n      name: /topic",
+            "  - message_count: 12\n    topic_metadata:\n      name: /topic",
+        )
+    )
     result = inspect_json(bag, capsys)
     assert result["message_count"] == 20
     assert "its metadata claims 22 messages, 20 were read" in result["notes"]

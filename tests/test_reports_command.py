@@ -5,12 +5,28 @@ from __future__ import annotations
 
 import shutil
 
-from pipeline.cli import main
 from reports_data import build_fake_catalog
+
+from pipeline.cli import main
 
 
 def init_workspace(path) -> None:
-    assert main(["init", str(path), "--simulate", "--subjects", "1", "--activities", "arranging_objects", "--videos-per-activity", "1"]) == 0
+    assert (
+        main(
+            [
+                "init",
+                str(path),
+                "--simulate",
+                "--subjects",
+                "1",
+                "--activities",
+                "arranging_objects",
+                "--videos-per-activity",
+                "1",
+            ]
+        )
+        == 0
+    )
 
 
 def test_report_writes_markdown_and_figures_the_same_bytes_twice(tmp_path, capsys):
@@ -65,5 +81,9 @@ def test_a_broken_catalog_is_one_line_naming_it(tmp_path, capsys):
     (ws / "catalog.duckdb").write_bytes(b"not a database")
     assert main(["report", "--workspace", str(ws)]) == 1
     err = capsys.readouterr().err
-    assert err.startswith(f"atcrf: {ws / 'catalog.duckdb'}: ") and len(err.strip().splitlines()) == 1 and "atcrf run" in err
+    assert (
+        err.startswith(f"atcrf: {ws / 'catalog.duckdb'}: ")
+        and len(err.strip().splitlines()) == 1
+        and "atcrf run" in err
+    )
     assert not (ws / "reports").exists() and [p.name for p in ws.iterdir() if p.name.startswith(".reports")] == []

@@ -7,10 +7,10 @@ import struct
 import duckdb
 import numpy as np
 import pytest
+from reports_data import build_fake_catalog
 
 from reports.confusion import DPI, FIGURE_INCHES, confusion_counts, row_normalised, write_confusion_figures
 from reports.timeline import choose_sessions, session_strips, write_timelines
-from reports_data import build_fake_catalog
 from schemas.vocab import AFFORDANCES
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -37,7 +37,9 @@ def test_confusion_counts_rows_truth_columns_prediction(con):
     assert counts[reachable, reachable] == 1 and counts[reachable, AFFORDANCES.index("pourable")] == 2
     assert counts[stationary, reachable] == 1 and counts[movable, movable] == 2
     shares = row_normalised(counts)
-    assert shares[reachable, reachable] == pytest.approx(1 / 3) and np.allclose(shares.sum(axis=1)[counts.sum(axis=1) > 0], 1.0)
+    assert shares[reachable, reachable] == pytest.approx(1 / 3) and np.allclose(
+        shares.sum(axis=1)[counts.sum(axis=1) > 0], 1.0
+    )
 
 
 def test_confusion_pngs_per_target_with_the_figure_size(con, tmp_path):
@@ -50,7 +52,10 @@ def test_confusion_pngs_per_target_with_the_figure_size(con, tmp_path):
 def test_timeline_strips_ground_truth_then_each_method_and_segmentation(con):
     strips = session_strips(con, "1000000001")
     assert [s.name for s in strips] == [
-        "ground truth", "chance, ground-truth segmentation", "full model, ground-truth segmentation", "full model, DP seg.",
+        "ground truth",
+        "chance, ground-truth segmentation",
+        "full model, ground-truth segmentation",
+        "full model, DP seg.",
     ]
     truth = strips[0]
     assert truth.start_frames.tolist() == [1, 31, 81] and truth.end_frames.tolist() == [30, 80, 120]
@@ -73,7 +78,12 @@ def test_robot_logs_stay_out_of_the_confusion_matrices_and_folds(tmp_path):
 
     connection = duckdb.connect(str(build_fake_catalog(tmp_path, robot=True)), read_only=True)
     try:
-        assert connection.execute("select count(*) from predictions where subject = 'robot' and method = 'full'").fetchone()[0] > 0
+        assert (
+            connection.execute(
+                "select count(*) from predictions where subject = 'robot' and method = 'full'"
+            ).fetchone()[0]
+            > 0
+        )
         assert confusion_counts(connection, "affordance").sum() == 7
         assert data_facts(connection).folds == ("1", "3")
     finally:

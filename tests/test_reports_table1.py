@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import duckdb
 import pytest
+from reports_data import build_fake_catalog
 
 from reports.catalog_data import DataFacts, data_facts
 from reports.table1 import Cell, load_summary, table1_markdown
-from reports_data import build_fake_catalog
 
 
 @pytest.fixture
@@ -34,9 +34,12 @@ def test_rows_in_the_papers_order_with_a_published_row_under_each(catalog):
     header, rule, *rows = table_lines(markdown)
     assert len(header) == 3 + 3 * 4 and header[3] == "affordance micro P/R" and header[-1] == "activity macro F1"
     assert [r[:2] for r in rows[0::2]] == [
-        ["ground-truth segmentation", "chance"], ["ground-truth segmentation", "max class"],
-        ["ground-truth segmentation", "only additive features"], ["ground-truth segmentation", "full model"],
-        ["DP seg.", "full model"], ["heuristic seg.", "full model"],
+        ["ground-truth segmentation", "chance"],
+        ["ground-truth segmentation", "max class"],
+        ["ground-truth segmentation", "only additive features"],
+        ["ground-truth segmentation", "full model"],
+        ["DP seg.", "full model"],
+        ["heuristic seg.", "full model"],
     ]
     assert all(r[2].startswith("published") for r in rows[1::2])
     assert all(len(r) == len(header) for r in rows)
@@ -57,12 +60,16 @@ def test_published_figures_beside_their_row_with_the_source(catalog):
     lines = table_lines(markdown)
     heuristic = next(i for i, r in enumerate(lines) if r[0] == "heuristic seg.")
     published = lines[heuristic + 1]
-    assert published[3].startswith("79.4[^") and published[7].startswith("63.4[^") and published[11].startswith("75.0[^")
+    assert (
+        published[3].startswith("79.4[^") and published[7].startswith("63.4[^") and published[11].startswith("75.0[^")
+    )
     marker = published[3].removeprefix("79.4")
     note = next(line for line in markdown.splitlines() if line.startswith(marker + ":"))
     assert "IJRR" in note and "2013" in note and "abstract" in note
     unavailable = lines[heuristic - 1][2].removeprefix("published")
-    assert lines[heuristic - 1][3] == "—" and "not available here" in next(l for l in markdown.splitlines() if l.startswith(unavailable + ":"))
+    assert lines[heuristic - 1][3] == "—" and "not available here" in next(
+        l for l in markdown.splitlines() if l.startswith(unavailable + ":")
+    )
 
 
 @pytest.mark.parametrize("simulated", [True, False])
@@ -93,7 +100,12 @@ def test_segmentation_quality_table(catalog):
     finally:
         con.close()
     header, _, *rows = table_lines(markdown)
-    assert header[3:] == ["boundary precision (%)", "boundary recall (%)", "boundary F1 (%)", "segments / true segments"]
+    assert header[3:] == [
+        "boundary precision (%)",
+        "boundary recall (%)",
+        "boundary F1 (%)",
+        "segments / true segments",
+    ]
     assert [r[0] for r in rows] == ["DP seg.", "heuristic seg."]
     assert rows[1][3:] == ["60.0 ± 10.0", "70.0 ± 0.0", "65.0 ± 5.0", "1.10 ± 0.10"]
     assert rows[0][5] == "60.0 (1 fold)"
@@ -101,6 +113,7 @@ def test_segmentation_quality_table(catalog):
 
 def test_no_segmentation_quality_table_without_segmentation_metrics(tmp_path):
     from reports.segmentation_table import segmentation_markdown
+
     catalog = build_fake_catalog(tmp_path, extra_segmentations=())
     con = duckdb.connect(str(catalog), read_only=True)
     try:

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from robot_sessions import START_NS, session_at
+
 from schemas.messages import FLAG_LOST
 from stages.features.segment import raw_features
 from stages.frames import frames_table, object_frames_table
@@ -24,7 +24,9 @@ def test_thirty_hz_comes_out_on_the_fourteen_hz_grid_with_observed_values() -> N
     out = resample_session(source, 14.0)
     assert out.info.rate_hz == 14.0 and out.n_frames == 6 * 14 + 1
     np.testing.assert_array_equal(out.frames, np.arange(1, out.n_frames + 1))
-    np.testing.assert_array_equal(out.stamps_ns - START_NS, np.rint(np.arange(out.n_frames) * 1e9 / 14).astype(np.int64))
+    np.testing.assert_array_equal(
+        out.stamps_ns - START_NS, np.rint(np.arange(out.n_frames) * 1e9 / 14).astype(np.int64)
+    )
     chosen = out.extra["source_frames"] - 1
     # the latest source frame at or before each grid time (a quarter period of jitter allowed)
     age = out.stamps_ns - source.stamps_ns[chosen]
@@ -66,12 +68,27 @@ def test_tracker_losses_stay_lost_and_holes_in_time_become_lost_frames() -> None
     np.testing.assert_array_equal(~out.tracked, from_lost)
     assert np.isnan(out.joint_positions[from_lost]).all() and not np.isnan(out.joint_positions[~from_lost]).any()
 
-    keep = np.r_[0:100, 130:source.n_frames]  # a hole of 1 s with no frames at all
+    keep = np.r_[0:100, 130 : source.n_frames]  # a hole of 1 s with no frames at all
     holed = Session(
-        info=source.info, frames=source.frames[keep], stamps_ns=source.stamps_ns[keep], ground_truth=None,
-        **{name: getattr(session_at(30.0), name)[keep] for name in (
-            "tracked", "joint_positions", "joint_confidence", "joint_orientations", "orientation_confidence",
-            "object_boxes", "object_transforms", "object_centroids", "object_extents", "object_flags")},
+        info=source.info,
+        frames=source.frames[keep],
+        stamps_ns=source.stamps_ns[keep],
+        ground_truth=None,
+        **{
+            name: getattr(session_at(30.0), name)[keep]
+            for name in (
+                "tracked",
+                "joint_positions",
+                "joint_confidence",
+                "joint_orientations",
+                "orientation_confidence",
+                "object_boxes",
+                "object_transforms",
+                "object_centroids",
+                "object_extents",
+                "object_flags",
+            )
+        },
     )
     out = resample_session(holed, 14.0)
     grid_s = (out.stamps_ns - START_NS) / 1e9
@@ -94,10 +111,13 @@ def test_a_segment_shorter_than_an_output_frame_is_dropped() -> None:
 def test_features_of_a_30_hz_log_match_the_14_hz_recording_of_the_same_motion(kind: str) -> None:
     """The point of resampling: per-frame temporal features and strided path lengths mean the
     same. Without it, the 30 Hz log's per-frame speeds come out at 14/30 of CAD-120's."""
+
     def features(session: Session) -> np.ndarray:
         segs = [(s.start_frame, s.end_frame) for s in session.ground_truth.segments]
         table = raw_features(session, segs, stride=5).tables()[kind]
-        return np.column_stack([table.column(c).to_numpy() for c in table.column_names if table.schema.field(c).type == "double"])
+        return np.column_stack(
+            [table.column(c).to_numpy() for c in table.column_names if table.schema.field(c).type == "double"]
+        )
 
     at_14 = features(session_at(14.0))
     resampled = features(resample_session(session_at(30.0), 14.0))

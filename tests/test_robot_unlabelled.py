@@ -34,14 +34,20 @@ def run_features(tmp_path: Path, session: Session) -> Path:
 
 def robot_session(session_id: str, labelled: bool) -> Session:
     session = session_at(14.0)
-    return dataclasses.replace(session, info=dataclasses.replace(session.info, session_id=session_id),
-                               ground_truth=session.ground_truth if labelled else None)
+    return dataclasses.replace(
+        session,
+        info=dataclasses.replace(session.info, session_id=session_id),
+        ground_truth=session.ground_truth if labelled else None,
+    )
 
 
 @pytest.fixture(scope="module")
 def folders(tmp_path_factory) -> dict[str, Path]:
     tmp = tmp_path_factory.mktemp("unlabelled")
-    return {sid: run_features(tmp, robot_session(sid, sid.startswith("labelled"))) for sid in ("labelled_a", "labelled_b", "unlabelled")}
+    return {
+        sid: run_features(tmp, robot_session(sid, sid.startswith("labelled")))
+        for sid in ("labelled_a", "labelled_b", "unlabelled")
+    }
 
 
 def test_features_of_an_unlabelled_session_are_an_explicit_empty_output(folders: dict[str, Path]) -> None:
@@ -52,7 +58,10 @@ def test_features_of_an_unlabelled_session_are_an_explicit_empty_output(folders:
         table = pq.read_table(out / name)
         assert table.num_rows == 0
         assert table.schema.names == pq.read_table(folders["labelled_a"] / name).schema.names
-    assert is_labelled(folders["labelled_a"]) and pq.read_table(folders["labelled_a"] / features.SEGMENTS_FILE).num_rows == 4
+    assert (
+        is_labelled(folders["labelled_a"])
+        and pq.read_table(folders["labelled_a"] / features.SEGMENTS_FILE).num_rows == 4
+    )
     with pytest.raises(MissingInputError, match="unlabelled.*no ground-truth segments"):
         load_session_features(out)
 
@@ -69,7 +78,11 @@ def test_fit_leaves_out_and_label_skips_unlabelled_sessions(folders: dict[str, P
     label_dir = tmp_path / "label"
     label_dir.mkdir()
     test = {sid: folders[sid] for sid in fold.test}
-    facts = label.STEP.func(StepContext("label", fold.name, dict(label.STEP.params), {"model": model_dir, "test": test}, label_dir, fold=fold))
+    facts = label.STEP.func(
+        StepContext(
+            "label", fold.name, dict(label.STEP.params), {"model": model_dir, "test": test}, label_dir, fold=fold
+        )
+    )
     assert facts == {"test_sessions": 2, "labelled_test_sessions": 1}
     predictions = pq.read_table(label_dir / label.PREDICTIONS_FILE)
     assert predictions.num_rows > 0 and set(predictions["session_id"].to_pylist()) == {"labelled_b"}
@@ -77,4 +90,8 @@ def test_fit_leaves_out_and_label_skips_unlabelled_sessions(folders: dict[str, P
 
 def test_fit_refuses_a_fold_without_labelled_training_sessions(folders: dict[str, Path], tmp_path: Path) -> None:
     with pytest.raises(MissingInputError, match="no labelled training session"):
-        fit.STEP.func(StepContext("fit", "fold-x", dict(fit.STEP.params), {"train": {"unlabelled": folders["unlabelled"]}}, tmp_path))
+        fit.STEP.func(
+            StepContext(
+                "fit", "fold-x", dict(fit.STEP.params), {"train": {"unlabelled": folders["unlabelled"]}}, tmp_path
+            )
+        )

@@ -10,11 +10,11 @@ from pathlib import Path
 import pytest
 
 from pipeline import workspace
-from pipeline.cli import UsageError, main
+from pipeline.cli import main
 from pipeline.engine.graph import leave_one_subject_out
 from pipeline.engine.step import SessionRef
 from pipeline.workflow import build_graph
-
+from stages.errors import UsageError
 
 UNLABELLED = "robot_unlabelled"
 
@@ -28,16 +28,27 @@ def write_unlabelled_robot_log(path: Path) -> None:
 
     config = SimulationConfig(seed=1, depth=False)
     video = simulate_video(config, SUBJECTS[0], "arranging_objects", FIRST_PERFORMANCE + 1)
-    recording = dataclasses.replace(recording_from_video(video, UNLABELLED, config.rate_hz, CLOCK_START_NS), ground_truth=None)
+    recording = dataclasses.replace(
+        recording_from_video(video, UNLABELLED, config.rate_hz, CLOCK_START_NS), ground_truth=None
+    )
     write_robot_bag(path, recording)
 
 
 def ref(session_id: str, subject: str, evaluation_only: bool = False) -> SessionRef:
-    return SessionRef(session_id, "rosbag" if evaluation_only else "simulated", subject=subject, evaluation_only=evaluation_only)
+    return SessionRef(
+        session_id, "rosbag" if evaluation_only else "simulated", subject=subject, evaluation_only=evaluation_only
+    )
 
 
 def test_robot_sessions_get_one_fold_trained_on_every_training_session() -> None:
-    sessions = [ref("a1", "Subject1"), ref("a3", "Subject3"), ref("b1", "Subject1"), ref("r0", "robot", True), ref("r1", "robot", True), ref("x", "")]
+    sessions = [
+        ref("a1", "Subject1"),
+        ref("a3", "Subject3"),
+        ref("b1", "Subject1"),
+        ref("r0", "robot", True),
+        ref("r1", "robot", True),
+        ref("x", ""),
+    ]
     folds = {f.name: f for f in leave_one_subject_out(sessions)}
     assert list(folds) == ["fold-Subject1", "fold-Subject3", "fold-robot"]
     assert folds["fold-Subject1"].train == ("a3",) and folds["fold-Subject1"].test == ("a1", "b1")
@@ -62,8 +73,15 @@ def test_workspace_rosbag_sources_are_evaluation_only_robot_sessions(tmp_path: P
     (logs / "ros2_log").mkdir(parents=True)
     (logs / "ros2_log" / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
     (logs / "a.bag").write_bytes(b"")
-    ws = workspace.init(tmp_path / "ws", [workspace.SourceSpec("simulated", None, {"subjects": [1, 3], "activities": ["arranging_objects"], "videos_per_activity": 1}),
-                                          workspace.parse_source(f"rosbag:{logs}", tmp_path)])
+    ws = workspace.init(
+        tmp_path / "ws",
+        [
+            workspace.SourceSpec(
+                "simulated", None, {"subjects": [1, 3], "activities": ["arranging_objects"], "videos_per_activity": 1}
+            ),
+            workspace.parse_source(f"rosbag:{logs}", tmp_path),
+        ],
+    )
     found = {s.session_id: s for s in workspace.discover_sessions(ws)}
     assert {(s.subject, s.evaluation_only) for sid, s in found.items() if s.kind == "rosbag"} == {("robot", True)}
     graph = build_graph(ws)
@@ -84,8 +102,26 @@ def test_cad120_and_robot_sources_run_end_to_end_with_robot_metrics_beside_the_f
     assert main(["simulate", "robot", str(robot), "--sessions", "2", "--seed", "1"]) == 0
     write_unlabelled_robot_log(robot / f"{UNLABELLED}.bag")
     ws = tmp_path / "ws"
-    assert main(["init", str(ws), "--simulate", "--subjects", "1,3", "--activities", "arranging_objects,cleaning_objects",
-                 "--videos-per-activity", "1", "--seed", "2", "--source", f"rosbag:{robot}"]) == 0
+    assert (
+        main(
+            [
+                "init",
+                str(ws),
+                "--simulate",
+                "--subjects",
+                "1,3",
+                "--activities",
+                "arranging_objects,cleaning_objects",
+                "--videos-per-activity",
+                "1",
+                "--seed",
+                "2",
+                "--source",
+                f"rosbag:{robot}",
+            ]
+        )
+        == 0
+    )
     config = ws / "atcrf.toml"
     config.write_text(config.read_text().replace("max_iterations = 300", "max_iterations = 60"))
     assert main(["run", "--workspace", str(ws), "--quiet"]) == 0
@@ -95,20 +131,34 @@ def test_cad120_and_robot_sources_run_end_to_end_with_robot_metrics_beside_the_f
         assert main(["sql", "--workspace", str(ws), query, "--format", "json"]) == 0
         return json.loads(capsys.readouterr().out)
 
-    rows = sql("select fold, subject, value from metrics where method = 'full' and segmentation = 'ground_truth' "
-               "and target = 'sub_activity' and metric = 'micro_pr' order by fold")
+    rows = sql(
+        "select fold, subject, value from metrics where method = 'full' and segmentation = 'ground_truth' "
+        "and target = 'sub_activity' and metric = 'micro_pr' order by fold"
+    )
     assert [(r["fold"], r["subject"]) for r in rows] == [("1", "Subject1"), ("3", "Subject3"), ("robot", "robot")]
     assert all(0.0 <= r["value"] <= 1.0 for r in rows)
-    robot_sessions = sql("select session_id, rate_hz, n_frames, duration_s from sessions where subject = 'robot' order by 1")
-    assert [r["session_id"] for r in robot_sessions] == ["robot_000_arranging_objects", "robot_001_cleaning_objects", UNLABELLED]
+    robot_sessions = sql(
+        "select session_id, rate_hz, n_frames, duration_s from sessions where subject = 'robot' order by 1"
+    )
+    assert [r["session_id"] for r in robot_sessions] == [
+        "robot_000_arranging_objects",
+        "robot_001_cleaning_objects",
+        UNLABELLED,
+    ]
     assert all(r["rate_hz"] == 14.0 and r["n_frames"] == int(r["duration_s"] * 14 + 1e-6) + 1 for r in robot_sessions)
-    predicted = sql("select count(distinct session_id) as n from predictions where fold = 'robot' and truth is not null")
+    predicted = sql(
+        "select count(distinct session_id) as n from predictions where fold = 'robot' and truth is not null"
+    )
     assert predicted == [{"n": 2}]
     # the unlabelled log: labels over detected segments only, no truth, so nothing to score
     assert sql(f"select count(*) as n from predictions where session_id = '{UNLABELLED}'") == [{"n": 0}]
-    segmented = sql(f"select count(*) as n, count(truth) as with_truth from segment_predictions where session_id = '{UNLABELLED}'")
+    segmented = sql(
+        f"select count(*) as n, count(truth) as with_truth from segment_predictions where session_id = '{UNLABELLED}'"
+    )
     assert segmented[0]["n"] > 0 and segmented[0]["with_truth"] == 0
     assert (ws / "results" / "annotated" / f"{UNLABELLED}.mcap").is_file()
-    summary = sql("select folds from metrics_summary where method = 'full' and segmentation = 'ground_truth' "
-                  "and target = 'sub_activity' and metric = 'micro_pr'")
+    summary = sql(
+        "select folds from metrics_summary where method = 'full' and segmentation = 'ground_truth' "
+        "and target = 'sub_activity' and metric = 'micro_pr'"
+    )
     assert summary == [{"folds": 2}]  # the cross-validation over the CAD-120 subjects only

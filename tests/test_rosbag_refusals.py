@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from rosbag_data import recording
 
 import pipeline.cli as cli
-from rosbag_data import recording
 from stages.errors import InputError
 from stages.ingest.robot_bag_writer import write_robot_bag
 from stages.ingest.rosbag_profile import RosbagProfile
@@ -31,7 +31,9 @@ def refused(capsys, monkeypatch, path: Path, out_dir: Path, *extra: str) -> str:
 
 
 @pytest.mark.parametrize("name", ["example.bag", "example-lz4.bag"])
-def test_turtlesim_tf_lists_the_frames_and_the_pattern(capsys, monkeypatch, third_party: Path, tmp_path: Path, name: str) -> None:
+def test_turtlesim_tf_lists_the_frames_and_the_pattern(
+    capsys, monkeypatch, third_party: Path, tmp_path: Path, name: str
+) -> None:
     line = refused(capsys, monkeypatch, third_party / name, tmp_path / "out")
     assert "no skeleton frames on /tf" in line
     assert "turtle1 (parent world)" in line and "turtle2 (parent world)" in line
@@ -117,7 +119,9 @@ def test_profile_errors_name_the_key(tmp_path: Path, text: str, place: str | Non
 
 def test_profile_values(tmp_path: Path) -> None:
     path = tmp_path / "p.toml"
-    path.write_text("[session]\nsubject = 'pr2'\n[skeleton]\ntopics = ['/tf', '/kinect/tf']\n[timing]\nreacquire_s = 2\n")
+    path.write_text(
+        "[session]\nsubject = 'pr2'\n[skeleton]\ntopics = ['/tf', '/kinect/tf']\n[timing]\nreacquire_s = 2\n"
+    )
     profile = RosbagProfile.load(path)
     assert profile.session.subject == "pr2" and profile.skeleton.topics == ("/tf", "/kinect/tf")
     assert profile.timing.reacquire_s == 2.0 and profile.timing.clock_jump_s == 1.0
@@ -137,4 +141,6 @@ def test_damaged_logs(capsys, monkeypatch, tmp_path: Path, fmt: str, damage: str
         data[third : third + 2000] = bytes(b ^ 0x5A for b in data[third : third + 2000])
     storage.write_bytes(bytes(data))
     line = refused(capsys, monkeypatch, storage, tmp_path / "out")
-    assert any(why in line for why in ("not a readable ROS bag", "cannot read the log", "cannot decode", "could be read"))
+    assert any(
+        why in line for why in ("not a readable ROS bag", "cannot read the log", "cannot decode", "could be read")
+    )

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from cad120_files import write_video
 from rosbag_data import recording
+
 from schemas import messages as m
 from stages.ingest.cad120 import convert_video, find_videos
 from stages.ingest.robot_bag_writer import BagLayout, write_robot_bag
@@ -159,6 +159,6 @@ def test_leading_slashes_of_old_tf_are_tolerated(tmp_path: Path) -> None:
     rec = recording(30)
     path = tmp_path / "hydro.bag"
     write_robot_bag(path, rec, "ros1", layout=BagLayout(frame_prefix="/"))
-    assert ("/head_1" in {child for _, child in tf_translations(path)})
+    assert "/head_1" in {child for _, child in tf_translations(path)}
     session, _ = read_rosbag(path)
     assert np.allclose(session.joint_positions, rec.joint_positions, rtol=0, atol=1e-6)

@@ -16,7 +16,9 @@ from stages.session_mcap import read_session_mcap
 
 @pytest.fixture(scope="module")
 def video():
-    return simulate_video(SimulationConfig(seed=0, depth=False), 1, "arranging_objects", FIRST_PERFORMANCE)  # robot log 0's
+    return simulate_video(
+        SimulationConfig(seed=0, depth=False), 1, "arranging_objects", FIRST_PERFORMANCE
+    )  # robot log 0's
 
 
 def test_recording_keeps_the_motion_and_the_segments_times(video) -> None:
@@ -42,7 +44,11 @@ def test_simulated_logs_convert_to_what_was_recorded(tmp_path: Path, video) -> N
     assert session.n_frames == len(rec.stamps_ns) == log.frames and session.tracked.all()
     assert np.allclose(session.joint_positions, rec.joint_positions, rtol=0, atol=1e-6)
     assert session.ground_truth.segments == rec.ground_truth.segments
-    assert (session.info.simulated, session.info.activity, session.info.object_types) == (True, "arranging_objects", video.object_types)
+    assert (session.info.simulated, session.info.activity, session.info.object_types) == (
+        True,
+        "arranging_objects",
+        video.object_types,
+    )
     detected = np.isfinite(rec.object_centroids).all(axis=-1)
     assert np.allclose(session.object_centroids[detected], rec.object_centroids[detected], rtol=0, atol=1e-12)
     assert (report.out_of_order, report.duplicates, report.gaps) == (0, 0, [])
@@ -51,12 +57,32 @@ def test_simulated_logs_convert_to_what_was_recorded(tmp_path: Path, video) -> N
 def test_simulate_robot_then_convert_on_the_command_line(tmp_path: Path, capsys) -> None:
     assert main(["simulate", "robot", str(tmp_path / "logs"), "--format", "ros2", "--seed", "5"]) == 0
     first = (tmp_path / "logs" / "robot_000_arranging_objects" / "metadata.yaml").read_bytes()
-    assert main(["simulate", "robot", str(tmp_path / "logs"), "--format", "ros2", "--seed", "5"]) == 0  # rewrites in place
+    assert (
+        main(["simulate", "robot", str(tmp_path / "logs"), "--format", "ros2", "--seed", "5"]) == 0
+    )  # rewrites in place
     assert (tmp_path / "logs" / "robot_000_arranging_objects" / "metadata.yaml").read_bytes() == first
     capsys.readouterr()
-    assert main(["convert", "rosbag", str(tmp_path / "logs" / "robot_000_arranging_objects"), "--out", str(tmp_path / "out")]) == 0
+    assert (
+        main(
+            [
+                "convert",
+                "rosbag",
+                str(tmp_path / "logs" / "robot_000_arranging_objects"),
+                "--out",
+                str(tmp_path / "out"),
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
-    for expected in ("out of order", "duplicates", "marked lost", "user id changed 1 -> 3", "clock jump", "ground truth: simulated"):
+    for expected in (
+        "out of order",
+        "duplicates",
+        "marked lost",
+        "user id changed 1 -> 3",
+        "clock jump",
+        "ground truth: simulated",
+    ):
         assert expected in out
     session = read_session_mcap(tmp_path / "out" / "robot_000_arranging_objects.mcap")
     assert session.info.simulated and (~session.tracked).sum() >= 20

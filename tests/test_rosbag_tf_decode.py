@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
 from rosbag_data import recording
+
 from stages.ingest.robot_bag_writer import BagLayout, Untidiness, write_robot_bag
 from stages.ingest.tf_decode import decode_tf
 
@@ -20,12 +20,23 @@ def both_decodings(path: Path) -> tuple[list, list]:
         for conn, _, raw in reader.messages(connections=conns):
             fast.append(decode_tf(raw, not reader.is2))
             msg = reader.deserialize(raw, conn.msgtype)
-            slow.append([
-                (x.header.stamp.sec * 10**9 + x.header.stamp.nanosec, x.header.frame_id, x.child_frame_id,
-                 (x.transform.translation.x, x.transform.translation.y, x.transform.translation.z),
-                 (x.transform.rotation.x, x.transform.rotation.y, x.transform.rotation.z, x.transform.rotation.w))
-                for x in msg.transforms
-            ])
+            slow.append(
+                [
+                    (
+                        x.header.stamp.sec * 10**9 + x.header.stamp.nanosec,
+                        x.header.frame_id,
+                        x.child_frame_id,
+                        (x.transform.translation.x, x.transform.translation.y, x.transform.translation.z),
+                        (
+                            x.transform.rotation.x,
+                            x.transform.rotation.y,
+                            x.transform.rotation.z,
+                            x.transform.rotation.w,
+                        ),
+                    )
+                    for x in msg.transforms
+                ]
+            )
     return fast, slow
 
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from rosbag_data import PERIOD_NS, recording
+
 from stages.ingest.robot_bag_writer import SECOND_USER_OFFSET_M, SECOND_USER_SHARE, Untidiness, write_robot_bag
 from stages.ingest.rosbag import correct_clock_jumps, read_rosbag
 from stages.session_mcap import read_session_mcap
@@ -54,9 +54,15 @@ def test_every_fault_is_counted(untidy) -> None:
     lost = lost_frames(injected, (1, 3))
     assert report.gaps == runs(lost)
     summary = "\n".join(report.summary_lines())
-    for expected in (f"{injected.out_of_order} out of order", f"{injected.duplicates} duplicates",
-                     f"{len(injected.incomplete)} incomplete frames", f"{len(lost)} marked lost in {len(runs(lost))} gaps",
-                     "user id changed 1 -> 3", "clock jump of +5.000 s", "followed 1 -> 3 (tracked longest)"):
+    for expected in (
+        f"{injected.out_of_order} out of order",
+        f"{injected.duplicates} duplicates",
+        f"{len(injected.incomplete)} incomplete frames",
+        f"{len(lost)} marked lost in {len(runs(lost))} gaps",
+        "user id changed 1 -> 3",
+        "clock jump of +5.000 s",
+        "followed 1 -> 3 (tracked longest)",
+    ):
         assert expected in summary
 
 
@@ -100,7 +106,9 @@ def test_user_option_follows_the_bystander(untidy) -> None:
 def test_user_given_after_an_id_change_starts_there(untidy) -> None:
     path, _ = untidy
     session, report = read_rosbag(path, user=3)
-    assert report.followed == (3,) and session.n_frames == 130 - sum(1 for f, u in untidy[1].incomplete if u == 3 and f == N)
+    assert report.followed == (3,) and session.n_frames == 130 - sum(
+        1 for f, u in untidy[1].incomplete if u == 3 and f == N
+    )
 
 
 @pytest.mark.parametrize("jump_s", [-3.0, 40.0])

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_session_mcap import make_session
 
 from schemas import messages as m
 from stages.session import Session
 from stages.session_mcap import write_session_frames
-from test_session_mcap import make_session
 
 
 class RecordingSink:
@@ -30,23 +30,34 @@ def rosbags_bytes(session: Session) -> list[tuple[str, str, int, bytes]]:
     for i in range(n):
         stamp = int(session.stamps_ns[i])
         skeleton = m.msg_class(m.SKELETON)(
-            header=m.header(stamp), frame=int(session.frames[i]), tracked=bool(session.tracked[i]),
-            positions=session.joint_positions[i].ravel(), position_confidence=session.joint_confidence[i],
-            orientations=session.joint_orientations[i].ravel(), orientation_confidence=session.orientation_confidence[i],
+            header=m.header(stamp),
+            frame=int(session.frames[i]),
+            tracked=bool(session.tracked[i]),
+            positions=session.joint_positions[i].ravel(),
+            position_confidence=session.joint_confidence[i],
+            orientations=session.joint_orientations[i].ravel(),
+            orientation_confidence=session.orientation_confidence[i],
         )
         out.append((m.TOPIC_SKELETON, m.SKELETON, stamp, m.serialize(skeleton, m.SKELETON)))
         if session.n_objects:
             objects = m.msg_class(m.OBJECTS)(
-                header=m.header(stamp), frame=int(session.frames[i]), ids=np.asarray(session.info.object_ids, np.uint32),
-                types=list(session.info.object_types), boxes=session.object_boxes[i].ravel(),
-                transforms=session.object_transforms[i].ravel(), centroids=session.object_centroids[i].ravel(),
-                extents=session.object_extents[i].ravel(), flags=session.object_flags[i],
+                header=m.header(stamp),
+                frame=int(session.frames[i]),
+                ids=np.asarray(session.info.object_ids, np.uint32),
+                types=list(session.info.object_types),
+                boxes=session.object_boxes[i].ravel(),
+                transforms=session.object_transforms[i].ravel(),
+                centroids=session.object_centroids[i].ravel(),
+                extents=session.object_extents[i].ravel(),
+                flags=session.object_flags[i],
             )
             out.append((m.TOPIC_OBJECTS, m.OBJECTS, stamp, m.serialize(objects, m.OBJECTS)))
     return out
 
 
-@pytest.mark.parametrize("k,types", [(0, ()), (2, ("bowl", "box")), (5, ("medcinebox", "cup", "box", "box", "microwave"))])
+@pytest.mark.parametrize(
+    "k,types", [(0, ()), (2, ("bowl", "box")), (5, ("medcinebox", "cup", "box", "box", "microwave"))]
+)
 def test_frames_equal_rosbags_serialization(k: int, types: tuple[str, ...]) -> None:
     import dataclasses
 

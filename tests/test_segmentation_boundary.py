@@ -13,7 +13,12 @@ from features_synthetic import synthetic_session
 from schemas.vocab import JOINT_INDEX
 from stages.crf.graph import K_SUB_ACTIVITIES
 from stages.features.frame import frame_quantities
-from stages.segmentation.boundary import fit_boundary_model, fit_boundary_model_on, positions_with_boundary, window_means
+from stages.segmentation.boundary import (
+    fit_boundary_model,
+    fit_boundary_model_on,
+    positions_with_boundary,
+    window_means,
+)
 from stages.segmentation.dp import top_k_segmentations
 from stages.segmentation.scorer import AdditiveScorer
 
@@ -80,7 +85,9 @@ def test_start_scores_move_the_dp_boundary() -> None:
     table = np.full((n_positions, length, K_SUB_ACTIVITIES), -np.inf)
     for end in range(n_positions):
         table[end, : end + 1] = -1.0  # every segment costs 1, whatever its label and length
-    scorer = AdditiveScorer(table, np.zeros((K_SUB_ACTIVITIES, K_SUB_ACTIVITIES)), np.arange(n_positions) * STRIDE + 1, n_positions * STRIDE)
+    scorer = AdditiveScorer(
+        table, np.zeros((K_SUB_ACTIVITIES, K_SUB_ACTIVITIES)), np.arange(n_positions) * STRIDE + 1, n_positions * STRIDE
+    )
     (alone,) = top_k_segmentations(n_positions, scorer, max_length=length, top_k=1)
     assert alone.segments == ((1, n_positions),)
     scores = np.full(n_positions, -3.0)

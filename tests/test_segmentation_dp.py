@@ -8,10 +8,10 @@ import pytest
 from stages.segmentation.dp import (
     FunctionScorer,
     backward_messages,
+    default_max_length,
     fixed_scores,
     forward_messages,
     segment_node_rows,
-    default_max_length,
     segmentation_score,
     table_scorer,
     top_k_segmentations,
@@ -46,7 +46,11 @@ def exhaustive_scores(table, transition, start, n, max_length):
 def random_problem(rng, n, max_length, n_labels, integer=False):
     shape = (n, max_length, n_labels)
     if integer:  # few distinct values: many ties
-        return rng.integers(-2, 3, shape).astype(float), rng.integers(-2, 3, (n_labels, n_labels)).astype(float), rng.integers(-1, 2, n_labels).astype(float)
+        return (
+            rng.integers(-2, 3, shape).astype(float),
+            rng.integers(-2, 3, (n_labels, n_labels)).astype(float),
+            rng.integers(-1, 2, n_labels).astype(float),
+        )
     return rng.normal(size=shape), rng.normal(size=(n_labels, n_labels)), rng.normal(size=n_labels)
 
 
@@ -116,7 +120,9 @@ def test_deterministic_and_callable_scorer_matches_table():
     rng = np.random.default_rng(7)
     table, transition, start = random_problem(rng, 40, 8, 5)
     by_table = top_k_segmentations(40, table_scorer(table, transition, start), max_length=8)
-    by_function = top_k_segmentations(40, FunctionScorer(lambda e, m: table[e, :m].copy(), transition, start), max_length=8)
+    by_function = top_k_segmentations(
+        40, FunctionScorer(lambda e, m: table[e, :m].copy(), transition, start), max_length=8
+    )
     assert by_table == by_function == top_k_segmentations(40, table_scorer(table, transition, start), max_length=8)
 
 
@@ -126,7 +132,9 @@ def test_table_scorer_pickles():
     rng = np.random.default_rng(3)
     table, transition, start = random_problem(rng, 10, 4, 3)
     scorer = pickle.loads(pickle.dumps(table_scorer(table, transition, start)))
-    assert top_k_segmentations(10, scorer, max_length=4) == top_k_segmentations(10, table_scorer(table, transition, start), max_length=4)
+    assert top_k_segmentations(10, scorer, max_length=4) == top_k_segmentations(
+        10, table_scorer(table, transition, start), max_length=4
+    )
 
 
 def test_bad_scorer_output_is_reported():

@@ -25,7 +25,11 @@ def random_segmentation(rng: np.random.Generator, n: int, max_length: int) -> li
     """Random boundaries until no segment is longer than max_length."""
     while True:
         n_boundaries = rng.integers(0, n)
-        starts = np.sort(rng.choice(np.arange(2, n + 1), size=n_boundaries, replace=False)) if n > 1 else np.array([], dtype=int)
+        starts = (
+            np.sort(rng.choice(np.arange(2, n + 1), size=n_boundaries, replace=False))
+            if n > 1
+            else np.array([], dtype=int)
+        )
         segments = segments_from_starts(np.concatenate([[1], starts]).astype(int), n)
         if max(b - a + 1 for a, b in segments) <= max_length:
             return segments
@@ -40,7 +44,9 @@ def test_moves_keep_segmentations_valid_over_many_seeds():
         base = random_segmentation(rng, n, max_length)
         temperature = (0.3, 1.0, math.inf)[seed % 3]
         previous = base
-        for candidate in sampled_moves(base, scorer, n, max_length, n_candidates=6, temperature=temperature, proposals_per_candidate=1, seed=seed):
+        for candidate in sampled_moves(
+            base, scorer, n, max_length, n_candidates=6, temperature=temperature, proposals_per_candidate=1, seed=seed
+        ):
             validate_segmentation(candidate, n)  # contiguous, covering, no empty segment
             positions = np.concatenate([np.arange(s, e + 1) for s, e in candidate])
             np.testing.assert_array_equal(positions, np.arange(1, n + 1))  # each position exactly once
@@ -84,7 +90,9 @@ def test_the_chain_visits_segmentations_in_proportion_to_their_score():
     weights = np.exp(np.array(list(allowed.values())) / temperature)
     expected = dict(zip(allowed, weights / weights.sum()))
     base = segments_from_starts(np.array([1, 2, 3, 4]), n)
-    chain = sampled_moves(base, scorer, n, max_length, n_candidates=40_000, temperature=temperature, proposals_per_candidate=1, seed=1)
+    chain = sampled_moves(
+        base, scorer, n, max_length, n_candidates=40_000, temperature=temperature, proposals_per_candidate=1, seed=1
+    )
     counts: dict[tuple[int, ...], int] = {}
     for candidate in chain:
         key = tuple(starts_of(candidate).tolist())

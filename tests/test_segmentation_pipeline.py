@@ -21,8 +21,17 @@ from stages.features.frame import frame_quantities
 from stages.features.prefix import AdditiveFeatures
 from stages.features.segment import features_for_segments
 from stages.segmentation.candidates import (
-    SEGMENTATIONS, SegmentationParams, VoteWeights, choose_scorer_terms, choose_vote_weights, combine, labelled_candidates, segment_session, vote_groups,
-    session_scorer, sub_activity_f1,
+    SEGMENTATIONS,
+    SegmentationParams,
+    VoteWeights,
+    choose_scorer_terms,
+    choose_vote_weights,
+    combine,
+    labelled_candidates,
+    segment_session,
+    session_scorer,
+    sub_activity_f1,
+    vote_groups,
 )
 from stages.segmentation.dp import segmentation_score, top_k_segmentations
 from stages.segmentation.scorer import LengthPrior, additive_scorer, fit_segment_cost
@@ -36,7 +45,9 @@ OBJECTS = ((2.0, 0.5, 0.8), (2.5, -0.5, 0.9), (1.8, 0.0, 0.85))
 
 @pytest.fixture(scope="module")
 def frames():
-    return frame_quantities(synthetic_session(n_frames=N_FRAMES, object_positions=OBJECTS, segments=TRUE_SEGMENTS, seed=4))
+    return frame_quantities(
+        synthetic_session(n_frames=N_FRAMES, object_positions=OBJECTS, segments=TRUE_SEGMENTS, seed=4)
+    )
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +56,10 @@ def model(frames) -> DetectionModel:
     features = features_for_segments(frames, TRUE_SEGMENTS)
     thresholds = fit_bins([features])
     rng = np.random.default_rng(5)
-    weights = {name: random_weights(rng, session_graph(features, thresholds, additive).sizes, scale=0.3) for name, additive in (("full", False), ("additive", True))}
+    weights = {
+        name: random_weights(rng, session_graph(features, thresholds, additive).sizes, scale=0.3)
+        for name, additive in (("full", False), ("additive", True))
+    }
     return DetectionModel(
         thresholds=thresholds,
         weights=weights,
@@ -66,12 +80,20 @@ def direct_additive_score(frames, model: DetectionModel, segments, sub_activitie
     s = np.arange(len(segments))
     per_object = np.where(allowed, p.node_o, -np.inf)[..., None] + p.pair_so  # (S, K, K1, K2)
     objects = per_object.max(axis=2)[s, :, sub_activities].sum()
-    return float(p.node_s[s, sub_activities].sum() + objects + p.temp_s[s[:-1], sub_activities[:-1], sub_activities[1:]].sum())
+    return float(
+        p.node_s[s, sub_activities].sum() + objects + p.temp_s[s[:-1], sub_activities[:-1], sub_activities[1:]].sum()
+    )
 
 
 @pytest.mark.parametrize("stride", [1, 5])
 def test_scorer_equals_direct_additive_energy(frames, model, stride) -> None:
-    scorer = additive_scorer(AdditiveFeatures(frames), model.thresholds, model.weights["additive"], frames.object_types, boundary_stride=stride)
+    scorer = additive_scorer(
+        AdditiveFeatures(frames),
+        model.thresholds,
+        model.weights["additive"],
+        frames.object_types,
+        boundary_stride=stride,
+    )
     rng = np.random.default_rng(stride)
     for _ in range(3):
         n_segments = int(rng.integers(1, 6))
@@ -80,14 +102,18 @@ def test_scorer_equals_direct_additive_energy(frames, model, stride) -> None:
         positions = list(zip(starts, np.append(starts[1:] - 1, scorer.n_positions)))
         labels = rng.integers(0, len(SUB_ACTIVITIES), size=n_segments)
         frame_segments = expand_sampled_segments(positions, scorer.sampled_frames, N_FRAMES)
-        assert segmentation_score(positions, labels, scorer) == pytest.approx(direct_additive_score(frames, model, frame_segments, labels), abs=1e-9)
+        assert segmentation_score(positions, labels, scorer) == pytest.approx(
+            direct_additive_score(frames, model, frame_segments, labels), abs=1e-9
+        )
 
 
 def test_segment_cost_reaches_the_target_count(frames, model) -> None:
     scorer = session_scorer(frames, model, SegmentationParams())
     for target in (2, 5):
         cost = fit_segment_cost([scorer], [target])
-        (best,) = top_k_segmentations(scorer.n_positions, scorer.with_segment_cost(cost), max_length=scorer.max_length, top_k=1)
+        (best,) = top_k_segmentations(
+            scorer.n_positions, scorer.with_segment_cost(cost), max_length=scorer.max_length, top_k=1
+        )
         assert abs(len(best.segments) - target) <= 1
 
 
@@ -132,7 +158,10 @@ def test_length_prior_penalises_each_segment_by_its_length(frames, model) -> Non
     lengths_frames = np.arange(1, scorer.max_length + 1) * scorer.boundary_stride
     expected = 1.5 + 2.0 * 0.5 * ((np.log(lengths_frames) - np.log(30.0)) / 0.5) ** 2
     finite = np.isfinite(scorer.table)
-    np.testing.assert_allclose(scorer.table[finite] - shifted.table[finite], np.broadcast_to(expected[None, :, None], scorer.table.shape)[finite])
+    np.testing.assert_allclose(
+        scorer.table[finite] - shifted.table[finite],
+        np.broadcast_to(expected[None, :, None], scorer.table.shape)[finite],
+    )
 
 
 def test_chosen_prior_is_learnt_from_the_training_lengths(frames, model) -> None:
@@ -149,14 +178,23 @@ def test_boundary_evidence_is_learnt_on_the_other_sessions(frames, model) -> Non
     other_segments = ((1, 20), (21, 60), (61, 85), (86, 120))
     other = synthetic_session(n_frames=N_FRAMES, object_positions=OBJECTS, segments=other_segments, seed=9)
     truth = synthetic_session(n_frames=N_FRAMES, object_positions=OBJECTS, segments=TRUE_SEGMENTS, seed=4).ground_truth
-    params = choose_scorer_terms([(frames, truth)], [(frame_quantities(other), other.ground_truth)], model, SegmentationParams(),
-                                 weights=(0.0, 1.0), grid=((1.0, 0.0),))
+    params = choose_scorer_terms(
+        [(frames, truth)],
+        [(frame_quantities(other), other.ground_truth)],
+        model,
+        SegmentationParams(),
+        weights=(0.0, 1.0),
+        grid=((1.0, 0.0),),
+    )
     assert params.boundary is not None and params.boundary_weight in (0.0, 1.0)
     with_evidence = session_scorer(frames, model, replace(params, boundary_weight=1.0))
     without = session_scorer(frames, model, replace(params, boundary_weight=0.0))
     log_odds = params.boundary.log_odds(frames, without.sampled_frames - 1)
     # the first segment starts at no boundary; a segment starting at position 3 gets its log-odds
-    np.testing.assert_allclose(with_evidence.table[:, 0] - without.table[:, 0], np.broadcast_to(np.r_[0.0, log_odds[1:]][:, None], without.table[:, 0].shape))
+    np.testing.assert_allclose(
+        with_evidence.table[:, 0] - without.table[:, 0],
+        np.broadcast_to(np.r_[0.0, log_odds[1:]][:, None], without.table[:, 0].shape),
+    )
     np.testing.assert_allclose(with_evidence.table[5, 2] - without.table[5, 2], log_odds[3])
 
 
@@ -165,7 +203,10 @@ def test_a_dp_best_outweighing_the_others_makes_the_moves_vote_its_labels(frames
     others = sum(c.group in ("dp", "moves") for c in candidates) - 1
     results = combine(candidates, frames, VoteWeights(dp_best=others + 1.0))
     dp, voted = results["dp"], results["dp_moves"]
-    np.testing.assert_array_equal(labels_from_segments(voted.segments, voted.labels, N_FRAMES), labels_from_segments(dp.segments, dp.labels, N_FRAMES))
+    np.testing.assert_array_equal(
+        labels_from_segments(voted.segments, voted.labels, N_FRAMES),
+        labels_from_segments(dp.segments, dp.labels, N_FRAMES),
+    )
     plain = combine(candidates, frames)
     assert plain["heuristic"].segments == results["heuristic"].segments  # equal weights within a group change nothing
 
@@ -185,7 +226,9 @@ def test_vote_weights_are_the_best_on_the_training_sessions(frames, model) -> No
     truth = synthetic_session(n_frames=N_FRAMES, object_positions=OBJECTS, segments=TRUE_SEGMENTS, seed=4).ground_truth
     params = SegmentationParams(n_moves=3)
     grid, temperatures = (1.0, 4.0, 16.0), (0.05, 3.0)
-    fitted = choose_vote_weights([(frames, truth)], model, params, dp_best_votes=grid, heuristic_shares=grid, temperatures=temperatures)
+    fitted = choose_vote_weights(
+        [(frames, truth)], model, params, dp_best_votes=grid, heuristic_shares=grid, temperatures=temperatures
+    )
     chosen = fitted.votes
     candidates = {t: labelled_candidates(frames, model, replace(params, temperature=t)) for t in temperatures}
 

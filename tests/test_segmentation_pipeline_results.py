@@ -24,7 +24,10 @@ TRUTH = TruthFrames([(1, 10), (11, 30), (31, 40)], np.array([[0, 1, 2], [3, 1, 4
 
 
 def labeling(segments, labels, segmentation: str) -> Labeling:
-    rows = tuple(SegmentLabel(a, b, SUB_ACTIVITIES[r[0]], tuple(AFFORDANCES[x] for x in r[1:])) for (a, b), r in zip(segments, labels))
+    rows = tuple(
+        SegmentLabel(a, b, SUB_ACTIVITIES[r[0]], tuple(AFFORDANCES[x] for x in r[1:]))
+        for (a, b), r in zip(segments, labels)
+    )
     return Labeling("full", segmentation, "making_cereal", OBJECT_IDS, rows)
 
 
@@ -41,7 +44,10 @@ def test_predictions_read_back_with_majority_truth() -> None:
     cols = prediction_rows("s1", "Subject1", "1", OBJECT_IDS, [labeling(segments, labels, "dp")], TRUTH)
     assert len(cols["session_id"]) == 2 * (1 + len(OBJECT_IDS)) + 1
     # frames 13..40: 18 of sub-activity 3, 10 of 5
-    assert [t for t, target in zip(cols["truth"], cols["target"]) if target == "sub_activity"] == [SUB_ACTIVITIES[0], SUB_ACTIVITIES[3]]
+    assert [t for t, target in zip(cols["truth"], cols["target"]) if target == "sub_activity"] == [
+        SUB_ACTIVITIES[0],
+        SUB_ACTIVITIES[3],
+    ]
     back_segments, back_labels, activity = predicted_segmentations(grouped(cols), "s1", OBJECT_IDS)["dp"]
     assert back_segments == segments and activity == "making_cereal"
     np.testing.assert_array_equal(back_labels, labels)
@@ -49,7 +55,9 @@ def test_predictions_read_back_with_majority_truth() -> None:
 
 def test_majority_truth_leaves_uncovered_segments_unlabelled() -> None:
     frames = TRUTH.per_frame(50)
-    np.testing.assert_array_equal(majority_truth([(1, 10), (11, 45), (46, 50)], frames), [[0, 1, 2], [3, 1, 4], [-1, -1, -1]])
+    np.testing.assert_array_equal(
+        majority_truth([(1, 10), (11, 45), (46, 50)], frames), [[0, 1, 2], [3, 1, 4], [-1, -1, -1]]
+    )
 
 
 def test_truth_rows_round_trip() -> None:

@@ -6,7 +6,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
 from workspaces import simulated_workspace, sql
 
 SUBJECTS = ("1", "3", "4")
@@ -19,12 +18,14 @@ def workspace(tmp_path_factory) -> Path:
     return simulated_workspace(ws, ",".join(SUBJECTS), "making_cereal", seed=3, until="evaluate_segmentation")
 
 
-
-
 @pytest.mark.slow
 def test_segmented_predictions_cover_every_frame_once(workspace: Path, capsys) -> None:
-    rows = sql(capsys, workspace, "select session_id, segmentation, start_frame, end_frame from segment_predictions "
-                                  "where target = 'sub_activity' order by 1, 2, 3")
+    rows = sql(
+        capsys,
+        workspace,
+        "select session_id, segmentation, start_frame, end_frame from segment_predictions "
+        "where target = 'sub_activity' order by 1, 2, 3",
+    )
     spans: dict[tuple[str, str], list[tuple[int, int]]] = {}
     for r in rows:
         spans.setdefault((r["session_id"], r["segmentation"]), []).append((r["start_frame"], r["end_frame"]))
@@ -40,11 +41,20 @@ def test_segmented_predictions_cover_every_frame_once(workspace: Path, capsys) -
 
 @pytest.mark.slow
 def test_metrics_rows_per_fold_and_segmentation(workspace: Path, capsys) -> None:
-    rows = sql(capsys, workspace, "select fold, segmentation, target, metric, value from metrics where segmentation <> 'ground_truth'")
+    rows = sql(
+        capsys,
+        workspace,
+        "select fold, segmentation, target, metric, value from metrics where segmentation <> 'ground_truth'",
+    )
     assert {r["fold"] for r in rows} == set(SUBJECTS)
     assert {r["segmentation"] for r in rows} == SEGMENTATIONS
     keys = {(r["target"], r["metric"]) for r in rows}
-    assert {("sub_activity", "macro_f1"), ("affordance", "macro_f1"), ("segmentation", "boundary_f1"), ("segmentation", "segments_ratio")} <= keys
+    assert {
+        ("sub_activity", "macro_f1"),
+        ("affordance", "macro_f1"),
+        ("segmentation", "boundary_f1"),
+        ("segmentation", "segments_ratio"),
+    } <= keys
     for r in rows:
         if r["metric"] != "segments_ratio":
             assert 0.0 <= r["value"] <= 1.0

@@ -46,7 +46,9 @@ def test_weighted_vote_counts_each_candidate_by_its_weight():
     np.testing.assert_array_equal(majority_vote(candidates), [1, 2])
     np.testing.assert_array_equal(majority_vote(candidates, weights=[3.0, 1.0, 1.0]), [0, 2])
     np.testing.assert_array_equal(majority_vote(candidates, weights=[1.0, 1.0, 3.0]), [1, 3])
-    np.testing.assert_array_equal(majority_vote(candidates, weights=[2.0, 1.0, 1.0]), [0, 2])  # 2 against 2: the earliest
+    np.testing.assert_array_equal(
+        majority_vote(candidates, weights=[2.0, 1.0, 1.0]), [0, 2]
+    )  # 2 against 2: the earliest
 
 
 def test_vote_rejects_weights_that_do_not_fit():

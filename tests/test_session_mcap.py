@@ -16,7 +16,16 @@ from stages.session_mcap import read_session_mcap, write_session_mcap
 def make_session(n: int = 40, k: int = 2, seed: int = 0) -> Session:
     rng = np.random.default_rng(seed)
     return Session(
-        info=SessionInfo("0510175411", "Subject1", "making_cereal", tuple(range(1, k + 1)), ("bowl", "box")[:k], "cad120", "d" * 64, 14.0),
+        info=SessionInfo(
+            "0510175411",
+            "Subject1",
+            "making_cereal",
+            tuple(range(1, k + 1)),
+            ("bowl", "box")[:k],
+            "cad120",
+            "d" * 64,
+            14.0,
+        ),
         frames=np.arange(1, n + 1),
         stamps_ns=(np.arange(n) * 1e9 / 14).astype(np.int64),
         tracked=np.ones(n, bool),
@@ -29,9 +38,16 @@ def make_session(n: int = 40, k: int = 2, seed: int = 0) -> Session:
         object_centroids=rng.normal(size=(n, k, 3)),
         object_extents=np.full((n, k, 3), np.nan),
         object_flags=np.ones((n, k), np.uint8),
-        ground_truth=Labeling("ground_truth", "ground_truth", "making_cereal", tuple(range(1, k + 1)),
-                              (SegmentLabel(1, 20, "reaching", ("reachable", "stationary")[:k]),
-                               SegmentLabel(21, n, "moving", ("movable", "stationary")[:k]))),
+        ground_truth=Labeling(
+            "ground_truth",
+            "ground_truth",
+            "making_cereal",
+            tuple(range(1, k + 1)),
+            (
+                SegmentLabel(1, 20, "reaching", ("reachable", "stationary")[:k]),
+                SegmentLabel(21, n, "moving", ("movable", "stationary")[:k]),
+            ),
+        ),
     )
 
 
@@ -41,7 +57,15 @@ def test_round_trip_is_exact(tmp_path: Path) -> None:
     r = read_session_mcap(tmp_path / "s.mcap")
     assert r.info == s.info
     assert r.ground_truth == s.ground_truth
-    for name in ("frames", "stamps_ns", "joint_positions", "joint_orientations", "object_boxes", "object_centroids", "object_extents"):
+    for name in (
+        "frames",
+        "stamps_ns",
+        "joint_positions",
+        "joint_orientations",
+        "object_boxes",
+        "object_centroids",
+        "object_extents",
+    ):
         assert np.array_equal(getattr(r, name), getattr(s, name), equal_nan=True), name
 
 

@@ -48,10 +48,20 @@ def random_calls(seed: int) -> list[tuple[str, tuple]]:
             channels += 1
             calls.append(("register_channel", (f"/topic{channels}", "cdr", int(rng.integers(0, schemas + 1)))))
         elif r < 0.12:
-            calls.append(("add_metadata", (f"m{rng.integers(3)}", {f"key{i}": "v" * i for i in range(int(rng.integers(3)))})))
+            calls.append(
+                ("add_metadata", (f"m{rng.integers(3)}", {f"key{i}": "v" * i for i in range(int(rng.integers(3)))}))
+            )
         elif channels:
-            stamp, data = int(rng.integers(0, 10**12)), rng.integers(0, 4, size=int(rng.integers(0, 3000)), dtype=np.uint8).tobytes()
-            calls.append(("add_message", (int(rng.integers(1, channels + 1)), stamp, data, stamp + 5, int(rng.integers(0, 2**32)))))
+            stamp, data = (
+                int(rng.integers(0, 10**12)),
+                rng.integers(0, 4, size=int(rng.integers(0, 3000)), dtype=np.uint8).tobytes(),
+            )
+            calls.append(
+                (
+                    "add_message",
+                    (int(rng.integers(1, channels + 1)), stamp, data, stamp + 5, int(rng.integers(0, 2**32))),
+                )
+            )
     return calls
 
 
@@ -78,18 +88,26 @@ def test_chunk_splits_where_mcap_writer_splits() -> None:
     """Every chunk size up to 400 bytes, so that some fall exactly where a record ends."""
     calls = [("register_schema", ("a/msg/B", "ros2msg", b"int32 x")), ("register_channel", ("/b", "cdr", 1))]
     calls += [("add_message", (1, 10 - i, bytes(9), i, i)) for i in range(6)]
-    calls += [("register_channel", ("/c", "cdr", 1)), ("add_message", (2, 3, b"", 3, 0)), ("add_message", (1, 4, bytes(20), 4, 7))]
+    calls += [
+        ("register_channel", ("/c", "cdr", 1)),
+        ("add_message", (2, 3, b"", 3, 0)),
+        ("add_message", (1, 4, bytes(20), 4, 7)),
+    ]
     for chunk_size in range(400):
         ours, theirs = io.BytesIO(), io.BytesIO()
         expected = written(mcap_writer(theirs, chunk_size, CompressionType.NONE), calls, theirs)
         assert written(ChunkedMcapWriter(ours, chunk_size, CompressionType.NONE), calls, ours) == expected, chunk_size
 
 
-@pytest.mark.parametrize("calls", [
-    [],
-    [("register_schema", ("a/msg/B", "ros2msg", b"int32 x")), ("register_channel", ("/b", "cdr", 1))],
-    [("add_metadata", ("atcrf", {"k": "v"}))],
-], ids=["nothing", "registrations-only", "metadata-only"])
+@pytest.mark.parametrize(
+    "calls",
+    [
+        [],
+        [("register_schema", ("a/msg/B", "ros2msg", b"int32 x")), ("register_channel", ("/b", "cdr", 1))],
+        [("add_metadata", ("atcrf", {"k": "v"}))],
+    ],
+    ids=["nothing", "registrations-only", "metadata-only"],
+)
 def test_files_without_messages_give_mcap_writers_bytes(calls: list[tuple[str, tuple]]) -> None:
     ours, theirs = io.BytesIO(), io.BytesIO()
     expected = written(mcap_writer(theirs, 100, CompressionType.ZSTD), calls, theirs)
@@ -115,7 +133,9 @@ def mcap_writer_bytes(path: Path, compression: str, chunk_size: int) -> bytes:
             elif isinstance(record, Channel):
                 writer.register_channel(record.topic, record.message_encoding, record.schema_id, record.metadata)
             elif isinstance(record, Message):
-                writer.add_message(record.channel_id, record.log_time, record.data, record.publish_time, record.sequence)
+                writer.add_message(
+                    record.channel_id, record.log_time, record.data, record.publish_time, record.sequence
+                )
             elif isinstance(record, Metadata):
                 metadata.append(record)
             elif isinstance(record, DataEnd):
@@ -150,12 +170,18 @@ def assert_reads_back(path: Path, session: Session, capsys: pytest.CaptureFixtur
         assert sum(1 for _ in StreamReader(f, validate_crcs=True).records) > 0
     back = read_session_mcap(path)
     assert back.info == session.info and back.ground_truth == session.ground_truth
-    assert np.array_equal(back.stamps_ns, session.stamps_ns) and np.array_equal(back.joint_positions, session.joint_positions)
+    assert np.array_equal(back.stamps_ns, session.stamps_ns) and np.array_equal(
+        back.joint_positions, session.joint_positions
+    )
     assert main(["inspect", str(path), "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     frames = session.n_frames
-    expected = {m.TOPIC_SESSION: 1, m.TOPIC_GROUND_TRUTH: int(session.ground_truth is not None),
-                m.TOPIC_SKELETON: frames, m.TOPIC_OBJECTS: frames if session.n_objects else 0}
+    expected = {
+        m.TOPIC_SESSION: 1,
+        m.TOPIC_GROUND_TRUTH: int(session.ground_truth is not None),
+        m.TOPIC_SKELETON: frames,
+        m.TOPIC_OBJECTS: frames if session.n_objects else 0,
+    }
     assert {t["topic"]: t["count"] for t in result["topics"]} == {t: c for t, c in expected.items() if c}
     assert result["session"]["frame_count"] == frames
 
@@ -169,7 +195,9 @@ def session_of(frames: int, objects: int) -> Session:
 
 
 @pytest.mark.parametrize("frames,objects", [(0, 2), (1, 2), (40, 2), (25, 0)])
-def test_session_files_are_mcap_writers_bytes(tmp_path: Path, capsys: pytest.CaptureFixture[str], frames: int, objects: int) -> None:
+def test_session_files_are_mcap_writers_bytes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], frames: int, objects: int
+) -> None:
     session = session_of(frames, objects)
     write_session_mcap(tmp_path / "s.mcap", session)
     from stages.session_mcap import CHUNK_SIZE
@@ -179,7 +207,9 @@ def test_session_files_are_mcap_writers_bytes(tmp_path: Path, capsys: pytest.Cap
 
 
 @pytest.mark.parametrize("compression", COMPRESSIONS)
-def test_session_over_several_chunks_is_mcap_writers_bytes(tmp_path: Path, capsys: pytest.CaptureFixture[str], compression: str) -> None:
+def test_session_over_several_chunks_is_mcap_writers_bytes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], compression: str
+) -> None:
     from rosbags.highlevel import AnyReader
 
     session = make_session(n=150, k=2, seed=3)

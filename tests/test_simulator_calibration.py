@@ -14,11 +14,32 @@ from schemas.vocab import ACTIVITIES, JOINT_INDEX, TYPE_AFFORDANCES
 from stages.ingest.simulate import SimulationConfig, simulate_video
 from stages.ingest.simulate.sensor import box_iou
 
-REAL_MEDIAN_FRAMES = {"reaching": 33, "moving": 51, "placing": 37, "null": 34, "opening": 81, "closing": 76,
-                      "pouring": 84, "drinking": 51, "eating": 35, "cleaning": 171}
-REAL_TOP_TRANSITIONS = [("reaching", "moving"), ("moving", "placing"), ("placing", "reaching"), ("null", "reaching"),
-                        ("reaching", "opening"), ("opening", "reaching"), ("moving", "eating"), ("reaching", "closing"),
-                        ("moving", "pouring"), ("pouring", "moving"), ("moving", "drinking"), ("drinking", "moving")]
+REAL_MEDIAN_FRAMES = {
+    "reaching": 33,
+    "moving": 51,
+    "placing": 37,
+    "null": 34,
+    "opening": 81,
+    "closing": 76,
+    "pouring": 84,
+    "drinking": 51,
+    "eating": 35,
+    "cleaning": 171,
+}
+REAL_TOP_TRANSITIONS = [
+    ("reaching", "moving"),
+    ("moving", "placing"),
+    ("placing", "reaching"),
+    ("null", "reaching"),
+    ("reaching", "opening"),
+    ("opening", "reaching"),
+    ("moving", "eating"),
+    ("reaching", "closing"),
+    ("moving", "pouring"),
+    ("pouring", "moving"),
+    ("moving", "drinking"),
+    ("drinking", "moving"),
+]
 HANDS = [JOINT_INDEX["LEFT_HAND"], JOINT_INDEX["RIGHT_HAND"]]
 
 
@@ -111,8 +132,9 @@ def test_affordances_are_allowed_for_their_object_types(corpus):
 
 
 def test_hand_joints_within_10cm_in_about_83_percent_of_frames(corpus):
-    err = np.concatenate([np.linalg.norm(v.noisy_joints_mm[:, HANDS] - v.true_joints_mm[:, HANDS], axis=-1).ravel()
-                          for v in corpus])
+    err = np.concatenate(
+        [np.linalg.norm(v.noisy_joints_mm[:, HANDS] - v.true_joints_mm[:, HANDS], axis=-1).ravel() for v in corpus]
+    )
     share = float(np.mean(err < 100.0))
     assert 0.78 <= share <= 0.88, share
 
@@ -182,7 +204,9 @@ def test_bone_lengths_are_fixed_within_a_video(corpus):
     for v in corpus[::11]:
         for a, b in BONES:
             length = np.linalg.norm(v.true_joints_mm[:, a] - v.true_joints_mm[:, b], axis=-1)
-            if JOINT_INDEX["TORSO"] in (a, b) and (JOINT_INDEX["LEFT_HIP"] in (a, b) or JOINT_INDEX["RIGHT_HIP"] in (a, b)):
+            if JOINT_INDEX["TORSO"] in (a, b) and (
+                JOINT_INDEX["LEFT_HIP"] in (a, b) or JOINT_INDEX["RIGHT_HIP"] in (a, b)
+            ):
                 continue  # the spine bends at the hips: torso to hip is no rigid bone
             assert np.ptp(length) < 1.0, (v.video_id, a, b)
 

@@ -10,8 +10,14 @@ import pytest
 from pipeline.cli import main
 from schemas.vocab import JOINT_INDEX, SUB_ACTIVITIES
 from stages.geometry import openni_mm_to_pixel, pixel_to_openni_mm
-from stages.ingest.simulate import (MARKER_NAME, DepthRenderer, SimulationConfig, simulate_cad120, simulate_video,
-                                    video_id_for)
+from stages.ingest.simulate import (
+    MARKER_NAME,
+    DepthRenderer,
+    SimulationConfig,
+    simulate_cad120,
+    simulate_video,
+    video_id_for,
+)
 from stages.ingest.simulate.cad120_writer import png_bytes, write_png_depth
 
 TINY = dict(subjects=(1, 3), activities=("picking_objects", "taking_food"), videos_per_activity=1, depth=False)
@@ -67,7 +73,7 @@ def test_skeleton_and_object_file_formats(tiny_corpus):
     for j in range(11):  # orientation confidence and position confidence are integers
         base = 1 + 14 * j
         assert first[base + 9].isdigit() and first[base + 13].isdigit()
-        r = np.array([float(x) for x in first[base:base + 9]]).reshape(3, 3)
+        r = np.array([float(x) for x in first[base : base + 9]]).reshape(3, 3)
         assert np.allclose(r @ r.T, np.eye(3), atol=1e-4)
     for j in range(4):
         assert first[155 + 4 * j + 3].isdigit()
@@ -77,7 +83,9 @@ def test_skeleton_and_object_file_formats(tiny_corpus):
         values = [line.rstrip(",").split(",") for line in obj[:-1]]
         assert all(len(v) == 12 and v[1] == str(k) for v in values)
         assert all(v[2].lstrip("-").isdigit() for v in values)
-    transform = [[float(x) for x in row.split(",")] for row in (folder / f"{vid}_globalTransform.txt").read_text().splitlines()]
+    transform = [
+        [float(x) for x in row.split(",")] for row in (folder / f"{vid}_globalTransform.txt").read_text().splitlines()
+    ]
     g = np.array(transform)
     assert g.shape == (4, 4) and np.allclose(g[:3, :3] @ g[:3, :3].T, np.eye(3), atol=1e-5)
 
@@ -88,14 +96,19 @@ def test_files_hold_the_simulated_truth(tiny_corpus):
     folder = tiny_corpus / "Subject1_annotations" / "taking_food"
     rows = [line.split(",")[:-1] for line in (folder / f"{v.video_id}.txt").read_text().splitlines()[:-1]]
     values = np.array(rows, dtype=float)
-    head = values[:, 1 + 14 * JOINT_INDEX["HEAD"] + 10: 1 + 14 * JOINT_INDEX["HEAD"] + 13]
+    head = values[:, 1 + 14 * JOINT_INDEX["HEAD"] + 10 : 1 + 14 * JOINT_INDEX["HEAD"] + 13]
     assert np.array_equal(head, v.noisy_joints_mm[:, JOINT_INDEX["HEAD"]])
-    right_hand = values[:, 155 + 4:155 + 7]
+    right_hand = values[:, 155 + 4 : 155 + 7]
     assert np.array_equal(right_hand, v.noisy_joints_mm[:, JOINT_INDEX["RIGHT_HAND"]])
-    obj = np.array([line.rstrip(",").split(",") for line in (folder / f"{v.video_id}_obj2.txt").read_text().splitlines()[:-1]], float)
+    obj = np.array(
+        [line.rstrip(",").split(",") for line in (folder / f"{v.video_id}_obj2.txt").read_text().splitlines()[:-1]],
+        float,
+    )
     assert np.array_equal(obj[:, 2:6], v.tracked_boxes[:, 1])
     labels = (folder / "labeling.txt").read_text().splitlines()
-    assert [tuple(r.split(",")[1:4]) for r in labels] == [(str(s.start_frame), str(s.end_frame), s.sub_activity) for s in v.segments]
+    assert [tuple(r.split(",")[1:4]) for r in labels] == [
+        (str(s.start_frame), str(s.end_frame), s.sub_activity) for s in v.segments
+    ]
 
 
 def test_same_seed_same_bytes_other_seed_differs(tiny_corpus, tmp_path):
@@ -117,8 +130,13 @@ def test_a_video_does_not_depend_on_the_rest_of_the_corpus():
 
 
 def test_video_ids_keep_ten_digits_and_can_start_with_zero():
-    ids = [video_id_for(seed, s, a, i) for seed in range(3) for s in (1, 3, 4, 5)
-           for a in ("making_cereal", "having_meal") for i in range(3)]
+    ids = [
+        video_id_for(seed, s, a, i)
+        for seed in range(3)
+        for s in (1, 3, 4, 5)
+        for a in ("making_cereal", "having_meal")
+        for i in range(3)
+    ]
     assert all(len(i) == 10 and i.isdigit() for i in ids)
     assert len(set(ids)) == len(ids)
     assert any(i.startswith("0") for i in ids)
@@ -139,7 +157,7 @@ def test_depth_images_show_the_scene_deterministically():
     f = frames[1]
     head = v.true_joints_mm[f, JOINT_INDEX["HEAD"]]
     u, w = openni_mm_to_pixel(head)
-    values = depth[1][int(round(w)) - 2:int(round(w)) + 3, int(round(u)) - 2:int(round(u)) + 3]
+    values = depth[1][int(round(w)) - 2 : int(round(w)) + 3, int(round(u)) - 2 : int(round(u)) + 3]
     surface = np.median(values[values > 0])
     assert 0 < head[2] - surface < 150
     # Lifting the depth at the centre of an unoccluded object's box lands on that object.
@@ -166,8 +184,22 @@ def test_png_values_are_millimetres_and_pillow_reads_them(tmp_path):
 
 def test_command_line_writes_a_labelled_simulated_corpus(tmp_path, capsys):
     out = tmp_path / "corpus"
-    code = main(["simulate", "cad120", str(out), "--subjects", "5", "--activities", "arranging,having_meal",
-                 "--videos-per-activity", "1", "--seed", "3", "--no-depth"])
+    code = main(
+        [
+            "simulate",
+            "cad120",
+            str(out),
+            "--subjects",
+            "5",
+            "--activities",
+            "arranging,having_meal",
+            "--videos-per-activity",
+            "1",
+            "--seed",
+            "3",
+            "--no-depth",
+        ]
+    )
     captured = capsys.readouterr()
     assert code == 0
     assert "SIMULATED" in captured.err and "simulated 2 videos" in captured.out
@@ -175,8 +207,16 @@ def test_command_line_writes_a_labelled_simulated_corpus(tmp_path, capsys):
     assert (out / MARKER_NAME).is_file()
 
 
-@pytest.mark.parametrize("argv", [["--activities", "juggling"], ["--activities", "taking"], ["--subjects", "0"],
-                                  ["--videos-per-activity", "0"], ["--seed", "x"]])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--activities", "juggling"],
+        ["--activities", "taking"],
+        ["--subjects", "0"],
+        ["--videos-per-activity", "0"],
+        ["--seed", "x"],
+    ],
+)
 def test_command_line_usage_errors(tmp_path, capsys, argv):
     with pytest.raises(SystemExit) as exc:
         code = main(["simulate", "cad120", str(tmp_path / "x"), *argv, "--no-depth"])
@@ -197,8 +237,12 @@ def test_same_seed_same_bytes_with_depth(tmp_path):
 
 def test_rewriting_replaces_an_earlier_corpus_and_refuses_foreign_folders(tmp_path, capsys):
     out = tmp_path / "corpus"
-    simulate_cad120(out, SimulationConfig(subjects=(1,), activities=("picking_objects",), videos_per_activity=2, depth=False))
-    simulate_cad120(out, SimulationConfig(subjects=(1,), activities=("picking_objects",), videos_per_activity=1, depth=False))
+    simulate_cad120(
+        out, SimulationConfig(subjects=(1,), activities=("picking_objects",), videos_per_activity=2, depth=False)
+    )
+    simulate_cad120(
+        out, SimulationConfig(subjects=(1,), activities=("picking_objects",), videos_per_activity=1, depth=False)
+    )
     folder = out / "Subject1_annotations" / "picking_objects"
     assert len(list(folder.glob("??????????.txt"))) == 1
     foreign = tmp_path / "foreign"

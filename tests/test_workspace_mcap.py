@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from workspaces import atcrf
+
 from schemas.vocab import N_JOINTS, N_ORIENTED_JOINTS
 from stages.session import Session, SessionInfo, empty_object_arrays
 from stages.session_mcap import write_session_mcap
@@ -33,8 +33,6 @@ def make_session(session_id: str, subject: str, n: int = 12, seed: int = 0) -> S
     )
 
 
-
-
 @pytest.fixture
 def workspace(tmp_path, capsys) -> Path:
     src = tmp_path / "logs"
@@ -52,7 +50,12 @@ def test_run_twice_then_status_up_to_date(workspace, capsys):
     assert (code, out.strip()) == (0, "6 steps: 6 ran, 0 cached, 0 failed")
     code, out, _ = atcrf(capsys, "run", "--until", "frames", "--workspace", workspace, "--json")
     doc = json.loads(out)
-    assert code == 0 and {k: doc[k] for k in ("steps", "ran", "cached", "failed")} == {"steps": 6, "ran": 0, "cached": 6, "failed": 0}
+    assert code == 0 and {k: doc[k] for k in ("steps", "ran", "cached", "failed")} == {
+        "steps": 6,
+        "ran": 0,
+        "cached": 6,
+        "failed": 0,
+    }
     code, out, _ = atcrf(capsys, "status", "--until", "frames", "--workspace", workspace, "--explain")
     assert code == 0 and "everything is up to date" in out
     assert (workspace / "results" / "frames" / "subject=Subject3" / "log2.parquet").is_file()
@@ -61,16 +64,53 @@ def test_run_twice_then_status_up_to_date(workspace, capsys):
 def test_catalog_tables_and_formats(workspace, capsys, tmp_path, monkeypatch):
     atcrf(capsys, "run", "--until", "frames", "--workspace", workspace, "--quiet")
     monkeypatch.chdir(tmp_path)  # the catalog opens from any directory
-    code, out, _ = atcrf(capsys, "sql", "--workspace", workspace, "select subject, count(*) from sessions group by 1 order by 1", "--format", "json")
+    code, out, _ = atcrf(
+        capsys,
+        "sql",
+        "--workspace",
+        workspace,
+        "select subject, count(*) from sessions group by 1 order by 1",
+        "--format",
+        "json",
+    )
     assert code == 0
     assert json.loads(out) == [{"subject": "Subject1", "count_star()": 2}, {"subject": "Subject3", "count_star()": 1}]
-    code, out, _ = atcrf(capsys, "sql", "--workspace", workspace, "select session_id, subject, count(*) n, max(frame) f from frames group by 1, 2 order by 1", "--format", "csv")
-    assert out.splitlines() == ["session_id,subject,n,f", "log0,Subject1,12,12", "log1,Subject1,12,12", "log2,Subject3,12,12"]
-    code, out, _ = atcrf(capsys, "sql", "--workspace", workspace, "select count(*) c, bool_and(box_valid) v from object_frames", "--format", "json")
+    code, out, _ = atcrf(
+        capsys,
+        "sql",
+        "--workspace",
+        workspace,
+        "select session_id, subject, count(*) n, max(frame) f from frames group by 1, 2 order by 1",
+        "--format",
+        "csv",
+    )
+    assert out.splitlines() == [
+        "session_id,subject,n,f",
+        "log0,Subject1,12,12",
+        "log1,Subject1,12,12",
+        "log2,Subject3,12,12",
+    ]
+    code, out, _ = atcrf(
+        capsys,
+        "sql",
+        "--workspace",
+        workspace,
+        "select count(*) c, bool_and(box_valid) v from object_frames",
+        "--format",
+        "json",
+    )
     assert json.loads(out) == [{"c": 72, "v": True}]
     code, out, _ = atcrf(capsys, "sql", "--workspace", workspace, "select run_id, status from runs")
     assert code == 0 and "finished" in out and "(1 row)" in out
-    code, out, _ = atcrf(capsys, "sql", "--workspace", workspace, "select step, count(*) from steps group by 1 order by 1", "--format", "csv")
+    code, out, _ = atcrf(
+        capsys,
+        "sql",
+        "--workspace",
+        workspace,
+        "select step, count(*) from steps group by 1 order by 1",
+        "--format",
+        "csv",
+    )
     assert out.splitlines()[1:] == ["convert,3", "frames,3"]
     code, _, err = atcrf(capsys, "sql", "--workspace", workspace, "select * from nowhere")
     assert code == 2 and "nowhere" in err
@@ -81,7 +121,15 @@ def test_corrupt_recording_fails_alone(workspace, capsys, tmp_path):
     code, out, err = atcrf(capsys, "run", "--until", "frames", "--workspace", workspace, "--quiet")
     assert code == 1 and out.strip() == "6 steps: 4 ran, 0 cached, 2 failed"
     assert "log1.mcap: not a readable MCAP file" in err
-    code, out, _ = atcrf(capsys, "sql", "--workspace", workspace, "select step, target, error from steps where status = 'failed' order by 1", "--format", "json")
+    code, out, _ = atcrf(
+        capsys,
+        "sql",
+        "--workspace",
+        workspace,
+        "select step, target, error from steps where status = 'failed' order by 1",
+        "--format",
+        "json",
+    )
     rows = json.loads(out)
     assert [(r["step"], r["target"]) for r in rows] == [("convert", "log1"), ("frames", "log1")]
     assert "log1.mcap: not a readable MCAP file" in rows[0]["error"]
@@ -97,7 +145,9 @@ def test_parameter_change_and_gc(workspace, capsys):
     toml.write_text(text.replace("[steps.convert]\n", "[steps.convert]\nbogus = 1\n"))
     code, _, err = atcrf(capsys, "run", "--until", "frames", "--workspace", workspace, "--quiet")
     assert code == 2 and "unknown parameter bogus" in err
-    toml.write_text(text.replace("[steps.convert]\nrate_hz = 14.0", "[steps.convert]\nrate_hz = 10.0"))  # not frames' rate_hz
+    toml.write_text(
+        text.replace("[steps.convert]\nrate_hz = 14.0", "[steps.convert]\nrate_hz = 10.0")
+    )  # not frames' rate_hz
     code, out, _ = atcrf(capsys, "status", "--until", "frames", "--workspace", workspace, "--explain")
     assert "convert log0: parameter rate_hz: 14.0 -> 10.0" in out and "frames log0: waits on convert log0" in out
     code, out, _ = atcrf(capsys, "run", "--until", "frames", "--workspace", workspace, "--quiet")
@@ -121,7 +171,9 @@ def test_usage_errors_exit_2(tmp_path, capsys):
 def test_until_and_sessions_select_part_of_the_graph(workspace, capsys):
     code, out, _ = atcrf(capsys, "run", "--workspace", workspace, "--until", "convert", "--quiet")
     assert (code, out.strip()) == (0, "3 steps: 3 ran, 0 cached, 0 failed")
-    code, out, _ = atcrf(capsys, "run", "--until", "frames", "--workspace", workspace, "--sessions", "log[12]", "--quiet")
+    code, out, _ = atcrf(
+        capsys, "run", "--until", "frames", "--workspace", workspace, "--sessions", "log[12]", "--quiet"
+    )
     assert out.strip() == "4 steps: 2 ran, 2 cached, 0 failed"
     code, out, _ = atcrf(capsys, "status", "--until", "frames", "--workspace", workspace, "--json")
     assert json.loads(out)["steps"]["frames"] == {"total": 3, "cached": 2, "stale": 1, "waits": 0}
@@ -131,7 +183,9 @@ def test_until_and_sessions_select_part_of_the_graph(workspace, capsys):
     code, _, err = atcrf(capsys, "run", "--workspace", workspace, "--until", "nothing")
     assert code == 2 and "no such step" in err
     code, out, _ = atcrf(capsys, "sql", "--workspace", workspace, "--list", "--format", "csv")
-    assert {"sessions", "frames", "object_frames", "runs", "steps", "failed_steps"} <= {line.split(",")[0] for line in out.splitlines()}
+    assert {"sessions", "frames", "object_frames", "runs", "steps", "failed_steps"} <= {
+        line.split(",")[0] for line in out.splitlines()
+    }
 
 
 def test_rosbag_sources_convert_in_the_pipeline(tmp_path, capsys):
@@ -142,10 +196,15 @@ def test_rosbag_sources_convert_in_the_pipeline(tmp_path, capsys):
     n = 30
     rng = np.random.default_rng(1)
     base = np.array([2.3, 0.0, 1.0]) + rng.normal(0, 0.2, (N_JOINTS, 3))
-    write_robot_bag(logs / "kitchen.bag", RobotRecording("kitchen", (np.arange(n) * 71_428_571).astype(np.int64), np.tile(base, (n, 1, 1))))
+    write_robot_bag(
+        logs / "kitchen.bag",
+        RobotRecording("kitchen", (np.arange(n) * 71_428_571).astype(np.int64), np.tile(base, (n, 1, 1))),
+    )
     ws = tmp_path / "ws"
     assert atcrf(capsys, "init", ws, "--source", f"rosbag:{logs}")[0] == 0
     code, out, err = atcrf(capsys, "run", "--until", "frames", "--workspace", ws, "--quiet")
     assert (code, out.strip()) == (0, "2 steps: 2 ran, 0 cached, 0 failed"), err
-    code, out, _ = atcrf(capsys, "sql", "--workspace", ws, "select session_id, n_frames from sessions", "--format", "csv")
+    code, out, _ = atcrf(
+        capsys, "sql", "--workspace", ws, "select session_id, n_frames from sessions", "--format", "csv"
+    )
     assert out.splitlines()[1] == f"kitchen,{n}"

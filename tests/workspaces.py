@@ -22,14 +22,32 @@ def sql(capsys, ws: Path, query: str) -> list[dict]:
     return json.loads(out)
 
 
-def simulated_workspace(ws: Path, subjects: str, activities: str, seed: int = 0, max_iterations: int = 40, until: str | None = None) -> Path:
+def simulated_workspace(
+    ws: Path, subjects: str, activities: str, seed: int = 0, max_iterations: int = 40, until: str | None = None
+) -> Path:
     """A workspace over one simulated video (with depth) per subject and activity, run once.
 
     Fewer cutting-plane iterations than the default keep the structural SVM quick on a handful
     of training sessions.
     """
-    assert main(["init", str(ws), "--simulate", "--subjects", subjects, "--activities", activities,
-                 "--videos-per-activity", "1", "--seed", str(seed)]) == 0
+    assert (
+        main(
+            [
+                "init",
+                str(ws),
+                "--simulate",
+                "--subjects",
+                subjects,
+                "--activities",
+                activities,
+                "--videos-per-activity",
+                "1",
+                "--seed",
+                str(seed),
+            ]
+        )
+        == 0
+    )
     config = ws / "atcrf.toml"
     config.write_text(config.read_text().replace("max_iterations = 300", f"max_iterations = {max_iterations}"))
     assert main(["run", "--workspace", str(ws), "--quiet", *(["--until", until] if until else [])]) == 0

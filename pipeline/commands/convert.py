@@ -14,8 +14,8 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.cli import EXIT_INPUT, EXIT_OK, UsageError
 from pipeline.commands.argtypes import positive
+from stages.errors import EXIT_INPUT, EXIT_OK, UsageError
 
 DEFAULT_RATE_HZ = 14.0  # stages.ingest.cad120.DEFAULT_RATE_HZ (not imported: keeps --help fast)
 DEFAULT_DEPTH_SCALE = 1.0  # stages.ingest.cad120.DEFAULT_DEPTH_SCALE
@@ -85,12 +85,28 @@ def register_cad120(sources) -> None:
         "held objects away from the hand is reported. Exit 0 when every video converted, 1 when some input was "
         "invalid (the valid videos are still written), 2 on usage errors.",
     )
-    p.add_argument("root", type=Path, metavar="ROOT", help="folder holding Subject<N>_annotations (or up to two folders above them)")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument("--jobs", type=positive(int), default=1, metavar="N", help="videos converted in parallel (default 1)")
-    p.add_argument("--rate", type=positive(float), default=DEFAULT_RATE_HZ, metavar="HZ", help="frame rate for the time stamps (default 14)")
     p.add_argument(
-        "--depth-scale", type=positive(float), default=DEFAULT_DEPTH_SCALE, metavar="X",
+        "root",
+        type=Path,
+        metavar="ROOT",
+        help="folder holding Subject<N>_annotations (or up to two folders above them)",
+    )
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--jobs", type=positive(int), default=1, metavar="N", help="videos converted in parallel (default 1)"
+    )
+    p.add_argument(
+        "--rate",
+        type=positive(float),
+        default=DEFAULT_RATE_HZ,
+        metavar="HZ",
+        help="frame rate for the time stamps (default 14)",
+    )
+    p.add_argument(
+        "--depth-scale",
+        type=positive(float),
+        default=DEFAULT_DEPTH_SCALE,
+        metavar="X",
         help="millimetres per unit of the depth PNGs (default 1; not settled for the real dataset, one public reader uses 1/12.5)",
     )
     p.set_defaults(func=run_cad120)
@@ -125,7 +141,9 @@ def run_cad120(args: argparse.Namespace) -> int:
     except LayoutError as exc:
         raise UsageError(str(exc)) from None
     if not refs:
-        raise UsageError(f"{args.root}: no videos in its Subject<N>_annotations folders (expected <activity>/<video_id>.txt files)")
+        raise UsageError(
+            f"{args.root}: no videos in its Subject<N>_annotations folders (expected <activity>/<video_id>.txt files)"
+        )
     started = time.perf_counter()
     outcomes = run_parallel(Cad120Task(args.out, args.rate, args.depth_scale), refs, args.jobs, kind="videos")
     return report_outcomes(outcomes, args.out, time.perf_counter() - started, kind="videos")
@@ -139,11 +157,25 @@ def register_rosbag(sources) -> None:
         "to DIR/<stem>.mcap. Untidiness (out-of-order and duplicate transforms, tracker losses, user id changes, "
         "clock jumps) is handled and summarised; lost frames are marked, never interpolated.",
     )
-    p.add_argument("path", type=Path, metavar="PATH", help="the log: a .bag file, a ROS 2 bag directory, or a .mcap/.db3 file")
+    p.add_argument(
+        "path", type=Path, metavar="PATH", help="the log: a .bag file, a ROS 2 bag directory, or a .mcap/.db3 file"
+    )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument("--profile", type=Path, metavar="FILE", help="TOML profile of topics, frame patterns and types (default: openni_tracker)")
-    p.add_argument("--user", type=positive(int), metavar="N", help="tracked user id to follow (default: the one tracked longest)")
-    p.add_argument("--rate", type=positive(float), metavar="HZ", help="nominal frame rate (default: the median frame step of the log)")
+    p.add_argument(
+        "--profile",
+        type=Path,
+        metavar="FILE",
+        help="TOML profile of topics, frame patterns and types (default: openni_tracker)",
+    )
+    p.add_argument(
+        "--user", type=positive(int), metavar="N", help="tracked user id to follow (default: the one tracked longest)"
+    )
+    p.add_argument(
+        "--rate",
+        type=positive(float),
+        metavar="HZ",
+        help="nominal frame rate (default: the median frame step of the log)",
+    )
     p.set_defaults(func=run_rosbag)
 
 

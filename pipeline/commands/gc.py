@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from pipeline.cli import EXIT_OK
 from pipeline.commands.run import add_workspace_option
+from stages.errors import EXIT_OK
 
 
 def register(sub) -> None:

@@ -4,19 +4,26 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pipeline.cli import EXIT_OK, UsageError
 from pipeline.commands.argtypes import at_least, int_list, name_list
+from stages.errors import EXIT_OK, UsageError
 
 
 def register(sub) -> None:
     p = sub.add_parser("init", help="create a workspace (atcrf.toml and .atcrf/) over some sources")
     p.add_argument("dir", type=Path, help="the workspace folder (created if missing)")
-    p.add_argument("--source", action="append", default=[], metavar="KIND:PATH",
-                   help="cad120:PATH (a CAD-120 root), rosbag:PATH (a bag or folder of bags) or mcap:PATH (session MCAPs); repeatable")
+    p.add_argument(
+        "--source",
+        action="append",
+        default=[],
+        metavar="KIND:PATH",
+        help="cad120:PATH (a CAD-120 root), rosbag:PATH (a bag or folder of bags) or mcap:PATH (session MCAPs); repeatable",
+    )
     p.add_argument("--simulate", action="store_true", help="add a simulated CAD-120 corpus as a source")
     p.add_argument("--subjects", type=int_list, help="simulated subjects, e.g. 1,3,4,5 (default: all four)")
     p.add_argument("--activities", type=name_list, help="simulated activities, comma-separated (default: all ten)")
-    p.add_argument("--videos-per-activity", type=at_least(int, 1), help="simulated videos per subject and activity (default 3)")
+    p.add_argument(
+        "--videos-per-activity", type=at_least(int, 1), help="simulated videos per subject and activity (default 3)"
+    )
     p.add_argument("--seed", type=at_least(int, 0), help="simulator seed (default 0)")
     p.add_argument("--no-depth", action="store_true", help="simulate without depth images (much faster)")
     p.set_defaults(func=run)
@@ -31,7 +38,13 @@ def run(args) -> int:
         raise UsageError("--subjects, --activities, --videos-per-activity, --seed and --no-depth need --simulate")
     sources = [workspace.parse_source(text, Path.cwd()) for text in args.source]
     if args.simulate:
-        sources.append(simulation_source({k: v for k, v in chosen.items() if v is not None} | ({"depth": False} if args.no_depth else {})))
+        sources.append(
+            simulation_source(
+                {k: v for k, v in chosen.items() if v is not None} | ({"depth": False} if args.no_depth else {})
+            )
+        )
     ws = workspace.init(args.dir, sources)
-    print(f"workspace {ws.root}: {len(sources)} source{'s' if len(sources) != 1 else ''}; next: atcrf run --workspace {ws.root}")
+    print(
+        f"workspace {ws.root}: {len(sources)} source{'s' if len(sources) != 1 else ''}; next: atcrf run --workspace {ws.root}"
+    )
     return EXIT_OK

@@ -15,7 +15,11 @@ def register(subparsers) -> None:
         "ROS 2 bag folder; for a session MCAP also its session info. Exit 0 for a readable file, 1 otherwise.",
     )
     p.add_argument("file", type=Path, metavar="FILE", help="an .mcap file, a .bag file or a ROS 2 bag folder")
-    p.add_argument("--json", action="store_true", help="print one JSON object (keys topics, start_ns, end_ns, message_count, session, ...)")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object (keys topics, start_ns, end_ns, message_count, session, ...)",
+    )
     p.set_defaults(func=run)
 
 

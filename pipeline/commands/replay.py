@@ -13,9 +13,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.cli import UsageError
 from pipeline.commands.run import add_workspace_option
-from stages.errors import InputError, MissingInputError
+from stages.errors import InputError, MissingInputError, UsageError
 
 
 def register(subparsers) -> None:
@@ -25,18 +24,27 @@ def register(subparsers) -> None:
         description="Replay one session in Rerun: skeleton, objects, depth with boxes, ground-truth "
         "and detected sub-activities on frame and time timelines.",
     )
-    p.add_argument("target", metavar="TARGET", help="an MCAP file (session or annotated), or a session id of the workspace")
+    p.add_argument(
+        "target", metavar="TARGET", help="an MCAP file (session or annotated), or a session id of the workspace"
+    )
     add_workspace_option(p)
     out = p.add_mutually_exclusive_group()
-    out.add_argument("--out", type=Path, metavar="FILE.rrd", help="where to write the recording (default: <TARGET stem>.rrd here)")
+    out.add_argument(
+        "--out", type=Path, metavar="FILE.rrd", help="where to write the recording (default: <TARGET stem>.rrd here)"
+    )
     out.add_argument("--spawn", action="store_true", help="open a Rerun viewer and stream the recording into it")
     p.add_argument(
-        "--depth", type=Path, metavar="DIR",
+        "--depth",
+        type=Path,
+        metavar="DIR",
         help="a CAD-120 image folder with Depth_<frame>.png for the depth layer (default for a CAD-120 session "
         "of the workspace: its own image folder)",
     )
     p.add_argument(
-        "--depth-scale", type=float, default=None, metavar="MM",
+        "--depth-scale",
+        type=float,
+        default=None,
+        metavar="MM",
         help="millimetres per depth PNG unit (default: the workspace's convert setting, else 1; the CAD-120 scale is not settled)",
     )
     p.set_defaults(func=run)
@@ -83,8 +91,17 @@ def workspace_target(root: Path, session_id: str) -> Target:
     if annotated is not None:
         mcap, notes = annotated.path / ANNOTATED_MCAP, ()
     else:
-        why = "its subject is unknown, so no fold tests it" if ("annotate", session_id) not in graph.instances else f"`atcrf run --workspace {root}` makes them"
-        mcap, notes = entry.path / SESSION_MCAP, (f"session {session_id} has no annotated MCAP yet ({why}): replaying its session MCAP, without detections",)
+        why = (
+            "its subject is unknown, so no fold tests it"
+            if ("annotate", session_id) not in graph.instances
+            else f"`atcrf run --workspace {root}` makes them"
+        )
+        mcap, notes = (
+            entry.path / SESSION_MCAP,
+            (
+                f"session {session_id} has no annotated MCAP yet ({why}): replaying its session MCAP, without detections",
+            ),
+        )
     return Target(mcap, Path(f"{session_id}.rrd"), depth_dir, convert.params.get("depth_scale"), notes)
 
 
@@ -145,7 +162,9 @@ def run(args: argparse.Namespace) -> int:
     from stages.ingest.cad120 import DEFAULT_DEPTH_SCALE
 
     if args.spawn and not has_display():
-        raise UsageError("--spawn needs a display (DISPLAY and WAYLAND_DISPLAY are unset): write a file with --out FILE.rrd and open it with `rerun FILE.rrd`")
+        raise UsageError(
+            "--spawn needs a display (DISPLAY and WAYLAND_DISPLAY are unset): write a file with --out FILE.rrd and open it with `rerun FILE.rrd`"
+        )
     if args.depth_scale is not None and not args.depth_scale > 0:
         raise UsageError(f"--depth-scale {args.depth_scale}: expected a positive number of millimetres per unit")
     target = find_target(args)
@@ -163,5 +182,7 @@ def run(args: argparse.Namespace) -> int:
         where = str(out)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
-    print(f"replayed session {session.info.session_id} ({session.n_frames} frames, {len(detections)} detected labelings) to {where}")
+    print(
+        f"replayed session {session.info.session_id} ({session.n_frames} frames, {len(detections)} detected labelings) to {where}"
+    )
     return 0

@@ -6,8 +6,8 @@ timelines (Fig. 9), from the workspace catalog. Exit 1 when there are no metrics
 
 from __future__ import annotations
 
-from pipeline.cli import EXIT_OK
 from pipeline.commands.run import add_workspace_option
+from stages.errors import EXIT_OK
 
 REPORTS_DIR = "reports"
 
@@ -16,7 +16,8 @@ def register(sub) -> None:
     p = sub.add_parser("report", help="write DIR/reports/report.md: Table 1, confusion matrices, timelines")
     add_workspace_option(p)
     p.add_argument(
-        "--sessions", metavar="GLOB",
+        "--sessions",
+        metavar="GLOB",
         help="draw the timeline of every session whose id matches GLOB (default: the first session of each activity)",
     )
     p.set_defaults(func=run)

@@ -11,14 +11,16 @@ import json
 import sys
 from pathlib import Path
 
-from pipeline.cli import EXIT_INPUT, EXIT_OK
 from pipeline.commands.argtypes import at_least
+from stages.errors import EXIT_INPUT, EXIT_OK
 
 EXECUTORS = ("serial", "process", "dask")
 
 
 def add_workspace_option(p) -> None:
-    p.add_argument("--workspace", type=Path, default=Path("."), metavar="DIR", help="the workspace (default: the current folder)")
+    p.add_argument(
+        "--workspace", type=Path, default=Path("."), metavar="DIR", help="the workspace (default: the current folder)"
+    )
 
 
 def register(sub) -> None:
@@ -27,7 +29,9 @@ def register(sub) -> None:
     p.add_argument("--until", metavar="STEP", help="stop after STEP (and what it needs)")
     p.add_argument("--sessions", metavar="GLOB", help="only sessions whose id matches GLOB")
     p.add_argument("--executor", choices=EXECUTORS, default="serial", help="where step instances run (default serial)")
-    p.add_argument("--jobs", type=at_least(int, 1), metavar="N", help="worker processes (process and dask; default: the cores)")
+    p.add_argument(
+        "--jobs", type=at_least(int, 1), metavar="N", help="worker processes (process and dask; default: the cores)"
+    )
     p.add_argument("--scheduler", metavar="ADDRESS", help="join this Dask scheduler instead of starting a LocalCluster")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -39,8 +43,13 @@ def run(args) -> int:
 
     ws = workspace.load(args.workspace)
     options = workflow.RunOptions(
-        until=args.until, sessions=args.sessions, executor=args.executor, jobs=args.jobs,
-        scheduler=args.scheduler, quiet=args.quiet, command=" ".join(["atcrf", *sys.argv[1:]]),
+        until=args.until,
+        sessions=args.sessions,
+        executor=args.executor,
+        jobs=args.jobs,
+        scheduler=args.scheduler,
+        quiet=args.quiet,
+        command=" ".join(["atcrf", *sys.argv[1:]]),
     )
     summary = workflow.run(ws, options)
     for outcome in summary.outcomes:

@@ -11,14 +11,16 @@ import sys
 import time
 from pathlib import Path
 
-from pipeline.cli import EXIT_OK, UsageError
 from pipeline.commands.argtypes import at_least, int_list
+from stages.errors import EXIT_OK, UsageError
 
 DEFAULT_SUBJECTS = "1,3,4,5"
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("simulate", help="write simulated recordings (labelled as simulated)", description=__doc__)
+    parser = subparsers.add_parser(
+        "simulate", help="write simulated recordings (labelled as simulated)", description=__doc__
+    )
     worlds = parser.add_subparsers(dest="world", metavar="WORLD", required=True)
     register_cad120(worlds)
     register_robot(worlds)
@@ -33,14 +35,31 @@ def register_cad120(worlds) -> None:
         "under OUT, with OUT/SIMULATED.txt recording the configuration. Deterministic for --seed.",
     )
     p.add_argument("out", type=Path, metavar="OUT", help="output folder (created)")
-    p.add_argument("--subjects", type=int_list, default=int_list(DEFAULT_SUBJECTS), metavar="LIST",
-                   help=f"comma-separated subject numbers (default {DEFAULT_SUBJECTS}; subject 3 is left-handed)")
-    p.add_argument("--activities", type=lambda t: tuple(a.strip() for a in t.split(",") if a.strip()), metavar="LIST",
-                   help="comma-separated activity folder names or short names (default: all ten)")
-    p.add_argument("--videos-per-activity", type=at_least(int, 1), default=3, metavar="N", help="videos per subject and activity (default 3)")
+    p.add_argument(
+        "--subjects",
+        type=int_list,
+        default=int_list(DEFAULT_SUBJECTS),
+        metavar="LIST",
+        help=f"comma-separated subject numbers (default {DEFAULT_SUBJECTS}; subject 3 is left-handed)",
+    )
+    p.add_argument(
+        "--activities",
+        type=lambda t: tuple(a.strip() for a in t.split(",") if a.strip()),
+        metavar="LIST",
+        help="comma-separated activity folder names or short names (default: all ten)",
+    )
+    p.add_argument(
+        "--videos-per-activity",
+        type=at_least(int, 1),
+        default=3,
+        metavar="N",
+        help="videos per subject and activity (default 3)",
+    )
     p.add_argument("--seed", type=at_least(int, 0), default=0, metavar="N", help="random seed (default 0)")
     p.add_argument("--no-depth", action="store_true", help="write no Depth_<f>.png images (much faster)")
-    p.add_argument("--jobs", type=at_least(int, 1), default=1, metavar="N", help="videos simulated in parallel (default 1)")
+    p.add_argument(
+        "--jobs", type=at_least(int, 1), default=1, metavar="N", help="videos simulated in parallel (default 1)"
+    )
     p.set_defaults(func=run_cad120)
 
 
@@ -56,13 +75,21 @@ def run_cad120(args: argparse.Namespace) -> int:
             raise UsageError(f"--activities: unknown {', '.join(unknown)} (expected some of {', '.join(ACTIVITIES)})")
         activities = tuple(dict.fromkeys(resolved))
     try:
-        config = SimulationConfig(subjects=args.subjects, activities=activities, videos_per_activity=args.videos_per_activity,
-                                  seed=args.seed, depth=not args.no_depth)
+        config = SimulationConfig(
+            subjects=args.subjects,
+            activities=activities,
+            videos_per_activity=args.videos_per_activity,
+            seed=args.seed,
+            depth=not args.no_depth,
+        )
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     total = len(config.subjects) * len(config.activities) * config.videos_per_activity
-    print(f"SIMULATED data (not CAD-120 recordings): {total} videos into {args.out}"
-          f"{'' if config.depth else ' without depth images'}, seed {config.seed}", file=sys.stderr)
+    print(
+        f"SIMULATED data (not CAD-120 recordings): {total} videos into {args.out}"
+        f"{'' if config.depth else ' without depth images'}, seed {config.seed}",
+        file=sys.stderr,
+    )
     started = time.perf_counter()
 
     def progress(done: int, n: int) -> None:
@@ -75,8 +102,10 @@ def run_cad120(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     seconds = time.perf_counter() - started
     frames = sum(w.n_frames for w in written)
-    print(f"simulated {len(written)} videos ({frames} frames{', with depth' if config.depth else ''}) into {args.out} "
-          f"in {seconds:.1f} s, {frames / max(seconds, 1e-9):.0f} frames/s; marked SIMULATED in {args.out / 'SIMULATED.txt'}")
+    print(
+        f"simulated {len(written)} videos ({frames} frames{', with depth' if config.depth else ''}) into {args.out} "
+        f"in {seconds:.1f} s, {frames / max(seconds, 1e-9):.0f} frames/s; marked SIMULATED in {args.out / 'SIMULATED.txt'}"
+    )
     return EXIT_OK
 
 
@@ -105,20 +134,29 @@ def register_robot(worlds) -> None:
     p.add_argument("--format", choices=("ros1", "ros2"), default="ros1", help="bag format (default ros1)")
     p.add_argument("--sessions", type=at_least(int, 1), default=1, metavar="N", help="logs to write (default 1)")
     p.add_argument("--seed", type=at_least(int, 0), default=0, metavar="N", help="random seed (default 0)")
-    p.add_argument("--untidiness", type=_rate, default=0.01, metavar="RATE",
-                   help="share of /tf messages out of order and duplicated (default 0.01; 0: a tidy log)")
+    p.add_argument(
+        "--untidiness",
+        type=_rate,
+        default=0.01,
+        metavar="RATE",
+        help="share of /tf messages out of order and duplicated (default 0.01; 0: a tidy log)",
+    )
     p.set_defaults(func=run_robot)
 
 
 def run_robot(args: argparse.Namespace) -> int:
     from stages.ingest.robot_simulation import simulate_robot_logs
 
-    print(f"SIMULATED data (not robot recordings): {args.sessions} {args.format} logs into {args.out}, seed {args.seed}",
-          file=sys.stderr)
+    print(
+        f"SIMULATED data (not robot recordings): {args.sessions} {args.format} logs into {args.out}, seed {args.seed}",
+        file=sys.stderr,
+    )
     started = time.perf_counter()
     logs = simulate_robot_logs(args.out, args.format, args.sessions, args.seed, args.untidiness)
     seconds = time.perf_counter() - started
     frames = sum(log.frames for log in logs)
-    print(f"simulated {len(logs)} robot logs ({frames} frames at 30 Hz) into {args.out} in {seconds:.1f} s, "
-          f"{frames / max(seconds, 1e-9):.0f} frames/s; ground truth on /atcrf/simulated_ground_truth")
+    print(
+        f"simulated {len(logs)} robot logs ({frames} frames at 30 Hz) into {args.out} in {seconds:.1f} s, "
+        f"{frames / max(seconds, 1e-9):.0f} frames/s; ground truth on /atcrf/simulated_ground_truth"
+    )
     return EXIT_OK

@@ -6,8 +6,8 @@ catalog.queries (e.g. failed_steps, sessions_per_subject). `--list` names them a
 
 from __future__ import annotations
 
-from pipeline.cli import EXIT_OK, UsageError
 from pipeline.commands.run import add_workspace_option
+from stages.errors import EXIT_OK, UsageError
 
 FORMATS = ("table", "csv", "json")
 
@@ -22,8 +22,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from pipeline import workflow, workspace
     from catalog.query import format_rows, run_query
+    from pipeline import workflow, workspace
 
     ws = workspace.load(args.workspace)
     if not ws.catalog_path.is_file():

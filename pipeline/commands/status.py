@@ -6,8 +6,8 @@ from __future__ import annotations
 import json
 from collections import Counter
 
-from pipeline.cli import EXIT_OK
 from pipeline.commands.run import add_workspace_option
+from stages.errors import EXIT_OK
 
 
 def register(sub) -> None:
@@ -32,7 +32,10 @@ def run(args) -> int:
         doc = {
             "up_to_date": fresh,
             "warnings": warnings,
-            "steps": {name: {"total": sum(c.values()), **{s: c.get(s, 0) for s in ("cached", "stale", "waits")}} for name, c in per_step.items()},
+            "steps": {
+                name: {"total": sum(c.values()), **{s: c.get(s, 0) for s in ("cached", "stale", "waits")}}
+                for name, c in per_step.items()
+            },
         }
         if args.explain:
             doc["instances"] = [i.as_dict() for i in items if i.state != "cached"]
@@ -47,5 +50,11 @@ def run(args) -> int:
                 print(f"  {item.id[0]} {item.id[1]}: {'; '.join(item.reasons)}")
     for warning in warnings:
         print(f"warning: {warning}")
-    print("everything is up to date" if fresh else "a run would redo the instances above" if args.explain else "not up to date (see --explain)")
+    print(
+        "everything is up to date"
+        if fresh
+        else "a run would redo the instances above"
+        if args.explain
+        else "not up to date (see --explain)"
+    )
     return EXIT_OK

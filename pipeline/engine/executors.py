@@ -68,7 +68,7 @@ def default_jobs() -> int:
 
 @contextlib.contextmanager
 def open_executor(kind: str, jobs: int | None = None, scheduler: str | None = None) -> Iterator[Executor]:
-    from pipeline.cli import UsageError
+    from stages.errors import UsageError
 
     if scheduler is not None and kind != "dask":
         raise UsageError("--scheduler needs --executor dask")
@@ -95,7 +95,7 @@ def dask_executor(jobs: int, scheduler: str | None) -> Iterator[Executor]:
     try:
         from distributed import Client, LocalCluster
     except ImportError:
-        from pipeline.cli import UsageError
+        from stages.errors import UsageError
 
         raise UsageError("--executor dask needs the optional extra: pip install 'atcrf[dask]'") from None
     if scheduler is not None:

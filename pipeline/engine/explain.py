@@ -28,11 +28,21 @@ class PlanItem:
     reasons: tuple[str, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
-        return {"step": self.id[0], "target": self.id[1], "state": self.state, "key": self.key, "reasons": list(self.reasons)}
+        return {
+            "step": self.id[0],
+            "target": self.id[1],
+            "state": self.state,
+            "key": self.key,
+            "reasons": list(self.reasons),
+        }
 
 
 def plan(
-    graph: Graph, store: Store, digests: DigestCache, explain: bool = True, failures: dict[tuple[str, str], dict] | None = None
+    graph: Graph,
+    store: Store,
+    digests: DigestCache,
+    explain: bool = True,
+    failures: dict[tuple[str, str], dict] | None = None,
 ) -> tuple[list[PlanItem], dict[InstanceId, Entry]]:
     """Every instance's state, and the committed entries of the cached ones.
 

@@ -83,7 +83,9 @@ def step_order(steps: Iterable[Step], producers: set[str]) -> list[Step]:
                 raise ValueError(f"step {s.name} reads {u}, which is not declared")
         for i in s.inputs:
             if i.sessions == "fold" and (s.expand != "session" or i.step == SOURCE or by_name[i.step].expand != "fold"):
-                raise ValueError(f"step {s.name}: input {i.name} (sessions='fold') is for a per-session step reading a per-fold step")
+                raise ValueError(
+                    f"step {s.name}: input {i.name} (sessions='fold') is for a per-session step reading a per-fold step"
+                )
         sorter.add(s.name, *upstream)
     return [by_name[n] for n in sorter.static_order()]
 
@@ -92,7 +94,7 @@ def ancestors(steps: list[Step], until: str, producers: set[str]) -> set[str]:
     """`until` and every step it needs; a SOURCE input needs the steps that produce sources."""
     by_name = {s.name: s for s in steps}
     if until not in by_name:
-        from pipeline.cli import UsageError
+        from stages.errors import UsageError
 
         raise UsageError(f"--until {until}: no such step (steps: {', '.join(by_name)})")
     keep, todo = set(), [until]
@@ -116,9 +118,11 @@ def leave_one_subject_out(sessions: Iterable[SessionRef]) -> list[Fold]:
     evaluation_subjects = sorted({s.subject for s in sessions if s.evaluation_only})
     shared = sorted(set(subjects) & set(evaluation_subjects))
     if shared:
-        from pipeline.cli import UsageError
+        from stages.errors import UsageError
 
-        raise UsageError(f"subject {shared[0]} has both training and evaluation-only sessions (expected robot logs under a subject of their own)")
+        raise UsageError(
+            f"subject {shared[0]} has both training and evaluation-only sessions (expected robot logs under a subject of their own)"
+        )
     folds = [
         Fold(
             name=f"fold-{subject}",
@@ -226,7 +230,9 @@ def resolve_input(
     if inp.sessions == "all":
         ids = [s.session_id for s in sessions]
     elif fold is None:
-        raise ValueError(f"step {step.name}: input {inp.name} selects {inp.sessions} sessions but the step is not per fold")
+        raise ValueError(
+            f"step {step.name}: input {inp.name} selects {inp.sessions} sessions but the step is not per fold"
+        )
     else:
         ids = list(fold.train if inp.sessions == "train" else fold.test)
     found = tuple((inp.step, sid) for sid in ids if (inp.step, sid) in instances)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from functools import lru_cache
+from functools import cache, lru_cache
 from typing import Any
 
 from schemas import SCHEMA_VERSION
@@ -38,7 +38,7 @@ def environment_salt() -> dict[str, str]:
     return salt
 
 
-@lru_cache(maxsize=None)
+@cache
 def code_digest(modules: tuple[str, ...]) -> str | None:
     """sha256 over the source files of `modules` (a package: every .py file below it).
 

@@ -55,14 +55,18 @@ def abandoned(path: Path) -> bool:
 
 def publish(results: Path, graph: Graph, entries: dict[InstanceId, Entry], prune: bool) -> list[Path]:
     written: list[Path] = []
-    tops = {results / template.split("/")[0] for inst in graph.instances.values() for template in inst.step.publish.values()}
+    tops = {
+        results / template.split("/")[0] for inst in graph.instances.values() for template in inst.step.publish.values()
+    }
     for iid, inst in graph.instances.items():
         entry = entries.get(iid)
         if not inst.step.publish or entry is None:
             continue
         fields = {"target": inst.target, "session_id": inst.target, "subject": UNKNOWN, "activity": UNKNOWN}
         if inst.session is not None:
-            fields.update({k: v for k, v in (("subject", inst.session.subject), ("activity", inst.session.activity)) if v})
+            fields.update(
+                {k: v for k, v in (("subject", inst.session.subject), ("activity", inst.session.activity)) if v}
+            )
         fields.update({k: v for k, v in entry.manifest.get("facts", {}).items() if v})
         for output, template in inst.step.publish.items():
             dest = results / template.format(**fields)

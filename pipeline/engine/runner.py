@@ -19,10 +19,11 @@ import heapq
 import socket
 import time
 import traceback
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Executor, Future, wait
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, TextIO
+from typing import Any, TextIO
 
 from pipeline.engine.digests import DigestCache
 from pipeline.engine.graph import Graph, Instance, InstanceId
@@ -69,7 +70,9 @@ def execute(task: Task) -> TaskResult:
     started_at = utc_now()
     temp = store.new_temp(task.step, task.key)
     try:
-        ctx = StepContext(task.step, task.target, dict(task.params), task.inputs, temp, task.session, task.fold, task.cpus)
+        ctx = StepContext(
+            task.step, task.target, dict(task.params), task.inputs, temp, task.session, task.fold, task.cpus
+        )
         facts = task.func(ctx) or {}
         missing = [name for name in task.outputs if not (temp / name).exists()]
         if missing:
@@ -91,7 +94,9 @@ def execute(task: Task) -> TaskResult:
     except Exception as exc:  # a bug in a step: keep its traceback in the ledger
         store.discard(temp)
         where = traceback.extract_tb(exc.__traceback__)[-1]
-        return TaskResult(None, time.perf_counter() - started, f"{type(exc).__name__}: {exc} ({where.filename}:{where.lineno})")
+        return TaskResult(
+            None, time.perf_counter() - started, f"{type(exc).__name__}: {exc} ({where.filename}:{where.lineno})"
+        )
     except BaseException:
         store.discard(temp)
         raise
@@ -175,8 +180,14 @@ class Progress:
 
 class Runner:
     def __init__(
-        self, graph: Graph, store: Store, digests: DigestCache, run: RunRecord, progress: Progress,
-        max_in_flight: int = 1, cpus_per_task: int = 1,
+        self,
+        graph: Graph,
+        store: Store,
+        digests: DigestCache,
+        run: RunRecord,
+        progress: Progress,
+        max_in_flight: int = 1,
+        cpus_per_task: int = 1,
     ):
         self.graph = graph
         self.max_in_flight = max(1, max_in_flight)
@@ -193,7 +204,15 @@ class Runner:
         self.retried: set[InstanceId] = set()
         self.suspects: list[Instance] = []  # tasks in flight when a worker died: retried alone
 
-    def settle(self, inst: Instance, status: str, key: str | None, seconds: float, error: str | None = None, entry: Entry | None = None) -> None:
+    def settle(
+        self,
+        inst: Instance,
+        status: str,
+        key: str | None,
+        seconds: float,
+        error: str | None = None,
+        entry: Entry | None = None,
+    ) -> None:
         if entry is not None:
             self.entries[inst.id] = entry
         if status == FAILED:
@@ -218,8 +237,19 @@ class Runner:
             self.settle(inst, CACHED, key, 0.0, entry=hit)
             return None
         task = Task(
-            inst.step.func, inst.step.name, inst.target, key, ingr, inst.params, inputs,
-            inst.step.outputs, inst.session, inst.fold, self.store.root, self.run_record.run_id, self.cpus_per_task,
+            inst.step.func,
+            inst.step.name,
+            inst.target,
+            key,
+            ingr,
+            inst.params,
+            inputs,
+            inst.step.outputs,
+            inst.session,
+            inst.fold,
+            self.store.root,
+            self.run_record.run_id,
+            self.cpus_per_task,
             code_digest(inst.step.code),
         )
         return executor.submit(execute, task), key

@@ -129,7 +129,7 @@ class Step:
         """Defaults overridden by the workspace's [steps.<name>] table; unknown names are errors."""
         unknown = sorted(set(configured) - set(self.params))
         if unknown:
-            from pipeline.cli import UsageError
+            from stages.errors import UsageError
 
             raise UsageError(
                 f"atcrf.toml [steps.{self.name}]: unknown parameter {', '.join(unknown)} "

@@ -78,8 +78,16 @@ class Store:
 
     def commit(self, temp: Path, step: str, key: str, manifest: dict[str, Any]) -> Entry:
         """Digest the outputs in `temp`, write the manifest last, rename into place."""
-        outputs = {p.relative_to(temp).as_posix(): {"sha256": sha256_file(p), "size": p.stat().st_size} for p in tree_files(temp)}
-        manifest = {**manifest, "key": key, "outputs": outputs, "outputs_digest": combine({k: v["sha256"] for k, v in outputs.items()})}
+        outputs = {
+            p.relative_to(temp).as_posix(): {"sha256": sha256_file(p), "size": p.stat().st_size}
+            for p in tree_files(temp)
+        }
+        manifest = {
+            **manifest,
+            "key": key,
+            "outputs": outputs,
+            "outputs_digest": combine({k: v["sha256"] for k, v in outputs.items()}),
+        }
         with open(temp / MANIFEST, "w") as f:
             json.dump(manifest, f, indent=1, sort_keys=True)
             f.flush()

@@ -9,17 +9,39 @@ apply to it with nothing else to change.
 from __future__ import annotations
 
 from pipeline.engine.step import SessionRef, Step
-from pipeline.steps import annotate, convert, evaluate, evaluate_segmentation, features, fit, frames, label, segment, simulate
+from pipeline.steps import (
+    annotate,
+    convert,
+    evaluate,
+    evaluate_segmentation,
+    features,
+    fit,
+    frames,
+    label,
+    segment,
+    simulate,
+)
 
 PIPELINE: tuple[Step, ...] = (
-    simulate.STEP, convert.STEP, frames.STEP, features.STEP, fit.STEP, label.STEP, evaluate.STEP, segment.STEP, evaluate_segmentation.STEP, annotate.STEP,
+    simulate.STEP,
+    convert.STEP,
+    frames.STEP,
+    features.STEP,
+    fit.STEP,
+    label.STEP,
+    evaluate.STEP,
+    segment.STEP,
+    evaluate_segmentation.STEP,
+    annotate.STEP,
 )
 
 
 def check_sources(sessions: list[SessionRef]) -> None:
     """Every discovered session must have a converter; say so before anything runs."""
-    from pipeline.cli import UsageError
+    from stages.errors import UsageError
 
     unhandled = sorted({s.kind for s in sessions if not convert.STEP.applies_to(s)})
     if unhandled:
-        raise UsageError(f"no converter for {', '.join(unhandled)} sources yet (converters: {', '.join(sorted(convert.CONVERTERS))})")
+        raise UsageError(
+            f"no converter for {', '.join(unhandled)} sources yet (converters: {', '.join(sorted(convert.CONVERTERS))})"
+        )

@@ -48,11 +48,21 @@ def run(ctx: StepContext) -> dict[str, Any]:
     for path in paths:
         for labeling in labelings_from_predictions(pq.read_table(path), sid, session.info.object_ids, methods, path):
             if labeling_name(labeling) in origin:
-                raise InputError(path, f"session {sid}", f"{labeling_name(labeling)} is also in {origin[labeling_name(labeling)]}", "one source per (method, segmentation)")
+                raise InputError(
+                    path,
+                    f"session {sid}",
+                    f"{labeling_name(labeling)} is also in {origin[labeling_name(labeling)]}",
+                    "one source per (method, segmentation)",
+                )
             origin[labeling_name(labeling)] = path
             detections.append(labeling)
     if not detections:
-        raise InputError(paths[0], None, f"no predictions of methods {', '.join(methods) or '(none)'} for session {sid}", "rows of the session for a method in [steps.annotate] methods")
+        raise InputError(
+            paths[0],
+            None,
+            f"no predictions of methods {', '.join(methods) or '(none)'} for session {sid}",
+            "rows of the session for a method in [steps.annotate] methods",
+        )
     detections.sort(key=lambda d: methods.index(d.method))  # stable: each source's segmentations stay in order
     write_annotated_mcap(ctx.output(ANNOTATED_MCAP), session, detections)
     return {
@@ -68,12 +78,21 @@ STEP = Step(
     expand="session",
     func=run,
     params={"methods": ["full", "additive"], "rate_hz": NOMINAL_RATE_HZ},
-    inputs=(Input("session", "convert"), *(Input(name, step, sessions="fold") for name, (step, _) in PREDICTION_SOURCES.items())),
+    inputs=(
+        Input("session", "convert"),
+        *(Input(name, step, sessions="fold") for name, (step, _) in PREDICTION_SOURCES.items()),
+    ),
     outputs=(ANNOTATED_MCAP,),
     publish={ANNOTATED_MCAP: "annotated/{session_id}.mcap"},
     code=(
-        "pipeline.steps.annotate", "stages.resample", "stages.detection.predictions", "stages.export.annotate", "stages.export.frame_labels",
-        "stages.export.palette", "stages.session_mcap", "schemas.messages",
+        "pipeline.steps.annotate",
+        "stages.resample",
+        "stages.detection.predictions",
+        "stages.export.annotate",
+        "stages.export.frame_labels",
+        "stages.export.palette",
+        "stages.session_mcap",
+        "schemas.messages",
     ),
     doc="the annotated MCAP: session topics + /labels/detected, /tf, /markers",
 )

@@ -27,7 +27,9 @@ def convert_cad120(ctx: StepContext, root: Path) -> dict[str, Any]:
         if not refs:
             raise InputError(root, None, f"no video {ctx.session.session_id}", "the simulated video's files")
         ref = refs[0]
-    result = convert_video(ref, ctx.output(SESSION_MCAP), rate_hz=ctx.params["rate_hz"], depth_scale=ctx.params["depth_scale"])
+    result = convert_video(
+        ref, ctx.output(SESSION_MCAP), rate_hz=ctx.params["rate_hz"], depth_scale=ctx.params["depth_scale"]
+    )
     if result.problems:
         raise InputError(ref.skeleton_path, None, "; ".join(result.problems))
     ctx.output(FINDINGS).write_text("".join(f"{w}\n" for w in result.warnings))
@@ -74,9 +76,17 @@ STEP = Step(
     source_kinds=frozenset(CONVERTERS),
     publish={SESSION_MCAP: "mcap/{session_id}.mcap"},
     code=(
-        "pipeline.steps.convert", "stages.ingest.cad120", "stages.ingest.depth_lift", "stages.ingest.rosbag",
-        "stages.ingest.ros_types", "stages.ingest.openni_tf", "stages.ingest.rosbag_profile", "stages.ingest.tf_decode",
-        "stages.geometry", "stages.session", "stages.session_mcap",
+        "pipeline.steps.convert",
+        "stages.ingest.cad120",
+        "stages.ingest.depth_lift",
+        "stages.ingest.rosbag",
+        "stages.ingest.ros_types",
+        "stages.ingest.openni_tf",
+        "stages.ingest.rosbag_profile",
+        "stages.ingest.tf_decode",
+        "stages.geometry",
+        "stages.session",
+        "stages.session_mcap",
     ),
     doc="a recording -> its canonical session MCAP",
 )

@@ -31,7 +31,9 @@ def run(ctx: StepContext) -> dict[str, Any]:
         by_session.setdefault(r["session_id"], {}).setdefault(r["segmentation"], []).append(r)
     accumulators: dict[str, FoldAccumulator] = {}
     for session_id, (object_ids, truth) in sorted(truths.items()):
-        for segmentation, (segments, labels, activity) in predicted_segmentations(by_session, session_id, object_ids).items():
+        for segmentation, (segments, labels, activity) in predicted_segmentations(
+            by_session, session_id, object_ids
+        ).items():
             accumulators.setdefault(segmentation, FoldAccumulator.empty()).add(segments, labels, activity, truth)
     subject = ctx.fold.test_subject
     columns = fold_metric_rows(accumulators, fold_number(subject), subject)

@@ -64,6 +64,8 @@ STEP = Step(
     params={"stride": 2, "rate_hz": NOMINAL_RATE_HZ},
     inputs=(Input("session", "convert"),),
     outputs=(*feature_files(), SEGMENTS_FILE, SESSION_FILE),
-    publish={f: f"features/{f.removesuffix('.parquet')}/subject={{subject}}/{{session_id}}.parquet" for f in feature_files()},
+    publish={
+        f: f"features/{f.removesuffix('.parquet')}/subject={{subject}}/{{session_id}}.parquet" for f in feature_files()
+    },
     doc="segment node and edge features under the ground-truth segmentation (no rows for an unlabelled session)",
 )

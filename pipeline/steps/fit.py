@@ -15,9 +15,15 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
     train = [load_session_features(path) for _, path in sorted(ctx.inputs["train"].items()) if is_labelled(path)]
     if not train:
-        raise MissingInputError(f"fold {ctx.target} has no labelled training session: nothing to fit the detection model on")
+        raise MissingInputError(
+            f"fold {ctx.target} has no labelled training session: nothing to fit the detection model on"
+        )
     model, results = fit_detection_model(
-        train, C=ctx.params["C"], epsilon=ctx.params["epsilon"], loss=ctx.params["loss"], max_iterations=ctx.params["max_iterations"]
+        train,
+        C=ctx.params["C"],
+        epsilon=ctx.params["epsilon"],
+        loss=ctx.params["loss"],
+        max_iterations=ctx.params["max_iterations"],
     )
     model.save(ctx.out_dir)
     return {

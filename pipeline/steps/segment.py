@@ -63,7 +63,11 @@ def fitted_segmentation_params(model, train_paths: list, p: dict, params):
     train = labelled_sessions(chosen, p["rate_hz"])
     if not train:
         return params, 0, 0
-    others = evenly_spaced([path for path in train_paths if path not in chosen], p["boundary_sessions"]) if p["boundary_sessions"] > 0 else []
+    others = (
+        evenly_spaced([path for path in train_paths if path not in chosen], p["boundary_sessions"])
+        if p["boundary_sessions"] > 0
+        else []
+    )
     boundary_train = labelled_sessions(others, p["rate_hz"])
     params = choose_scorer_terms(train, boundary_train, model, params)
     return choose_vote_weights(train, model, params), len(train), len(boundary_train)
@@ -85,17 +89,27 @@ def training_feature_stride(train_features: dict) -> int:
 def truth_schema():
     import pyarrow as pa
 
-    return pa.schema([
-        ("session_id", pa.string()), ("activity", pa.string()), ("segment", pa.int32()), ("start_frame", pa.int64()),
-        ("end_frame", pa.int64()), ("labels", pa.list_(pa.int64())), ("object_ids", pa.list_(pa.int64())),
-    ])
+    return pa.schema(
+        [
+            ("session_id", pa.string()),
+            ("activity", pa.string()),
+            ("segment", pa.int32()),
+            ("start_frame", pa.int64()),
+            ("end_frame", pa.int64()),
+            ("labels", pa.list_(pa.int64())),
+            ("object_ids", pa.list_(pa.int64())),
+        ]
+    )
 
 
 def scorer_facts(params) -> dict[str, float]:
     if params.prior is None:
         return {}
     return {
-        "boundary_weight": params.boundary_weight, "temperature": params.temperature, "dp_best_votes": params.votes.dp_best, "heuristic_share": params.votes.heuristic_share,
+        "boundary_weight": params.boundary_weight,
+        "temperature": params.temperature,
+        "dp_best_votes": params.votes.dp_best,
+        "heuristic_share": params.votes.heuristic_share,
         **{f"prior_{name}": round(value, 6) for name, value in vars(params.prior).items()},
     }
 
@@ -117,7 +131,13 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
     p = ctx.params
     model = DetectionModel.load(ctx.inputs["model"])
-    params = SegmentationParams(boundary_stride=p["boundary_stride"], top_k=p["top_k"], n_moves=p["n_moves"], feature_stride=training_feature_stride(ctx.inputs["train_features"]), seed=p["seed"])
+    params = SegmentationParams(
+        boundary_stride=p["boundary_stride"],
+        top_k=p["top_k"],
+        n_moves=p["n_moves"],
+        feature_stride=training_feature_stride(ctx.inputs["train_features"]),
+        seed=p["seed"],
+    )
     train_paths = [path for _, path in sorted(ctx.inputs["train"].items())]
     params, n_prior, n_boundary = fitted_segmentation_params(model, train_paths, p, params)
     fold = fold_number(ctx.fold.test_subject)
@@ -129,7 +149,9 @@ def run(ctx: StepContext) -> dict[str, Any]:
         results = segment_session(frames, model, params)
         labelings = [labeling_from(results[name], frames, model, name) for name in results]
         truth = truth_of(session.ground_truth, session.info.activity) if has_ground_truth(session) else None
-        rows = prediction_rows(session.info.session_id, session.info.subject, fold, session.info.object_ids, labelings, truth)
+        rows = prediction_rows(
+            session.info.session_id, session.info.subject, fold, session.info.object_ids, labelings, truth
+        )
         for name in columns:
             columns[name].extend(rows[name])
         if truth is not None:
@@ -137,7 +159,12 @@ def run(ctx: StepContext) -> dict[str, Any]:
                 truths[name].extend(values)
     pq.write_table(pa.table(columns, schema=PREDICTIONS_SCHEMA), ctx.output(PREDICTIONS_FILE), compression="zstd")
     pq.write_table(pa.table(truths, schema=truth_schema()), ctx.output(TRUTH_FILE), compression="zstd")
-    return {"test_sessions": len(ctx.inputs["test"]), "prior_sessions": n_prior, "boundary_sessions": n_boundary, **scorer_facts(params)}
+    return {
+        "test_sessions": len(ctx.inputs["test"]),
+        "prior_sessions": n_prior,
+        "boundary_sessions": n_boundary,
+        **scorer_facts(params),
+    }
 
 
 STEP = Step(
@@ -145,13 +172,30 @@ STEP = Step(
     version=11,
     expand="fold",
     func=run,
-    params={"boundary_stride": 5, "top_k": 2, "n_moves": 10, "seed": 0, "prior_sessions": 20, "boundary_sessions": 70, "rate_hz": NOMINAL_RATE_HZ},
+    params={
+        "boundary_stride": 5,
+        "top_k": 2,
+        "n_moves": 10,
+        "seed": 0,
+        "prior_sessions": 20,
+        "boundary_sessions": 70,
+        "rate_hz": NOMINAL_RATE_HZ,
+    },
     inputs=(
-        Input("model", "fit"), Input("test", "convert", sessions="test"), Input("train", "convert", sessions="train"),
+        Input("model", "fit"),
+        Input("test", "convert", sessions="test"),
+        Input("train", "convert", sessions="train"),
         Input("train_features", "features", sessions="train"),
     ),
     outputs=(PREDICTIONS_FILE, TRUTH_FILE),
     publish={PREDICTIONS_FILE: "segment_predictions/{target}.parquet"},
-    code=("pipeline.steps.segment", "stages.resample", "stages.segmentation", "stages.detection", "stages.features", "stages.crf"),
+    code=(
+        "pipeline.steps.segment",
+        "stages.resample",
+        "stages.segmentation",
+        "stages.detection",
+        "stages.features",
+        "stages.crf",
+    ),
     doc="test sessions segmented (DP, moves, heuristics, vote) and labelled by the full model",
 )

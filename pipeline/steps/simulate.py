@@ -35,11 +35,13 @@ def simulation_source(chosen: dict[str, Any]):
 
 
 def config(params: dict[str, Any]) -> SimulationConfig:
-    from pipeline.cli import UsageError
+    from stages.errors import UsageError
 
     unknown = sorted(set(params) - set(defaults()))
     if unknown:
-        raise UsageError(f"simulated source: unknown parameter {', '.join(unknown)} (expected some of {', '.join(defaults())})")
+        raise UsageError(
+            f"simulated source: unknown parameter {', '.join(unknown)} (expected some of {', '.join(defaults())})"
+        )
     try:
         return SimulationConfig(**params)
     except (TypeError, ValueError) as exc:
@@ -56,8 +58,12 @@ def simulated_sessions(params: dict[str, Any]) -> list[SessionRef]:
     cfg = config(params)
     return [
         SessionRef(
-            session_id=video_id_for(cfg.seed, subject, activity, index), kind="simulated", subject=f"Subject{subject}",
-            activity=activity, producer="simulate", locator=(subject, activity, index),
+            session_id=video_id_for(cfg.seed, subject, activity, index),
+            kind="simulated",
+            subject=f"Subject{subject}",
+            activity=activity,
+            producer="simulate",
+            locator=(subject, activity, index),
         )
         for subject in cfg.subjects
         for activity in cfg.activities

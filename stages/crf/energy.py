@@ -66,7 +66,16 @@ class Weights:
 
     @property
     def sizes(self) -> FeatureSizes:
-        return FeatureSizes(*(self.o.shape[-1], self.s.shape[-1], self.oo.shape[-1], self.so.shape[-1], self.to.shape[-1], self.ts.shape[-1]))
+        return FeatureSizes(
+            *(
+                self.o.shape[-1],
+                self.s.shape[-1],
+                self.oo.shape[-1],
+                self.so.shape[-1],
+                self.to.shape[-1],
+                self.ts.shape[-1],
+            )
+        )
 
     def flat(self) -> np.ndarray:
         return np.concatenate([getattr(self, f.name).ravel() for f in fields(self)])
@@ -109,7 +118,10 @@ def feature_rows(graph: SegmentGraph) -> tuple[np.ndarray, ...]:
     (object-object: the ordered pairs i != j only)."""
     k = graph.n_objects
     i, j = np.nonzero(~np.eye(k, dtype=bool))
-    return tuple(_rows(phi) for phi in (graph.phi_o, graph.phi_s, graph.phi_oo[:, i, j], graph.phi_so, graph.phi_to, graph.phi_ts))
+    return tuple(
+        _rows(phi)
+        for phi in (graph.phi_o, graph.phi_s, graph.phi_oo[:, i, j], graph.phi_so, graph.phi_to, graph.phi_ts)
+    )
 
 
 def label_classes(graph: SegmentGraph, labels: Labels) -> tuple[np.ndarray, ...]:
@@ -188,7 +200,9 @@ class Potentials:
 def compute_potentials(graph: SegmentGraph, weights: Weights) -> Potentials:
     """The score tables of `graph` under `weights` (features times the matching weight block)."""
     if graph.sizes != weights.sizes:
-        raise ValueError(f"compute_potentials: graph feature sizes {graph.sizes} do not match the weights' {weights.sizes}")
+        raise ValueError(
+            f"compute_potentials: graph feature sizes {graph.sizes} do not match the weights' {weights.sizes}"
+        )
     s, k = graph.n_segments, graph.n_objects
     f = _as_float
     node_o = f(graph.phi_o) @ weights.o.T

@@ -70,7 +70,9 @@ class SegmentGraph:
                 )
         unknown = [t for t in self.object_types if t not in TYPE_AFFORDANCES]
         if unknown:
-            raise ValueError(f"SegmentGraph.object_types: unknown types {unknown} (expected one of {sorted(TYPE_AFFORDANCES)})")
+            raise ValueError(
+                f"SegmentGraph.object_types: unknown types {unknown} (expected one of {sorted(TYPE_AFFORDANCES)})"
+            )
 
     @property
     def n_segments(self) -> int:
@@ -100,8 +102,14 @@ class Labels:
     affordance: np.ndarray  # (S, K) int
 
     def __post_init__(self) -> None:
-        if self.sub_activity.ndim != 1 or self.affordance.ndim != 2 or self.affordance.shape[0] != self.sub_activity.shape[0]:
-            raise ValueError(f"Labels: shapes {self.sub_activity.shape} and {self.affordance.shape}, expected (S,) and (S, K)")
+        if (
+            self.sub_activity.ndim != 1
+            or self.affordance.ndim != 2
+            or self.affordance.shape[0] != self.sub_activity.shape[0]
+        ):
+            raise ValueError(
+                f"Labels: shapes {self.sub_activity.shape} and {self.affordance.shape}, expected (S,) and (S, K)"
+            )
 
 
 @dataclass(frozen=True)
@@ -117,7 +125,11 @@ class AllowedLabels:
     affordance: np.ndarray  # (S, K, K1) bool
 
     def __post_init__(self) -> None:
-        if self.sub_activity.ndim != 2 or self.affordance.ndim != 3 or self.sub_activity.shape[0] != self.affordance.shape[0]:
+        if (
+            self.sub_activity.ndim != 2
+            or self.affordance.ndim != 3
+            or self.sub_activity.shape[0] != self.affordance.shape[0]
+        ):
             raise ValueError(
                 f"AllowedLabels: shapes {self.sub_activity.shape} and {self.affordance.shape}, expected (S, K2) and (S, K, K1)"
             )

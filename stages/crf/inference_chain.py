@@ -29,7 +29,9 @@ def _domains(allowed: AllowedLabels, t: int) -> list[np.ndarray]:
 
 def segment_state_counts(allowed: AllowedLabels) -> np.ndarray:
     """(S,) the number of joint states of each segment under the label restriction."""
-    return allowed.sub_activity.sum(axis=1).astype(np.int64) * np.prod(allowed.affordance.sum(axis=2), axis=1, dtype=np.int64)
+    return allowed.sub_activity.sum(axis=1).astype(np.int64) * np.prod(
+        allowed.affordance.sum(axis=2), axis=1, dtype=np.int64
+    )
 
 
 def _placed(table: np.ndarray, axes: tuple[int, ...], ndim: int) -> np.ndarray:
@@ -77,7 +79,9 @@ def _eliminate_axis(message: np.ndarray, v: int, table: np.ndarray) -> np.ndarra
     candidate = np.empty(shape)
     before = (slice(None),) * v
     for earlier in range(table.shape[0]):
-        np.add(message[before + (slice(earlier, earlier + 1),)], _placed(table[earlier], (v,), message.ndim), out=candidate)
+        np.add(
+            message[before + (slice(earlier, earlier + 1),)], _placed(table[earlier], (v,), message.ndim), out=candidate
+        )
         np.maximum(best, candidate, out=best)
     return best
 
@@ -114,7 +118,8 @@ def infer_chain(potentials: Potentials, allowed: AllowedLabels) -> tuple[Labels,
     states.reverse()
     sub = np.array([doms[t][0][states[t][0]] for t in range(n_segments)], dtype=np.int64)
     aff = np.array(
-        [[doms[t][i + 1][states[t][i + 1]] for i in range(potentials.n_objects)] for t in range(n_segments)], dtype=np.int64
+        [[doms[t][i + 1][states[t][i + 1]] for i in range(potentials.n_objects)] for t in range(n_segments)],
+        dtype=np.int64,
     ).reshape(n_segments, potentials.n_objects)
     labels = Labels(sub, aff)
     return labels, potentials.score(labels)

@@ -35,7 +35,14 @@ from typing import Literal
 
 import numpy as np
 
-from stages.crf.energy import Weights, compute_potentials, feature_rows, joint_feature, label_classes, summed_joint_feature
+from stages.crf.energy import (
+    Weights,
+    compute_potentials,
+    feature_rows,
+    joint_feature,
+    label_classes,
+    summed_joint_feature,
+)
 from stages.crf.graph import K_AFFORDANCES as K1
 from stages.crf.graph import K_SUB_ACTIVITIES as K2
 from stages.crf.graph import AllowedLabels, Labels, SegmentGraph
@@ -65,7 +72,10 @@ def node_loss_weights(n_segments: int, n_objects: int, loss: LossKind) -> tuple[
 def labeling_loss(truth: Labels, predicted: Labels, loss: LossKind = "hamming") -> float:
     """Delta(truth, predicted)."""
     sub_cost, aff_cost = node_loss_weights(*truth.affordance.shape, loss)
-    return float(sub_cost * np.count_nonzero(truth.sub_activity != predicted.sub_activity) + aff_cost * np.count_nonzero(truth.affordance != predicted.affordance))
+    return float(
+        sub_cost * np.count_nonzero(truth.sub_activity != predicted.sub_activity)
+        + aff_cost * np.count_nonzero(truth.affordance != predicted.affordance)
+    )
 
 
 def loss_unaries(truth: Labels, loss: LossKind) -> tuple[np.ndarray, np.ndarray]:
@@ -127,7 +137,9 @@ class _WorkingSet:
         return float(np.max(self.l - self.gram @ self.alpha))
 
 
-def solve_simplex_qp(gram: np.ndarray, linear: np.ndarray, alpha: np.ndarray, tolerance: float, max_steps: int = 200_000) -> np.ndarray:
+def solve_simplex_qp(
+    gram: np.ndarray, linear: np.ndarray, alpha: np.ndarray, tolerance: float, max_steps: int = 200_000
+) -> np.ndarray:
     """max_a linear . a - 1/2 a' gram a over {a >= 0, sum a = const} by pairwise (SMO) ascent from `alpha`.
 
     Each step moves weight from the support variable with the lowest gradient to the variable with
@@ -169,8 +181,14 @@ def fit_ssvm(
     for index, example in enumerate(examples):
         if example.graph.sizes != sizes:
             raise ValueError(f"fit_ssvm: example {index} has feature sizes {example.graph.sizes}, expected {sizes}")
-        if not example.allowed.allows(example.labels) or (example.labels.sub_activity < 0).any() or (example.labels.affordance < 0).any():
-            raise ValueError(f"fit_ssvm: example {index}'s ground truth is incomplete or not allowed by its label restriction")
+        if (
+            not example.allowed.allows(example.labels)
+            or (example.labels.sub_activity < 0).any()
+            or (example.labels.affordance < 0).any()
+        ):
+            raise ValueError(
+                f"fit_ssvm: example {index}'s ground truth is incomplete or not allowed by its label restriction"
+            )
     n = len(examples)
     graphs = [_float_graph(e.graph) for e in examples]
     psi_true = np.mean([joint_feature(g, e.labels) for g, e in zip(graphs, examples)], axis=0)
@@ -190,7 +208,9 @@ def fit_ssvm(
             violator_classes.append(label_classes(graph, found.labels))
             violator_loss += labeling_loss(example.labels, found.labels, loss)
         # sum_i Psi_i(ybar_i) in one pass over every session's stacked rows
-        psi_violator = summed_joint_feature(stacked_rows, tuple(np.concatenate(block) for block in zip(*violator_classes)))
+        psi_violator = summed_joint_feature(
+            stacked_rows, tuple(np.concatenate(block) for block in zip(*violator_classes))
+        )
         g = psi_true - psi_violator / n
         l = violator_loss / n
         result.oracle_seconds += time.perf_counter() - tick
@@ -200,7 +220,12 @@ def fit_ssvm(
         result.iterations = iteration
         log.info(
             "ssvm iteration %d: primal %.6g, dual %.6g, hinge %.6g, working-set slack %.6g, constraints %d",
-            iteration, result.primal_history[-1], working.dual(), hinge, slack, working.size,
+            iteration,
+            result.primal_history[-1],
+            working.dual(),
+            hinge,
+            slack,
+            working.size,
         )
         if hinge <= slack + epsilon:
             result.converged = True

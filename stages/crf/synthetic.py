@@ -17,7 +17,9 @@ from stages.crf.graph import AllowedLabels, FeatureSizes, Labels, SegmentGraph, 
 
 # Objects per video in CAD-120 (CAD120.md): 1 in 36 videos, 2 in 52, 3 in 24, 4 in 10, 5 in 4.
 CAD120_OBJECT_SHARES = (36 / 126, 52 / 126, 24 / 126, 10 / 126, 4 / 126)
-CAD120_SIZES = FeatureSizes(object=180, skeleton=580, object_object=200, skeleton_object=300, temporal_object=40, temporal_skeleton=140)
+CAD120_SIZES = FeatureSizes(
+    object=180, skeleton=580, object_object=200, skeleton_object=300, temporal_object=40, temporal_skeleton=140
+)
 
 
 def random_object_count(rng: np.random.Generator, object_shares: tuple[float, ...] = CAD120_OBJECT_SHARES) -> int:

@@ -16,7 +16,10 @@ VOCABULARY = {"sub_activity": SUB_ACTIVITIES, "affordance": AFFORDANCES, "activi
 
 def detection_metrics(predictions, fold: str, subject: str) -> dict[str, list]:
     """Metric columns (schemas.detection_tables.METRICS_SCHEMA) from an Arrow predictions table."""
-    cols: dict[str, list] = {n: [] for n in ("method", "task", "target", "segmentation", "fold", "subject", "horizon_s", "metric", "value", "n")}
+    cols: dict[str, list] = {
+        n: []
+        for n in ("method", "task", "target", "segmentation", "fold", "subject", "horizon_s", "metric", "value", "n")
+    }
     data = predictions.filter(predictions.column("truth").is_valid()).to_pydict()
     groups: dict[tuple[str, str, str], list[int]] = {}
     for i, key in enumerate(zip(data["method"], data["segmentation"], data["target"])):
@@ -27,6 +30,8 @@ def detection_metrics(predictions, fold: str, subject: str) -> dict[str, list]:
         predicted = np.array([index[data["predicted"][i]] for i in rows])
         scores = classification_scores(truth, predicted, len(index)).as_dict()
         for metric, value in scores.items():
-            for name, v in zip(cols, (method, "detection", target, segmentation, fold, subject, None, metric, float(value), len(rows))):
+            for name, v in zip(
+                cols, (method, "detection", target, segmentation, fold, subject, None, metric, float(value), len(rows))
+            ):
                 cols[name].append(v)
     return cols

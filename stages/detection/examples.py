@@ -35,7 +35,14 @@ def labels_of(labeling: Labeling, n_objects: int) -> Labels:
     return Labels(sub, aff.reshape(len(labeling.segments), n_objects))
 
 
-def labeling_of(labels: Labels, features: FeatureSet, method: str, segmentation: str, activity: str = "", scores: np.ndarray | None = None) -> Labeling:
+def labeling_of(
+    labels: Labels,
+    features: FeatureSet,
+    method: str,
+    segmentation: str,
+    activity: str = "",
+    scores: np.ndarray | None = None,
+) -> Labeling:
     """The inverse of labels_of over the segments of `features`."""
     segments = tuple(
         SegmentLabel(

@@ -37,7 +37,9 @@ def session_seed(session_id: str, salt: str) -> int:
     return int.from_bytes(hashlib.sha256(f"{salt}:{session_id}".encode()).digest()[:8], "little")
 
 
-def label_session(model: DetectionModel, session: SessionFeatures, segmentation: str, seed: int = 0) -> dict[str, MethodResult]:
+def label_session(
+    model: DetectionModel, session: SessionFeatures, segmentation: str, seed: int = 0
+) -> dict[str, MethodResult]:
     f = session.features
     s, k = f.n_segments, f.n_objects
     type_mask = np.broadcast_to(type_affordance_mask(f.object_types), (s, k, len(AFFORDANCES))).reshape(s * k, -1)
@@ -63,7 +65,9 @@ def label_session(model: DetectionModel, session: SessionFeatures, segmentation:
         found = predict(graph, model.weights[name], allowed_from_types(graph))
         labeling = labeling_of(found.labels, f, name, segmentation)
         activity = ACTIVITIES[int(model.activity.predict(session_descriptor(labeling, f.object_types))[0])]
-        results[name] = MethodResult(labeling_of(found.labels, f, name, segmentation, activity), found.energy, found.backend)
+        results[name] = MethodResult(
+            labeling_of(found.labels, f, name, segmentation, activity), found.energy, found.backend
+        )
     return results
 
 
@@ -71,10 +75,58 @@ def prediction_rows(session: SessionFeatures, fold: str, results: dict[str, Meth
     """Columns of the predictions table (schemas.detection_tables.PREDICTIONS) for one session."""
     f = session.features
     truth = session.truth
-    cols: dict[str, list] = {name: [] for name in ("session_id", "subject", "fold", "method", "segmentation", "target", "segment", "object_id", "start_frame", "end_frame", "predicted", "truth", "energy", "backend")}
+    cols: dict[str, list] = {
+        name: []
+        for name in (
+            "session_id",
+            "subject",
+            "fold",
+            "method",
+            "segmentation",
+            "target",
+            "segment",
+            "object_id",
+            "start_frame",
+            "end_frame",
+            "predicted",
+            "truth",
+            "energy",
+            "backend",
+        )
+    }
 
-    def add(method: str, segmentation: str, target: str, segment: int, object_id: int, start: int, end: int, predicted: str, true: str | None, energy: float, backend: str) -> None:
-        for name, value in zip(cols, (f.session_id, f.subject, fold, method, segmentation, target, segment, object_id, start, end, predicted, true, energy, backend)):
+    def add(
+        method: str,
+        segmentation: str,
+        target: str,
+        segment: int,
+        object_id: int,
+        start: int,
+        end: int,
+        predicted: str,
+        true: str | None,
+        energy: float,
+        backend: str,
+    ) -> None:
+        for name, value in zip(
+            cols,
+            (
+                f.session_id,
+                f.subject,
+                fold,
+                method,
+                segmentation,
+                target,
+                segment,
+                object_id,
+                start,
+                end,
+                predicted,
+                true,
+                energy,
+                backend,
+            ),
+        ):
             cols[name].append(value)
 
     first, last = int(f.start_frames[0]), int(f.end_frames[-1])
@@ -82,9 +134,45 @@ def prediction_rows(session: SessionFeatures, fold: str, results: dict[str, Meth
         lab = result.labeling
         for t, seg in enumerate(lab.segments):
             true_sub = SUB_ACTIVITIES[int(truth.sub_activity[t])] if truth is not None else None
-            add(method, lab.segmentation, "sub_activity", t, -1, seg.start_frame, seg.end_frame, seg.sub_activity, true_sub, result.energy, result.backend)
+            add(
+                method,
+                lab.segmentation,
+                "sub_activity",
+                t,
+                -1,
+                seg.start_frame,
+                seg.end_frame,
+                seg.sub_activity,
+                true_sub,
+                result.energy,
+                result.backend,
+            )
             for i, (object_id, affordance) in enumerate(zip(f.object_ids, seg.affordances)):
                 true_aff = AFFORDANCES[int(truth.affordance[t, i])] if truth is not None else None
-                add(method, lab.segmentation, "affordance", t, object_id, seg.start_frame, seg.end_frame, affordance, true_aff, result.energy, result.backend)
-        add(method, lab.segmentation, "activity", -1, -1, first, last, lab.activity, session.activity or None, result.energy, result.backend)
+                add(
+                    method,
+                    lab.segmentation,
+                    "affordance",
+                    t,
+                    object_id,
+                    seg.start_frame,
+                    seg.end_frame,
+                    affordance,
+                    true_aff,
+                    result.energy,
+                    result.backend,
+                )
+        add(
+            method,
+            lab.segmentation,
+            "activity",
+            -1,
+            -1,
+            first,
+            last,
+            lab.activity,
+            session.activity or None,
+            result.energy,
+            result.backend,
+        )
     return cols

@@ -86,7 +86,11 @@ def allowing_truth(allowed: AllowedLabels, truth: Labels) -> AllowedLabels:
 
 
 def fit_detection_model(
-    train: list[SessionFeatures], C: float = 0.1, epsilon: float = 0.01, loss: str = "hamming", max_iterations: int = 200
+    train: list[SessionFeatures],
+    C: float = 0.1,
+    epsilon: float = 0.01,
+    loss: str = "hamming",
+    max_iterations: int = 200,
 ) -> tuple[DetectionModel, dict[str, SsvmResult]]:
     """Fit every learnable part on `train` (ground-truth labelled sessions of the training fold)."""
     if not train:
@@ -102,14 +106,23 @@ def fit_detection_model(
         results[name] = fit_ssvm(examples, C=C, epsilon=epsilon, loss=loss, max_iterations=max_iterations)
         weights[name] = results[name].weights
         log.info("%s model: %d iterations, converged %s", name, results[name].iterations, results[name].converged)
-    descriptors = np.array([session_descriptor(labeling_of(s.truth, s.features, "truth", "ground_truth"), s.features.object_types) for s in train])
+    descriptors = np.array(
+        [
+            session_descriptor(labeling_of(s.truth, s.features, "truth", "ground_truth"), s.features.object_types)
+            for s in train
+        ]
+    )
     activities = np.array([ACTIVITY_INDEX[s.activity] for s in train])
     model = DetectionModel(
         thresholds=thresholds,
         weights=weights,
         activity=fit_activity_classifier(descriptors, activities),
-        sub_activity_frequency=class_frequencies(np.concatenate([s.truth.sub_activity for s in train]), len(SUB_ACTIVITIES)),
-        affordance_frequency=class_frequencies(np.concatenate([s.truth.affordance.ravel() for s in train]), len(AFFORDANCES)),
+        sub_activity_frequency=class_frequencies(
+            np.concatenate([s.truth.sub_activity for s in train]), len(SUB_ACTIVITIES)
+        ),
+        affordance_frequency=class_frequencies(
+            np.concatenate([s.truth.affordance.ravel() for s in train]), len(AFFORDANCES)
+        ),
         activity_frequency=class_frequencies(activities, len(ACTIVITIES)),
         training_sessions=tuple(s.features.session_id for s in train),
     )

@@ -27,7 +27,11 @@ def method_rank(method: str) -> tuple[int, str]:
 
 
 def labelings_from_predictions(
-    table, session_id: str, object_ids: Sequence[int], methods: Sequence[str] | None = None, source: Path | str = "predictions"
+    table,
+    session_id: str,
+    object_ids: Sequence[int],
+    methods: Sequence[str] | None = None,
+    source: Path | str = "predictions",
 ) -> list[Labeling]:
     """The labelings of `session_id` in `table` (a pyarrow Table), ordered by method, then
     segmentation; only `methods` (in their given order) when given, else every method present.
@@ -43,12 +47,20 @@ def labelings_from_predictions(
     for row in rows:
         if methods is None or row["method"] in methods:
             groups.setdefault((row["method"], row["segmentation"]), []).append(row)
-    order = (lambda ms: (list(methods).index(ms[0]), ms[1])) if methods is not None else (lambda ms: (method_rank(ms[0]), ms[1]))
-    return [labeling_from_rows(method, segmentation, groups[(method, segmentation)], object_ids, session_id, source)
-            for method, segmentation in sorted(groups, key=order)]
+    order = (
+        (lambda ms: (list(methods).index(ms[0]), ms[1]))
+        if methods is not None
+        else (lambda ms: (method_rank(ms[0]), ms[1]))
+    )
+    return [
+        labeling_from_rows(method, segmentation, groups[(method, segmentation)], object_ids, session_id, source)
+        for method, segmentation in sorted(groups, key=order)
+    ]
 
 
-def labeling_from_rows(method: str, segmentation: str, rows: list[dict], object_ids: tuple[int, ...], session_id: str, source: Path | str) -> Labeling:
+def labeling_from_rows(
+    method: str, segmentation: str, rows: list[dict], object_ids: tuple[int, ...], session_id: str, source: Path | str
+) -> Labeling:
     where = f"session {session_id} {method}/{segmentation}"
 
     def bad(problem: str, expected: str | None = None) -> InputError:
@@ -63,7 +75,10 @@ def labeling_from_rows(method: str, segmentation: str, rows: list[dict], object_
             continue
         key = (r["segment"], r["object_id"])
         if r["object_id"] not in object_ids or not 0 <= r["segment"] < len(subs):
-            raise bad(f"an affordance row for segment {r['segment']} object {r['object_id']}", f"segments 0..{len(subs) - 1} and objects {list(object_ids)}")
+            raise bad(
+                f"an affordance row for segment {r['segment']} object {r['object_id']}",
+                f"segments 0..{len(subs) - 1} and objects {list(object_ids)}",
+            )
         if key in affordances:
             raise bad(f"two affordance rows for segment {r['segment']} object {r['object_id']}")
         affordances[key] = r["predicted"]
@@ -74,7 +89,13 @@ def labeling_from_rows(method: str, segmentation: str, rows: list[dict], object_
     if len(activity) > 1:
         raise bad(f"{len(activity)} activity rows", "at most one")
     segments = tuple(
-        SegmentLabel(int(r["start_frame"]), int(r["end_frame"]), r["predicted"], tuple(affordances[(t, o)] for o in object_ids), math.nan)
+        SegmentLabel(
+            int(r["start_frame"]),
+            int(r["end_frame"]),
+            r["predicted"],
+            tuple(affordances[(t, o)] for o in object_ids),
+            math.nan,
+        )
         for t, r in enumerate(subs)
     )
     return Labeling(method, segmentation, activity[0] if activity else "", object_ids, segments)

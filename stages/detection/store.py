@@ -45,19 +45,22 @@ def segments_table(session: Session):
 
 def session_json(session: Session) -> str:
     info = session.info
-    return json.dumps(
-        {
-            "session_id": info.session_id,
-            "subject": info.subject,
-            "activity": info.activity,
-            "object_ids": list(info.object_ids),
-            "object_types": list(info.object_types),
-            "simulated": info.simulated,
-            "labelled": has_ground_truth(session),
-        },
-        indent=1,
-        sort_keys=True,
-    ) + "\n"
+    return (
+        json.dumps(
+            {
+                "session_id": info.session_id,
+                "subject": info.subject,
+                "activity": info.activity,
+                "object_ids": list(info.object_ids),
+                "object_types": list(info.object_types),
+                "simulated": info.simulated,
+                "labelled": has_ground_truth(session),
+            },
+            indent=1,
+            sort_keys=True,
+        )
+        + "\n"
+    )
 
 
 def is_labelled(folder: Path) -> bool:
@@ -72,12 +75,16 @@ def load_session_features(folder: Path) -> SessionFeatures:
 
     meta = json.loads((folder / "session.json").read_text())
     if not is_labelled(folder):
-        raise MissingInputError(f"session {meta['session_id']} ({folder}) has no ground-truth segments, hence no features to train or label on")
+        raise MissingInputError(
+            f"session {meta['session_id']} ({folder}) has no ground-truth segments, hence no features to train or label on"
+        )
     tables = {kind: pq.read_table(folder / f"{kind}.parquet") for kind in KINDS}
     features = FeatureSet.from_tables(tables, meta["object_ids"], meta["object_types"])
     segs = pq.read_table(folder / "segments.parquet").sort_by("segment").to_pydict()
     truth = Labels(
         np.array([SUB_ACTIVITY_INDEX[s] for s in segs["sub_activity"]], dtype=np.int64),
-        np.array([[AFFORDANCE_INDEX[a] for a in affs] for affs in segs["affordances"]], dtype=np.int64).reshape(len(segs["segment"]), len(meta["object_ids"])),
+        np.array([[AFFORDANCE_INDEX[a] for a in affs] for affs in segs["affordances"]], dtype=np.int64).reshape(
+            len(segs["segment"]), len(meta["object_ids"])
+        ),
     )
     return SessionFeatures(features, meta["activity"], truth)

@@ -124,7 +124,9 @@ class BoundaryScores:
     n_true: int
 
     def __add__(self, other: BoundaryScores) -> BoundaryScores:
-        return BoundaryScores(self.matched + other.matched, self.n_predicted + other.n_predicted, self.n_true + other.n_true)
+        return BoundaryScores(
+            self.matched + other.matched, self.n_predicted + other.n_predicted, self.n_true + other.n_true
+        )
 
     @property
     def precision(self) -> float:

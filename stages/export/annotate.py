@@ -95,7 +95,9 @@ def visual_arrays(session: Session, detections: list[Labeling]) -> VisualArrays:
     pos = session.joint_positions
     joint_known = np.isfinite(pos).all(axis=2) & session.tracked[:, None]
     bones = np.array(BONES, dtype=np.int64)
-    centroid_known = (session.object_flags & m.FLAG_CENTROID).astype(bool) & np.isfinite(session.object_centroids).all(axis=2)
+    centroid_known = (session.object_flags & m.FLAG_CENTROID).astype(bool) & np.isfinite(session.object_centroids).all(
+        axis=2
+    )
     extent_known = (session.object_flags & m.FLAG_EXTENT).astype(bool)[..., None] & np.isfinite(session.object_extents)
     extent_known &= session.object_extents > 0
 
@@ -133,9 +135,16 @@ class VisualMessages:
         self.session = session
         self.a = arrays
         t = m.msg_class
-        self.Point, self.Vector3, self.Pose = t("geometry_msgs/msg/Point"), t("geometry_msgs/msg/Vector3"), t("geometry_msgs/msg/Pose")
+        self.Point, self.Vector3, self.Pose = (
+            t("geometry_msgs/msg/Point"),
+            t("geometry_msgs/msg/Vector3"),
+            t("geometry_msgs/msg/Pose"),
+        )
         self.Color, self.Marker = t("std_msgs/msg/ColorRGBA"), t("visualization_msgs/msg/Marker")
-        self.TransformStamped, self.Transform = t("geometry_msgs/msg/TransformStamped"), t("geometry_msgs/msg/Transform")
+        self.TransformStamped, self.Transform = (
+            t("geometry_msgs/msg/TransformStamped"),
+            t("geometry_msgs/msg/Transform"),
+        )
         self.TFMessage, self.MarkerArray = t(TF_MESSAGE), t(MARKER_ARRAY)
         self.identity = t("geometry_msgs/msg/Quaternion")(x=0.0, y=0.0, z=0.0, w=1.0)
         self.forever = t("builtin_interfaces/msg/Duration")(sec=0, nanosec=0)
@@ -164,14 +173,40 @@ class VisualMessages:
             ]
         )
 
-    def marker(self, hdr, ns: str, ident: int, kind: int, *, pose=None, scale=None, color=None, points=(), text: str = "", delete: bool = False):
+    def marker(
+        self,
+        hdr,
+        ns: str,
+        ident: int,
+        kind: int,
+        *,
+        pose=None,
+        scale=None,
+        color=None,
+        points=(),
+        text: str = "",
+        delete: bool = False,
+    ):
         return self.Marker(
-            header=hdr, ns=ns, id=ident, type=kind, action=self.Marker.DELETE if delete else self.Marker.ADD,
+            header=hdr,
+            ns=ns,
+            id=ident,
+            type=kind,
+            action=self.Marker.DELETE if delete else self.Marker.ADD,
             pose=pose or self.Pose(position=self.Point(x=0.0, y=0.0, z=0.0), orientation=self.identity),
-            scale=scale or self.Vector3(x=1.0, y=1.0, z=1.0), color=color or self.skeleton_color,
-            lifetime=self.forever, frame_locked=False, points=list(points), colors=[],
-            texture_resource="", texture=self.no_texture, uv_coordinates=[], text=text,
-            mesh_resource="", mesh_file=self.no_mesh, mesh_use_embedded_materials=False,
+            scale=scale or self.Vector3(x=1.0, y=1.0, z=1.0),
+            color=color or self.skeleton_color,
+            lifetime=self.forever,
+            frame_locked=False,
+            points=list(points),
+            colors=[],
+            texture_resource="",
+            texture=self.no_texture,
+            uv_coordinates=[],
+            text=text,
+            mesh_resource="",
+            mesh_file=self.no_mesh,
+            mesh_use_embedded_materials=False,
         )
 
     def point_pose(self, xyz: np.ndarray):
@@ -180,19 +215,44 @@ class VisualMessages:
     def markers(self, i: int, hdr) -> object:
         a, M = self.a, self.Marker
         bones = a.bone_points[i][a.bone_known[i]].reshape(-1, 3).tolist()
-        out = [self.marker(hdr, "skeleton", 0, M.LINE_LIST, scale=self.bone_scale, points=[self.Point(*p) for p in bones], delete=not bones)]
+        out = [
+            self.marker(
+                hdr,
+                "skeleton",
+                0,
+                M.LINE_LIST,
+                scale=self.bone_scale,
+                points=[self.Point(*p) for p in bones],
+                delete=not bones,
+            )
+        ]
         for o, ident in enumerate(self.object_ids):
             if a.object_known[i, o]:
-                out.append(self.marker(
-                    hdr, "objects", ident, M.CUBE, pose=self.point_pose(self.session.object_centroids[i, o]),
-                    scale=self.Vector3(*a.object_sizes[i, o].tolist()), color=self.Color(*a.object_rgba[i, o].tolist()),
-                ))
+                out.append(
+                    self.marker(
+                        hdr,
+                        "objects",
+                        ident,
+                        M.CUBE,
+                        pose=self.point_pose(self.session.object_centroids[i, o]),
+                        scale=self.Vector3(*a.object_sizes[i, o].tolist()),
+                        color=self.Color(*a.object_rgba[i, o].tolist()),
+                    )
+                )
             else:
                 out.append(self.marker(hdr, "objects", ident, M.CUBE, delete=True))
-        out.append(self.marker(
-            hdr, "labels", 0, M.TEXT_VIEW_FACING, pose=self.point_pose(a.text_position[i]),
-            scale=self.text_scale, color=self.text_color, text=str(a.text[i]),
-        ))
+        out.append(
+            self.marker(
+                hdr,
+                "labels",
+                0,
+                M.TEXT_VIEW_FACING,
+                pose=self.point_pose(a.text_position[i]),
+                scale=self.text_scale,
+                color=self.text_color,
+                text=str(a.text[i]),
+            )
+        )
         return self.MarkerArray(markers=out)
 
 
@@ -226,13 +286,15 @@ def write_annotated_mcap(out: Path, session: Session, detections: list[Labeling]
         metadata = session_metadata(session)
         metadata["detected_labelings"] = json.dumps([labeling_name(d) for d in detections])
         sink.finish(metadata)
-    counts.update({
-        m.TOPIC_SESSION: 1,
-        m.TOPIC_GROUND_TRUTH: int(session.ground_truth is not None),
-        m.TOPIC_DETECTED: len(detections),
-        m.TOPIC_SKELETON: session.n_frames,
-        m.TOPIC_OBJECTS: session.n_frames if session.n_objects else 0,
-    })
+    counts.update(
+        {
+            m.TOPIC_SESSION: 1,
+            m.TOPIC_GROUND_TRUTH: int(session.ground_truth is not None),
+            m.TOPIC_DETECTED: len(detections),
+            m.TOPIC_SKELETON: session.n_frames,
+            m.TOPIC_OBJECTS: session.n_frames if session.n_objects else 0,
+        }
+    )
     return {topic: c for topic, c in counts.items() if c}
 
 
@@ -248,11 +310,15 @@ def read_detected_labelings(path: Path) -> list[Labeling]:
             for index, (schema, _, message) in enumerate(make_reader(stream).iter_messages(topics=[m.TOPIC_DETECTED])):
                 typename = schema.name if schema else ""
                 if typename != m.SEGMENT_LABELS:
-                    raise InputError(path, f"message {index} on {m.TOPIC_DETECTED}", f"type {typename!r}", m.SEGMENT_LABELS)
+                    raise InputError(
+                        path, f"message {index} on {m.TOPIC_DETECTED}", f"type {typename!r}", m.SEGMENT_LABELS
+                    )
                 try:
                     out.append(labeling_from_message(m.deserialize(message.data, typename)))
                 except Exception as exc:  # rosbags raises several types for bad CDR
-                    raise InputError(path, f"message {index} on {m.TOPIC_DETECTED}", f"cannot decode {typename}: {exc}") from None
+                    raise InputError(
+                        path, f"message {index} on {m.TOPIC_DETECTED}", f"cannot decode {typename}: {exc}"
+                    ) from None
     except (McapError, OSError, ValueError, KeyError, EOFError, struct.error) as exc:
         raise InputError(path, None, f"not a readable MCAP file: {exc}") from None
     return out

@@ -42,7 +42,9 @@ _SUB_ACTIVITY_RGBA = {
 }
 
 AFFORDANCE_RGBA: np.ndarray = np.array([_AFFORDANCE_RGBA[a] for a in AFFORDANCES] + [UNKNOWN_RGBA], dtype=np.uint8)
-SUB_ACTIVITY_RGBA: np.ndarray = np.array([_SUB_ACTIVITY_RGBA[s] for s in SUB_ACTIVITIES] + [UNKNOWN_RGBA], dtype=np.uint8)
+SUB_ACTIVITY_RGBA: np.ndarray = np.array(
+    [_SUB_ACTIVITY_RGBA[s] for s in SUB_ACTIVITIES] + [UNKNOWN_RGBA], dtype=np.uint8
+)
 
 
 def rgba_lookup(table: np.ndarray, indices: np.ndarray) -> np.ndarray:

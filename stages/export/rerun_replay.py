@@ -141,20 +141,25 @@ class _Replay:
     def world(self) -> None:
         rr = self.rr
         self.rec.log("world", rr.ViewCoordinates.FLU, static=True)
-        context = rr.AnnotationContext([
-            rr.ClassDescription(
-                info=rr.AnnotationInfo(id=0, label="person"),
-                keypoint_annotations=[rr.AnnotationInfo(id=j, label=name) for j, name in enumerate(JOINTS)],
-                keypoint_connections=list(BONES),
-            )
-        ])
+        context = rr.AnnotationContext(
+            [
+                rr.ClassDescription(
+                    info=rr.AnnotationInfo(id=0, label="person"),
+                    keypoint_annotations=[rr.AnnotationInfo(id=j, label=name) for j, name in enumerate(JOINTS)],
+                    keypoint_connections=list(BONES),
+                )
+            ]
+        )
         self.rec.log("world/skeleton", context, static=True)
         self.rec.log(
             CAMERA,
             rr.Transform3D(mat3x3=CAMERA_RDF_IN_WORLD),
             rr.Pinhole(
-                focal_length=[FX, FY], principal_point=[CX, CY], resolution=[IMAGE_WIDTH, IMAGE_HEIGHT],
-                camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.5,
+                focal_length=[FX, FY],
+                principal_point=[CX, CY],
+                resolution=[IMAGE_WIDTH, IMAGE_HEIGHT],
+                camera_xyz=rr.ViewCoordinates.RDF,
+                image_plane_distance=0.5,
             ),
             static=True,
         )
@@ -259,7 +264,9 @@ class _Replay:
             rr.StateConfiguration(values=list(SUB_ACTIVITIES), colors=packed_rgba(SUB_ACTIVITY_RGBA[:-1])),
             static=True,
         )
-        starts = [(self.frame_index[seg.start_frame], seg) for seg in labeling.segments if seg.start_frame in self.frame_index]
+        starts = [
+            (self.frame_index[seg.start_frame], seg) for seg in labeling.segments if seg.start_frame in self.frame_index
+        ]
         if not starts:
             self.note(f"{entity}: no segment starts at a frame of the session")
             return
@@ -268,7 +275,10 @@ class _Replay:
         self.rec.send_columns(
             entity,
             indexes=self.indexes(rows),
-            columns=[*rr.StateChange.columns(state=[seg.sub_activity for _, seg in starts]), *rr.TextLog.columns(text=text)],
+            columns=[
+                *rr.StateChange.columns(state=[seg.sub_activity for _, seg in starts]),
+                *rr.TextLog.columns(text=text),
+            ],
         )
 
     def current(self) -> None:

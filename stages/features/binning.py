@@ -20,8 +20,9 @@ NaN threshold, gives 0 bits: no evidence.
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Iterable, Mapping, Sequence, Union
+from typing import TYPE_CHECKING, Union
 
 import numpy as np
 
@@ -80,10 +81,14 @@ class BinThresholds:
     def from_json(cls, text: str) -> BinThresholds:
         doc = json.loads(text)
         if doc.get("format") != THRESHOLDS_FORMAT or doc.get("n_bins") != N_BINS:
-            raise ValueError(f"bin thresholds: format {doc.get('format')!r} with {doc.get('n_bins')} bins (expected {THRESHOLDS_FORMAT!r}, {N_BINS})")
+            raise ValueError(
+                f"bin thresholds: format {doc.get('format')!r} with {doc.get('n_bins')} bins (expected {THRESHOLDS_FORMAT!r}, {N_BINS})"
+            )
         kinds = {}
         for kind, t in doc["kinds"].items():
-            rows = np.array([[np.nan if v is None else v for v in row] for row in t["thresholds"]], dtype=np.float64).reshape(-1, N_BINS)
+            rows = np.array(
+                [[np.nan if v is None else v for v in row] for row in t["thresholds"]], dtype=np.float64
+            ).reshape(-1, N_BINS)
             kinds[kind] = KindThresholds(tuple(t["columns"]), rows, np.asarray(t["counts"], dtype=np.int64))
         return cls(kinds)
 
@@ -92,7 +97,12 @@ class BinThresholds:
         import pyarrow as pa
 
         kinds = sorted(self.kinds)
-        rows = [(kind, name, int(t.counts[i]), t.thresholds[i]) for kind in kinds for t in [self.kinds[kind]] for i, name in enumerate(t.columns)]
+        rows = [
+            (kind, name, int(t.counts[i]), t.thresholds[i])
+            for kind in kinds
+            for t in [self.kinds[kind]]
+            for i, name in enumerate(t.columns)
+        ]
         theta = np.array([r[3] for r in rows], dtype=np.float64).reshape(-1, N_BINS)
         columns = {
             "kind": pa.array([r[0] for r in rows], pa.string()),
@@ -108,7 +118,10 @@ class BinThresholds:
         kind = table.column("kind").to_pylist()
         name = table.column("column").to_pylist()
         count = table.column("count").to_numpy()
-        theta = np.stack([table.column(f"theta_{k + 1}").to_numpy(zero_copy_only=False).astype(np.float64) for k in range(N_BINS)], axis=1)
+        theta = np.stack(
+            [table.column(f"theta_{k + 1}").to_numpy(zero_copy_only=False).astype(np.float64) for k in range(N_BINS)],
+            axis=1,
+        )
         kinds = {}
         for k in dict.fromkeys(kind):
             rows = [i for i, v in enumerate(kind) if v == k]
@@ -147,7 +160,11 @@ def pooled_rows(item: TrainingItem, kind: str) -> tuple[tuple[str, ...], np.ndar
         return item.columns[kind], values.reshape(-1, values.shape[-1])
     table = item[kind]
     columns = feature_columns_of(table.schema)
-    rows = np.stack([table.column(c).to_numpy(zero_copy_only=False).astype(np.float64) for c in columns], axis=-1) if columns else np.zeros((table.num_rows, 0))
+    rows = (
+        np.stack([table.column(c).to_numpy(zero_copy_only=False).astype(np.float64) for c in columns], axis=-1)
+        if columns
+        else np.zeros((table.num_rows, 0))
+    )
     return columns, rows
 
 
@@ -195,7 +212,14 @@ def apply_bins(features: FeatureSet, thresholds: BinThresholds) -> BinnedFeature
     arrays = {kind: thresholds.binarize(kind, features.columns[kind], features.array(kind)) for kind in KINDS}
     k = features.n_objects
     arrays["object_object"][:, np.arange(k), np.arange(k)] = 0
-    return BinnedFeatureSet(features.session_id, features.subject, features.object_ids, features.object_types, arrays, dict(features.columns))
+    return BinnedFeatureSet(
+        features.session_id,
+        features.subject,
+        features.object_ids,
+        features.object_types,
+        arrays,
+        dict(features.columns),
+    )
 
 
 def to_graph_arrays(binned: BinnedFeatureSet) -> SegmentGraph:

@@ -116,7 +116,9 @@ def frame_quantities(session: Session) -> FrameQuantities:
 
     joint_known = np.isfinite(session.joint_positions).all(axis=2)
     if not joint_known.any(axis=0)[[_HEAD, _TORSO, *_HIPS, *_POSE_LIMBS, *_FEATURE_JOINTS]].all():
-        raise MissingInputError(f"session {sid}: the skeleton has joints never tracked in any frame (supply skeleton data)")
+        raise MissingInputError(
+            f"session {sid}: the skeleton has joints never tracked in any frame (supply skeleton data)"
+        )
     joints_all = fill_missing(session.joint_positions, joint_known)
 
     box_known = np.isfinite(session.object_boxes).all(axis=2)

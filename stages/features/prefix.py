@@ -62,4 +62,6 @@ class AdditiveFeatures:
         earlier = np.atleast_1d(earlier_middles)
         later = np.atleast_1d(later_middles)
         b = self._builder
-        return b.temporal_object_edges(earlier, later, additive_only=True), b.temporal_skeleton_edges(earlier, later, additive_only=True)
+        return b.temporal_object_edges(earlier, later, additive_only=True), b.temporal_skeleton_edges(
+            earlier, later, additive_only=True
+        )

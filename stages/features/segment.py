@@ -32,8 +32,9 @@ code dropped those into the last segments, 5.2).
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -42,8 +43,8 @@ from schemas.feature_tables import (
     OBJECT_KINDS,
     TEMPORAL_KINDS,
     column_names,
-    feature_table_schema,
     feature_columns_of,
+    feature_table_schema,
 )
 from stages.errors import AtcrfError
 from stages.features.frame import FrameQuantities, frame_quantities
@@ -58,7 +59,9 @@ class SegmentationError(AtcrfError):
     """A segmentation does not fit its session."""
 
 
-def segment_positions(frames: np.ndarray, segments: Sequence[tuple[int, int]], session_id: str) -> tuple[np.ndarray, np.ndarray]:
+def segment_positions(
+    frames: np.ndarray, segments: Sequence[tuple[int, int]], session_id: str
+) -> tuple[np.ndarray, np.ndarray]:
     """0-based positions of 1-based inclusive (start_frame, end_frame) pairs, which must be frame
     numbers of the session, ordered and non-overlapping."""
     pairs = np.asarray(segments, dtype=np.int64).reshape(-1, 2)
@@ -111,7 +114,9 @@ class SegmentFeatureBuilder:
         c = frames.centroids
         difference = c[:, :, None, :] - c[:, None, :, :]  # (N, K, K, 3): [t, i, j] = x_i - x_j
         self.pair_offsets = np.concatenate([difference, np.linalg.norm(difference, axis=-1)[..., None]], axis=-1)
-        self.joint_object_distances = np.linalg.norm(frames.joints[:, None, :, :] - c[:, :, None, :], axis=-1)  # (N, K, J)
+        self.joint_object_distances = np.linalg.norm(
+            frames.joints[:, None, :, :] - c[:, :, None, :], axis=-1
+        )  # (N, K, J)
 
     def sample(self, starts: np.ndarray, ends: np.ndarray) -> SampledSegments:
         return SampledSegments.of(starts, ends, self.stride)
@@ -182,7 +187,9 @@ class SegmentFeatureBuilder:
             blocks += [distance, distance / df]
         return np.stack(blocks, axis=-1)
 
-    def temporal_skeleton_edges(self, earlier: np.ndarray, later: np.ndarray, additive_only: bool = False) -> np.ndarray:
+    def temporal_skeleton_edges(
+        self, earlier: np.ndarray, later: np.ndarray, additive_only: bool = False
+    ) -> np.ndarray:
         if additive_only:
             return np.zeros((len(earlier), 0))
         rel = self.frames.joints_rel_head
@@ -286,7 +293,9 @@ class FeatureSet:
         return pa.table({f.name: pa.array(columns[f.name], f.type) for f in schema}, schema=schema)
 
     @classmethod
-    def from_tables(cls, tables: Mapping[str, pa.Table], object_ids: Sequence[int], object_types: Sequence[str]) -> FeatureSet:
+    def from_tables(
+        cls, tables: Mapping[str, pa.Table], object_ids: Sequence[int], object_types: Sequence[str]
+    ) -> FeatureSet:
         """The inverse of `tables()` for one session (e.g. read back from Parquet), whatever the
         row order. The session's object order and types are not in the feature tables (they are in
         the sessions table), so the caller passes them."""
@@ -303,7 +312,9 @@ class FeatureSet:
                 return values
             found = by_id[np.minimum(np.searchsorted(id_array[by_id], values), len(ids) - 1)]
             if not np.array_equal(id_array[found], values):
-                raise ValueError(f"FeatureSet.from_tables: {name} values {sorted(set(values.tolist()) - set(ids))} are not objects {ids}")
+                raise ValueError(
+                    f"FeatureSet.from_tables: {name} values {sorted(set(values.tolist()) - set(ids))} are not objects {ids}"
+                )
             return found
 
         def dense(kind: str, lead: tuple[int, ...], index_columns: tuple[str, ...], fill: float = 0.0) -> np.ndarray:
@@ -317,7 +328,9 @@ class FeatureSet:
 
         imputed = np.zeros((s, k))
         obj = tables["object"]
-        imputed[column_index(obj, "segment"), column_index(obj, "object_id")] = obj.column("centroid_imputed_fraction").to_numpy()
+        imputed[column_index(obj, "segment"), column_index(obj, "object_id")] = obj.column(
+            "centroid_imputed_fraction"
+        ).to_numpy()
         arrays = RawBlocks(
             object=dense("object", (s, k), ("segment", "object_id")),
             skeleton=dense("skeleton", (s,), ("segment",)),
@@ -342,7 +355,9 @@ class FeatureSet:
         )
 
 
-def raw_features(session: Session, segments: Sequence[tuple[int, int]] | None = None, stride: int = DEFAULT_STRIDE) -> FeatureSet:
+def raw_features(
+    session: Session, segments: Sequence[tuple[int, int]] | None = None, stride: int = DEFAULT_STRIDE
+) -> FeatureSet:
     """Raw features of `session` for `segments` ((start_frame, end_frame), 1-based inclusive source
     frame numbers; default the ground-truth segments), computed over every `stride`-th frame of
     each segment (and its last frame)."""
@@ -354,13 +369,17 @@ def raw_features(session: Session, segments: Sequence[tuple[int, int]] | None = 
     return features_for_segments(frames, segments, stride)
 
 
-def features_for_segments(frames: FrameQuantities, segments: Sequence[tuple[int, int]], stride: int = DEFAULT_STRIDE) -> FeatureSet:
+def features_for_segments(
+    frames: FrameQuantities, segments: Sequence[tuple[int, int]], stride: int = DEFAULT_STRIDE
+) -> FeatureSet:
     """`raw_features` from precomputed frame quantities (to score many segmentations of one session)."""
     starts, ends = segment_positions(frames.frame_numbers, segments, frames.session_id)
     builder = SegmentFeatureBuilder(frames, stride)
     seg, arrays = builder.blocks(starts, ends)
     flat, offsets = seg.flat()
-    imputed = np.add.reduceat(frames.centroid_imputed[flat].astype(np.float64), offsets, axis=0) / seg.n_sampled[:, None]
+    imputed = (
+        np.add.reduceat(frames.centroid_imputed[flat].astype(np.float64), offsets, axis=0) / seg.n_sampled[:, None]
+    )
     numbers = frames.frame_numbers
     return FeatureSet(
         session_id=frames.session_id,

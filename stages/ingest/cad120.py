@@ -33,7 +33,14 @@ from schemas.vocab import (
 from stages.errors import InputError
 from stages.fileio import sha256_files
 from stages.geometry import IMAGE_HEIGHT, IMAGE_WIDTH, openni_mm_to_canonical
-from stages.ingest.depth_lift import HELD_AFFORDANCES, ScaleCheck, check_depth_scale, lift_objects, png_depth, rawtext_depth
+from stages.ingest.depth_lift import (
+    HELD_AFFORDANCES,
+    ScaleCheck,
+    check_depth_scale,
+    lift_objects,
+    png_depth,
+    rawtext_depth,
+)
 from stages.session import Labeling, SegmentLabel, Session, SessionInfo
 from stages.session_mcap import write_session_mcap
 
@@ -179,7 +186,9 @@ def find_videos(root: Path) -> list[VideoRef]:
     annotation_dirs = _annotation_dirs(root)
     if not annotation_dirs:
         raise LayoutError(
-            root, None, "no Subject<N>_annotations folder here or up to two folders below",
+            root,
+            None,
+            "no Subject<N>_annotations folder here or up to two folders below",
             "a CAD-120 root holding e.g. Subject1_annotations/<activity>/activityLabel.txt",
         )
     refs: list[VideoRef] = []
@@ -191,11 +200,17 @@ def find_videos(root: Path) -> list[VideoRef]:
             for video_id in _video_ids(activity_dir):
                 depth = images / activity_dir.name / video_id if images is not None else None
                 text = rawtext / activity_dir.name / f"{video_id}_rgbd.txt" if rawtext is not None else None
-                refs.append(VideoRef(
-                    root=annotations.parent, subject=subject, activity_folder=activity_dir.name, video_id=video_id,
-                    annotation_dir=activity_dir, depth_dir=depth if depth is not None and depth.is_dir() else None,
-                    depth_rawtext=text if text is not None and text.is_file() else None,
-                ))
+                refs.append(
+                    VideoRef(
+                        root=annotations.parent,
+                        subject=subject,
+                        activity_folder=activity_dir.name,
+                        video_id=video_id,
+                        annotation_dir=activity_dir,
+                        depth_dir=depth if depth is not None and depth.is_dir() else None,
+                        depth_rawtext=text if text is not None and text.is_file() else None,
+                    )
+                )
     return sorted(refs, key=lambda r: (r.subject, r.activity_folder, r.video_id))
 
 
@@ -270,7 +285,9 @@ def _parse_slowly(path: Path, body: bytes, n_values: int, layout: str) -> np.nda
             rows.append([float(t) for t in tokens])
         except ValueError:
             column = next(i for i, t in enumerate(tokens, start=1) if not _is_number(t))
-            raise InputError(path, number, f"value {column} is {tokens[column - 1].strip()!r}, not a number", layout) from None
+            raise InputError(
+                path, number, f"value {column} is {tokens[column - 1].strip()!r}, not a number", layout
+            ) from None
     return np.array(rows, dtype=np.float64).reshape(len(lines), n_values)
 
 
@@ -371,7 +388,9 @@ def _parse_complete_files(paths: list[Path], n_values: int, read: dict[Path, byt
     return np.split(values, np.cumsum(rows)[:-1])
 
 
-def read_numeric_file(path: Path, n_values: int, layout: str, findings: Findings, read: dict[Path, bytes] | None = None) -> np.ndarray:
+def read_numeric_file(
+    path: Path, n_values: int, layout: str, findings: Findings, read: dict[Path, bytes] | None = None
+) -> np.ndarray:
     """(N, n_values) float64 of a CAD-120 numeric file: one line per frame and a last line END.
 
     Without END the file is taken to be cut: complete lines are kept, a problem is recorded.
@@ -391,7 +410,9 @@ def read_numeric_file(path: Path, n_values: int, layout: str, findings: Findings
             body_end = end
         lines = data.count(b"\n", 0, end) + 1
         kept = data.count(b"\n", 0, body_end) + (body_end == 0 or data[body_end - 1] != ord("\n"))
-        findings.problem(f"{path}:{lines}: file ends without END; read {kept} complete lines up to the cut (expected a last line END)")
+        findings.problem(
+            f"{path}:{lines}: file ends without END; read {kept} complete lines up to the cut (expected a last line END)"
+        )
     stop = _stripped_stop(data, body_end, b"\r\n")
     if stop == 0:
         raise InputError(path, 1, "no data lines", layout)
@@ -407,11 +428,18 @@ def _frame_numbers(path: Path, column: np.ndarray) -> np.ndarray:
         frames = column.astype(np.int64)
     bad = np.flatnonzero(frames != column)
     if bad.size:
-        raise InputError(path, int(bad[0]) + 1, f"frame number {column[bad[0]]:g} is not a whole number", "a whole frame number first")
+        raise InputError(
+            path,
+            int(bad[0]) + 1,
+            f"frame number {column[bad[0]]:g} is not a whole number",
+            "a whole frame number first",
+        )
     jumps = np.flatnonzero(np.diff(frames) != 1)
     if jumps.size:
         i = int(jumps[0])
-        raise InputError(path, i + 2, f"frame {frames[i + 1]} follows frame {frames[i]}", "consecutive frame numbers without gaps")
+        raise InputError(
+            path, i + 2, f"frame {frames[i + 1]} follows frame {frames[i]}", "consecutive frame numbers without gaps"
+        )
     if frames[0] < 1:
         raise InputError(path, 1, f"first frame is {frames[0]}", "1-based frame numbers")
     return frames
@@ -434,9 +462,16 @@ def read_activity_label(ref: VideoRef, findings: Findings) -> VideoLabel:
         raise InputError(path, 1, "empty file", ACTIVITY_LABEL_LAYOUT)
     hits = [(n, line) for n, line in enumerate(lines, start=1) if line.split(",", 1)[0].strip() == ref.video_id]
     if not hits:
-        raise InputError(path, None, f"no line for video {ref.video_id} among its {len(lines)} lines", f"{ACTIVITY_LABEL_LAYOUT} for every video")
+        raise InputError(
+            path,
+            None,
+            f"no line for video {ref.video_id} among its {len(lines)} lines",
+            f"{ACTIVITY_LABEL_LAYOUT} for every video",
+        )
     if len(hits) > 1:
-        raise InputError(path, hits[1][0], f"second line for video {ref.video_id} (first at line {hits[0][0]})", "one line per video")
+        raise InputError(
+            path, hits[1][0], f"second line for video {ref.video_id} (first at line {hits[0][0]})", "one line per video"
+        )
     number, line = hits[0]
     tokens = [t.strip() for t in line.strip().split(",")]
     if tokens[-1] == "":
@@ -448,7 +483,9 @@ def read_activity_label(ref: VideoRef, findings: Findings) -> VideoLabel:
     for token in tokens[3:]:
         key, _, kind = token.partition(":")
         if not key.isdigit() or kind not in OBJECT_TYPES:
-            raise InputError(path, number, f"object field {token!r}", f"id:type with a type among {', '.join(OBJECT_TYPES)}")
+            raise InputError(
+                path, number, f"object field {token!r}", f"id:type with a type among {', '.join(OBJECT_TYPES)}"
+            )
         if int(key) in ids:
             raise InputError(path, number, f"object id {key} given twice", "distinct object ids")
         ids.append(int(key))
@@ -465,7 +502,9 @@ def _activity(ref: VideoRef, token: str, path: Path, number: int, findings: Find
     from_folder = normalise_activity(ref.activity_folder)
     from_file = normalise_activity(token)
     if from_folder is None and from_file is None:
-        findings.note(f"{path}:{number}: unknown activity {token!r} in folder {ref.activity_folder}; kept as {ref.activity_folder!r}")
+        findings.note(
+            f"{path}:{number}: unknown activity {token!r} in folder {ref.activity_folder}; kept as {ref.activity_folder!r}"
+        )
         return ref.activity_folder
     if from_folder is not None and from_file not in (None, from_folder):
         findings.note(f"{path}:{number}: activity {token!r} in folder {ref.activity_folder}; using the folder")
@@ -492,28 +531,43 @@ def read_labeling(ref: VideoRef, label: VideoLabel, frames: np.ndarray, findings
         if tokens[-1] == "":
             tokens.pop()
         if len(tokens) != 4 + k:
-            raise InputError(path, number, f"{len(tokens) - 4} affordances for {k} objects", f"{LABELING_LAYOUT} ({4 + k} fields)")
+            raise InputError(
+                path, number, f"{len(tokens) - 4} affordances for {k} objects", f"{LABELING_LAYOUT} ({4 + k} fields)"
+            )
         if not (tokens[1].isdigit() and tokens[2].isdigit()):
             raise InputError(path, number, f"frames {tokens[1]!r}, {tokens[2]!r}", "whole start and end frames")
         start, end = int(tokens[1]), int(tokens[2])
         if end < start:
             raise InputError(path, number, f"segment ends at frame {end} before its start {start}", "start <= end")
         if previous_end is not None and start <= previous_end:
-            raise InputError(path, number, f"segment starts at frame {start}, inside the previous one (ends at {previous_end})", "segments in frame order")
+            raise InputError(
+                path,
+                number,
+                f"segment starts at frame {start}, inside the previous one (ends at {previous_end})",
+                "segments in frame order",
+            )
         if previous_end is not None and start > previous_end + 1:
             findings.note(f"{path}:{number}: frames {previous_end + 1}-{start - 1} have no label")
         previous_end = end
         sub_activity = tokens[3]
         if sub_activity not in SUB_ACTIVITY_INDEX:
-            raise InputError(path, number, f"unknown sub-activity {sub_activity!r}", f"one of {', '.join(SUB_ACTIVITY_INDEX)}")
+            raise InputError(
+                path, number, f"unknown sub-activity {sub_activity!r}", f"one of {', '.join(SUB_ACTIVITY_INDEX)}"
+            )
         affordances = tuple(tokens[4:])
         for kind, affordance in zip(label.object_types, affordances):
             if affordance not in AFFORDANCE_INDEX:
-                raise InputError(path, number, f"unknown affordance {affordance!r}", f"one of {', '.join(AFFORDANCE_INDEX)}")
+                raise InputError(
+                    path, number, f"unknown affordance {affordance!r}", f"one of {', '.join(AFFORDANCE_INDEX)}"
+                )
             if affordance not in TYPE_AFFORDANCES[kind]:
-                findings.note(f"{path}:{number}: affordance {affordance!r} for a {kind}, which takes {', '.join(sorted(TYPE_AFFORDANCES[kind]))}")
+                findings.note(
+                    f"{path}:{number}: affordance {affordance!r} for a {kind}, which takes {', '.join(sorted(TYPE_AFFORDANCES[kind]))}"
+                )
         if start > last or end < first:
-            findings.note(f"{path}:{number}: segment {start}-{end} lies outside the frames read ({first}-{last}); dropped")
+            findings.note(
+                f"{path}:{number}: segment {start}-{end} lies outside the frames read ({first}-{last}); dropped"
+            )
             continue
         if start < first or end > last:
             findings.note(f"{path}:{number}: segment {start}-{end} clipped to the frames read ({first}-{last})")
@@ -524,25 +578,41 @@ def read_labeling(ref: VideoRef, label: VideoLabel, frames: np.ndarray, findings
     return Labeling("ground_truth", "ground_truth", label.activity, label.object_ids, tuple(segments))
 
 
-def read_objects(ref: VideoRef, label: VideoLabel, frames: np.ndarray, findings: Findings, read: dict[Path, bytes]) -> np.ndarray:
+def read_objects(
+    ref: VideoRef, label: VideoLabel, frames: np.ndarray, findings: Findings, read: dict[Path, bytes]
+) -> np.ndarray:
     """(N, K, 12) object file values aligned with the skeleton's frames (the files' bytes kept in `read`)."""
     n = len(frames)
     out = np.empty((n, len(label.object_ids), OBJECT_VALUES))
     paths = [ref.object_path(object_id) for object_id in label.object_ids]
     parsed = _parse_complete_files(paths, OBJECT_VALUES, read)
     for j, (object_id, path) in enumerate(zip(label.object_ids, paths)):
-        values = parsed[j] if parsed is not None else read_numeric_file(path, OBJECT_VALUES, OBJECT_LAYOUT, findings, read)
+        values = (
+            parsed[j] if parsed is not None else read_numeric_file(path, OBJECT_VALUES, OBJECT_LAYOUT, findings, read)
+        )
         if len(values) < n:
-            raise InputError(path, len(values) + 1, f"object file ends after {len(values)} frames, the skeleton has {n}", "one line per skeleton frame")
+            raise InputError(
+                path,
+                len(values) + 1,
+                f"object file ends after {len(values)} frames, the skeleton has {n}",
+                "one line per skeleton frame",
+            )
         if len(values) > n:
             findings.note(f"{path}: {len(values)} lines for {n} skeleton frames; extra lines ignored")
             values = values[:n]
         object_frames = _frame_numbers(path, values[:, 0])
         if object_frames[0] != frames[0]:
-            raise InputError(path, 1, f"first frame is {object_frames[0]}, the skeleton's is {frames[0]}", "the skeleton's frame numbers")
+            raise InputError(
+                path,
+                1,
+                f"first frame is {object_frames[0]}, the skeleton's is {frames[0]}",
+                "the skeleton's frame numbers",
+            )
         wrong_id = np.flatnonzero(values[:, 1] != object_id)
         if wrong_id.size:
-            findings.note(f"{path}:{int(wrong_id[0]) + 1}: object id {values[wrong_id[0], 1]:g} in the file of object {object_id}; using {object_id}")
+            findings.note(
+                f"{path}:{int(wrong_id[0]) + 1}: object id {values[wrong_id[0], 1]:g} in the file of object {object_id}; using {object_id}"
+            )
         out[:, j] = values
     return out
 
@@ -571,7 +641,9 @@ def held_mask(labeling: Labeling | None, frames: np.ndarray, k: int) -> np.ndarr
         return held
     first = int(frames[0])
     for s in labeling.segments:
-        held[s.start_frame - first : s.end_frame - first + 1] |= np.array([a in HELD_AFFORDANCES for a in s.affordances])
+        held[s.start_frame - first : s.end_frame - first + 1] |= np.array(
+            [a in HELD_AFFORDANCES for a in s.affordances]
+        )
     return held
 
 
@@ -588,12 +660,22 @@ def report_depth_scale(ref: VideoRef, check: ScaleCheck | None, depth_scale: flo
             f"from the nearer hand; the skeleton suggests about {check.suggested:.3g} (expected --depth-scale near {check.suggested:.3g})"
         )
     else:
-        findings.note(f"depth scale {depth_scale:g} checked: {objects} lie a median {check.distance_mm / 10:.1f} cm from the nearer hand")
+        findings.note(
+            f"depth scale {depth_scale:g} checked: {objects} lie a median {check.distance_mm / 10:.1f} cm from the nearer hand"
+        )
 
 
-def lift_video_objects(ref: VideoRef, frames: np.ndarray, boxes: np.ndarray, usable: np.ndarray, hands_mm: np.ndarray,
-                       labeling: Labeling | None, object_types: tuple[str, ...], depth_scale: float,
-                       findings: Findings) -> tuple[np.ndarray, np.ndarray]:
+def lift_video_objects(
+    ref: VideoRef,
+    frames: np.ndarray,
+    boxes: np.ndarray,
+    usable: np.ndarray,
+    hands_mm: np.ndarray,
+    labeling: Labeling | None,
+    object_types: tuple[str, ...],
+    depth_scale: float,
+    findings: Findings,
+) -> tuple[np.ndarray, np.ndarray]:
     """Object centroids and extents (N, K, 3), OpenNI mm, from the video's depth PNGs (checking
     their scale against the hands) or its raw text; NaN without a depth source. The objects'
     types (activityLabel.txt) give the flat ones their footprints (depth_lift.TYPICAL_FOOTPRINT_MM)."""
@@ -603,12 +685,21 @@ def lift_video_objects(ref: VideoRef, frames: np.ndarray, boxes: np.ndarray, usa
         paths = [images.get(int(f)) for f in frames]
         missing = sum(p is None for p in paths)
         if missing:
-            findings.note(f"{ref.depth_dir}: no Depth_<f>.png for {missing} of {n} frames; their objects have no 3D position")
+            findings.note(
+                f"{ref.depth_dir}: no Depth_<f>.png for {missing} of {n} frames; their objects have no 3D position"
+            )
         centroids, extents = lift_objects(png_depth(paths, usable), boxes, usable, depth_scale, object_types)
-        report_depth_scale(ref, check_depth_scale(centroids, hands_mm, held_mask(labeling, frames, k), depth_scale), depth_scale, findings)
+        report_depth_scale(
+            ref,
+            check_depth_scale(centroids, hands_mm, held_mask(labeling, frames, k), depth_scale),
+            depth_scale,
+            findings,
+        )
         return centroids, extents
     if k and ref.depth_rawtext is not None:
-        findings.note(f"{ref.depth_rawtext}: depth in millimetres from the raw text (--depth-scale applies to PNGs only)")
+        findings.note(
+            f"{ref.depth_rawtext}: depth in millimetres from the raw text (--depth-scale applies to PNGs only)"
+        )
         positions = {int(f): i for i, f in enumerate(frames)}
         return lift_objects(rawtext_depth(ref.depth_rawtext, positions), boxes, usable, 1.0, object_types)
     if k:
@@ -616,7 +707,9 @@ def lift_video_objects(ref: VideoRef, frames: np.ndarray, boxes: np.ndarray, usa
     return np.full((n, k, 3), np.nan), np.full((n, k, 3), np.nan)
 
 
-def read_video(ref: VideoRef, rate_hz: float = DEFAULT_RATE_HZ, depth_scale: float = DEFAULT_DEPTH_SCALE) -> tuple[Session, list[str]]:
+def read_video(
+    ref: VideoRef, rate_hz: float = DEFAULT_RATE_HZ, depth_scale: float = DEFAULT_DEPTH_SCALE
+) -> tuple[Session, list[str]]:
     """One video as a Session, with one-line findings; InputError when its input is invalid.
 
     The findings that mean invalid input (a cut file, a wrong depth scale) are also listed in
@@ -635,11 +728,22 @@ def read_video(ref: VideoRef, rate_hz: float = DEFAULT_RATE_HZ, depth_scale: flo
     tracked = np.any(joints_mm != 0, axis=(1, 2))
     joints_mm[~tracked] = np.nan
     if not tracked.all():
-        findings.note(f"{ref.skeleton_path}: no person tracked in {int((~tracked).sum())} of {n} frames (all joints zero)")
+        findings.note(
+            f"{ref.skeleton_path}: no person tracked in {int((~tracked).sum())} of {n} frames (all joints zero)"
+        )
     boxes = objects[:, :, 2:6]
     flags = box_flags(boxes)
-    centroids_mm, extents_mm = lift_video_objects(ref, frames, boxes, (flags & m.FLAG_LOST) == 0, joints_mm[:, HAND_JOINTS],
-                                                  labeling, label.object_types, depth_scale, findings)
+    centroids_mm, extents_mm = lift_video_objects(
+        ref,
+        frames,
+        boxes,
+        (flags & m.FLAG_LOST) == 0,
+        joints_mm[:, HAND_JOINTS],
+        labeling,
+        label.object_types,
+        depth_scale,
+        findings,
+    )
     lifted = np.isfinite(centroids_mm).all(axis=-1)
     flags = flags | np.where(lifted, m.FLAG_CENTROID | m.FLAG_EXTENT, 0).astype(np.uint8)
 
@@ -676,7 +780,9 @@ def read_video(ref: VideoRef, rate_hz: float = DEFAULT_RATE_HZ, depth_scale: flo
     return session, list(findings.messages)
 
 
-def convert_video(ref: VideoRef, out_path: Path, rate_hz: float = DEFAULT_RATE_HZ, depth_scale: float = DEFAULT_DEPTH_SCALE) -> ConversionResult:
+def convert_video(
+    ref: VideoRef, out_path: Path, rate_hz: float = DEFAULT_RATE_HZ, depth_scale: float = DEFAULT_DEPTH_SCALE
+) -> ConversionResult:
     """Read one video and write its session MCAP (atomically) at out_path."""
     started = time.perf_counter()
     session, warnings = read_video(ref, rate_hz=rate_hz, depth_scale=depth_scale)

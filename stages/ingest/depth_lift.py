@@ -75,7 +75,9 @@ SURFACE_REACH_MM = 300.0  # ...and this close to the depth of the box's middle
 OCCLUDER_MARGIN = 0.25  # the strips around a box tested for an occluder are this share of its size...
 OCCLUDER_MIN_PX = 4  # ...and at least this wide
 OCCLUDER_SIDES = 3  # an occluder's surface continues beyond this many sides of the box
-SPAN_QUANTILES = np.array([0.05, 0.1, 0.95])  # depth quantiles of the object's pixels: its visible span's start, its front, the span's end
+SPAN_QUANTILES = np.array(
+    [0.05, 0.1, 0.95]
+)  # depth quantiles of the object's pixels: its visible span's start, its front, the span's end
 EXTENT_PERCENTILES = (2.0, 98.0)  # robust width and height of the object's pixels...
 EXTENT_SPREAD = 0.96  # ...which span this share of a uniformly covered face
 _SPREAD_QUANTILES = np.array([EXTENT_PERCENTILES[0] / 100, 0.5, EXTENT_PERCENTILES[1] / 100])
@@ -85,7 +87,9 @@ _SPREAD_QUANTILES = np.array([EXTENT_PERCENTILES[0] / 100, 0.5, EXTENT_PERCENTIL
 # its footprint, a fresh simulated corpus put it within 5 cm in 0.30 of its held frames, against
 # 0.87 without, because its box mostly holds the hand too and looks wider than either side).
 TYPICAL_FOOTPRINT_MM: dict[str, tuple[float, float]] = {"remote": (180.0, 50.0)}
-RAWTEXT_LAYOUT = "per line the frame number, then 640 x 480 x 4 integers (R, G, B, depth in mm; rows, columns, channels)"
+RAWTEXT_LAYOUT = (
+    "per line the frame number, then 640 x 480 x 4 integers (R, G, B, depth in mm; rows, columns, channels)"
+)
 
 
 @dataclass(frozen=True)
@@ -108,7 +112,12 @@ def read_depth_png(path: Path) -> np.ndarray:
     except (OSError, UnidentifiedImageError, ValueError) as exc:
         raise InputError(path, None, f"cannot read depth image: {exc}", "a single-channel 16-bit PNG") from None
     if depth.ndim != 2 or depth.dtype.kind not in "ui" or (depth.dtype.kind == "i" and depth.min() < 0):
-        raise InputError(path, None, f"depth image of shape {depth.shape} and type {depth.dtype}", "non-negative single-channel integers")
+        raise InputError(
+            path,
+            None,
+            f"depth image of shape {depth.shape} and type {depth.dtype}",
+            "non-negative single-channel integers",
+        )
     return depth
 
 
@@ -163,8 +172,12 @@ def surrounds_the_box(raw: np.ndarray, bounds: tuple[int, int, int, int], centre
     not_below = window >= centre - tolerance  # half its readings lie on either side of its bounds
     x0, x1, y0, y1 = x0 - wx0, x1 - wx0, y0 - wy0, y1 - wy0
     continuing = 0
-    for rows, cols in ((slice(0, y0), slice(x0, x1)), (slice(y1, None), slice(x0, x1)),
-                       (slice(y0, y1), slice(0, x0)), (slice(y0, y1), slice(x1, None))):
+    for rows, cols in (
+        (slice(0, y0), slice(x0, x1)),
+        (slice(y1, None), slice(x0, x1)),
+        (slice(y0, y1), slice(0, x0)),
+        (slice(y0, y1), slice(x1, None)),
+    ):
         n = np.count_nonzero(valid[rows, cols])
         if n and 2 * np.count_nonzero(not_above[rows, cols]) >= n and 2 * np.count_nonzero(not_below[rows, cols]) >= n:
             continuing += 1
@@ -185,8 +198,13 @@ def footprint_depth(footprint_mm: tuple[float, float], width_mm: float) -> float
     return float(np.clip(long_side * short_side / max(width_mm, 1.0), short_side, long_side))
 
 
-def lift_box(raw: np.ndarray, bounds: tuple[int, int, int, int], scale: float, flat: bool = False,
-             footprint_mm: tuple[float, float] | None = None) -> LiftedObject | None:
+def lift_box(
+    raw: np.ndarray,
+    bounds: tuple[int, int, int, int],
+    scale: float,
+    flat: bool = False,
+    footprint_mm: tuple[float, float] | None = None,
+) -> LiftedObject | None:
     """The object inside pixel bounds of a raw depth image (`scale` mm per unit, 0 = no reading);
     None when too little of it shows or when the box's surface is an occluder's. A flat object
     (see flat_objects) of a known footprint is as deep as footprint_depth says; of an unknown one,
@@ -218,8 +236,14 @@ def lift_box(raw: np.ndarray, bounds: tuple[int, int, int, int], scale: float, f
     return LiftedObject(centroid_mm=centroid, extent_mm=np.array([width, height, depth]))
 
 
-def lift_frame(raw: np.ndarray, boxes: np.ndarray, usable: np.ndarray, scale: float, flat: np.ndarray,
-               footprints: Sequence[tuple[float, float] | None] = ()) -> tuple[np.ndarray, np.ndarray]:
+def lift_frame(
+    raw: np.ndarray,
+    boxes: np.ndarray,
+    usable: np.ndarray,
+    scale: float,
+    flat: np.ndarray,
+    footprints: Sequence[tuple[float, float] | None] = (),
+) -> tuple[np.ndarray, np.ndarray]:
     """Centroids and extents (K, 3) of one frame's usable boxes (K, 4); NaN where unknown.
     `footprints`: each object's typical footprint (TYPICAL_FOOTPRINT_MM), None where unknown."""
     k = boxes.shape[0]
@@ -272,7 +296,10 @@ def flat_objects(boxes: np.ndarray, usable: np.ndarray) -> np.ndarray:
 
 
 def lift_objects(
-    depth: Iterable[tuple[int, np.ndarray]], boxes: np.ndarray, usable: np.ndarray, depth_scale: float,
+    depth: Iterable[tuple[int, np.ndarray]],
+    boxes: np.ndarray,
+    usable: np.ndarray,
+    depth_scale: float,
     object_types: Sequence[str] = (),
 ) -> tuple[np.ndarray, np.ndarray]:
     """Centroids and extents (N, K, 3), OpenNI mm, from (frame position, raw depth) pairs; the
@@ -331,7 +358,9 @@ def _closest_frames(centroids_mm: np.ndarray, hands_mm: np.ndarray) -> np.ndarra
     return order[:take]
 
 
-def check_depth_scale(centroids_mm: np.ndarray, hands_mm: np.ndarray, held: np.ndarray, scale: float) -> ScaleCheck | None:
+def check_depth_scale(
+    centroids_mm: np.ndarray, hands_mm: np.ndarray, held: np.ndarray, scale: float
+) -> ScaleCheck | None:
     """The skeleton's view of the depth scale used for centroids_mm (N, K, 3), from both hand
     joints hands_mm (N, 2, 3) and the frames labelled as holding each object held (N, K).
 

@@ -78,9 +78,7 @@ def matrix_to_quaternion(r: np.ndarray) -> np.ndarray:
     """
     r = np.asarray(r, dtype=np.float64)
     m00, m11, m22 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
-    candidates = np.stack(
-        [1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22, 1 + m00 + m11 + m22], axis=-1
-    )
+    candidates = np.stack([1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22, 1 + m00 + m11 + m22], axis=-1)
     pivot = np.argmax(candidates, axis=-1)
     s = np.sqrt(np.maximum(np.take_along_axis(candidates, pivot[..., None], axis=-1)[..., 0], 1e-300)) * 2
     d21, d12 = r[..., 2, 1], r[..., 1, 2]

@@ -184,7 +184,9 @@ def _plan_tf(recording: RobotRecording, untidiness: Untidiness, rng: np.random.G
         bystander = np.arange(int(SECOND_USER_SHARE * n))
         frames = np.concatenate([frames, bystander])
         user = np.concatenate([user[present], np.full(len(bystander), second)])
-        offsets = np.concatenate([np.zeros((present.sum(), 3)), np.broadcast_to(SECOND_USER_OFFSET_M, (len(bystander), 3))])
+        offsets = np.concatenate(
+            [np.zeros((present.sum(), 3)), np.broadcast_to(SECOND_USER_OFFSET_M, (len(bystander), 3))]
+        )
     else:
         user = user[present]
         offsets = np.zeros((len(frames), 3))
@@ -273,7 +275,9 @@ class _Messages:
         return bytes(self.store.serialize_cdr(message, typename))
 
     def header(self, stamp_ns: int, frame_id: str) -> Any:
-        stamp = self.t["builtin_interfaces/msg/Time"](sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000))
+        stamp = self.t["builtin_interfaces/msg/Time"](
+            sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000)
+        )
         if self.ros1:
             return self.t["std_msgs/msg/Header"](seq=0, stamp=stamp, frame_id=frame_id)
         return self.t["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
@@ -288,7 +292,9 @@ class _Messages:
                 rotation=t["geometry_msgs/msg/Quaternion"](x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
             )
             stamped.append(
-                t["geometry_msgs/msg/TransformStamped"](header=self.header(stamp_ns, self.parent), child_frame_id=child, transform=transform)
+                t["geometry_msgs/msg/TransformStamped"](
+                    header=self.header(stamp_ns, self.parent), child_frame_id=child, transform=transform
+                )
             )
         return t[self.tf_type](transforms=stamped)
 
@@ -310,21 +316,37 @@ class _Messages:
             )
             with_pose = t["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=covariance)
             if self.ros1:
-                hypothesis = t["vision_msgs/msg/ObjectHypothesisWithPose"](id=OBJECT_TYPES.index(object_type), score=1.0, pose=with_pose)
+                hypothesis = t["vision_msgs/msg/ObjectHypothesisWithPose"](
+                    id=OBJECT_TYPES.index(object_type), score=1.0, pose=with_pose
+                )
                 cloud = t["sensor_msgs/msg/PointCloud2"](
-                    header=header, height=0, width=0, fields=[], is_bigendian=False, point_step=0, row_step=0,
-                    data=np.zeros(0, dtype=np.uint8), is_dense=True,
+                    header=header,
+                    height=0,
+                    width=0,
+                    fields=[],
+                    is_bigendian=False,
+                    point_step=0,
+                    row_step=0,
+                    data=np.zeros(0, dtype=np.uint8),
+                    is_dense=True,
                 )
                 items.append(
                     t["vision_msgs/msg/Detection3D"](
-                        header=header, results=[hypothesis], bbox=bbox, source_cloud=cloud, is_tracking=True, tracking_id=str(object_id)
+                        header=header,
+                        results=[hypothesis],
+                        bbox=bbox,
+                        source_cloud=cloud,
+                        is_tracking=True,
+                        tracking_id=str(object_id),
                     )
                 )
             else:
                 hypothesis = t["vision_msgs/msg/ObjectHypothesisWithPose"](
                     hypothesis=t["vision_msgs/msg/ObjectHypothesis"](class_id=object_type, score=1.0), pose=with_pose
                 )
-                items.append(t["vision_msgs/msg/Detection3D"](header=header, results=[hypothesis], bbox=bbox, id=str(object_id)))
+                items.append(
+                    t["vision_msgs/msg/Detection3D"](header=header, results=[hypothesis], bbox=bbox, id=str(object_id))
+                )
         return t[ros_types.DETECTION3D_ARRAY](header=header, detections=items)
 
     def camera_info(self, stamp_ns: int) -> Any:
@@ -335,27 +357,46 @@ class _Messages:
         roi = self.t["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
         optical = "openni_depth_optical_frame" if self.ros1 else "camera_depth_optical_frame"
         return self.t[ros_types.CAMERA_INFO](
-            header=self.header(stamp_ns, optical), height=IMAGE_HEIGHT, width=IMAGE_WIDTH, distortion_model="plumb_bob",
-            binning_x=0, binning_y=0, roi=roi, **matrices,
+            header=self.header(stamp_ns, optical),
+            height=IMAGE_HEIGHT,
+            width=IMAGE_WIDTH,
+            distortion_model="plumb_bob",
+            binning_x=0,
+            binning_y=0,
+            roi=roi,
+            **matrices,
         )
 
     def segment_labels(self, stamp_ns: int, labeling: Labeling) -> Any:
         t = self.t
         segments = [
             t["atcrf_msgs/msg/Segment"](
-                start_frame=s.start_frame, end_frame=s.end_frame, sub_activity=s.sub_activity,
-                affordances=list(s.affordances), score=float(s.score),
+                start_frame=s.start_frame,
+                end_frame=s.end_frame,
+                sub_activity=s.sub_activity,
+                affordances=list(s.affordances),
+                score=float(s.score),
             )
             for s in labeling.segments
         ]
         return t["atcrf_msgs/msg/SegmentLabels"](
-            header=self.header(stamp_ns, self.parent), method=labeling.method, segmentation=labeling.segmentation,
-            activity=labeling.activity, object_ids=np.asarray(labeling.object_ids, dtype=np.uint32), segments=segments,
+            header=self.header(stamp_ns, self.parent),
+            method=labeling.method,
+            segmentation=labeling.segmentation,
+            activity=labeling.activity,
+            object_ids=np.asarray(labeling.object_ids, dtype=np.uint32),
+            segments=segments,
         )
 
 
 def _write(
-    path: Path, fmt: BagFormat, layout: BagLayout, recording: RobotRecording, plan: _TfPlan, header_stamps: np.ndarray, clock: np.ndarray
+    path: Path,
+    fmt: BagFormat,
+    layout: BagLayout,
+    recording: RobotRecording,
+    plan: _TfPlan,
+    header_stamps: np.ndarray,
+    clock: np.ndarray,
 ) -> None:
     """Serialize every message and write them in bag-time order."""
     from rosbags.rosbag1 import Writer as Ros1Writer
@@ -385,31 +426,50 @@ def _write(
         events.append(np.array([[clock[0], 3, 0]], dtype=np.int64))
     order = np.concatenate(events)
     order = order[np.lexsort((order[:, 2], order[:, 1], order[:, 0]))]
-    topic_of_rank = (TF_TOPIC, CAMERA_INFO_TOPIC, TF_TOPIC if objects_as_tf else OBJECTS_TOPIC, SIMULATED_GROUND_TRUTH_TOPIC)
+    topic_of_rank = (
+        TF_TOPIC,
+        CAMERA_INFO_TOPIC,
+        TF_TOPIC if objects_as_tf else OBJECTS_TOPIC,
+        SIMULATED_GROUND_TRUTH_TOPIC,
+    )
     object_frames = [f"{layout.frame_prefix}{t}_{i}" for i, t in zip(recording.object_ids, recording.object_types)]
     no_rotation = np.broadcast_to([0.0, 0.0, 0.0, 1.0], (len(object_frames), 4))
     children = [
-        [layout.frame_prefix + joint_frame_name(OPENNI_NAME[j], u) for j in range(N_JOINTS)] for u in range(int(plan.user.max(initial=0)) + 1)
+        [layout.frame_prefix + joint_frame_name(OPENNI_NAME[j], u) for j in range(N_JOINTS)]
+        for u in range(int(plan.user.max(initial=0)) + 1)
     ]
     writer.open()
     try:
-        connections = {topic: writer.add_connection(topic, typename, typestore=build.store) for topic, typename in typenames.items()}
+        connections = {
+            topic: writer.add_connection(topic, typename, typestore=build.store)
+            for topic, typename in typenames.items()
+        }
         for log_ns, rank, row in order.tolist():
             topic = topic_of_rank[rank]
             if rank == 0:
-                message = build.tf(int(plan.stamp[row]), [children[plan.user[row]][plan.joint[row]]], plan.position[row : row + 1], plan.quaternion[row : row + 1])
+                message = build.tf(
+                    int(plan.stamp[row]),
+                    [children[plan.user[row]][plan.joint[row]]],
+                    plan.position[row : row + 1],
+                    plan.quaternion[row : row + 1],
+                )
             elif rank == 1:
                 message = build.camera_info(int(header_stamps[row]))
             elif rank == 2 and objects_as_tf:
                 known = np.isfinite(recording.object_centroids[row]).all(axis=1)
                 message = build.tf(
-                    int(header_stamps[row]), [f for f, ok in zip(object_frames, known) if ok],
-                    recording.object_centroids[row][known], no_rotation[known],
+                    int(header_stamps[row]),
+                    [f for f, ok in zip(object_frames, known) if ok],
+                    recording.object_centroids[row][known],
+                    no_rotation[known],
                 )
             elif rank == 2:
                 message = build.detections(
-                    int(header_stamps[row]), recording.object_ids, recording.object_types,
-                    recording.object_centroids[row], recording.object_extents[row],
+                    int(header_stamps[row]),
+                    recording.object_ids,
+                    recording.object_types,
+                    recording.object_centroids[row],
+                    recording.object_extents[row],
                 )
             else:
                 message = build.segment_labels(int(header_stamps[0]), recording.ground_truth)

@@ -58,7 +58,9 @@ def _lerp(values: np.ndarray, before: np.ndarray, fraction: np.ndarray) -> np.nd
     return values[before] * (1 - w) + values[after] * w
 
 
-def recording_from_video(video, session_id: str, source_hz: float, start_ns: int, rate_hz: float = ROBOT_RATE_HZ) -> RobotRecording:
+def recording_from_video(
+    video, session_id: str, source_hz: float, start_ns: int, rate_hz: float = ROBOT_RATE_HZ
+) -> RobotRecording:
     """What the robot records of a SimulatedVideo (stages.ingest.simulate), at `rate_hz`."""
     before, fraction = _resample_index(video.n_frames, source_hz, rate_hz)
     n = len(before)
@@ -70,7 +72,10 @@ def recording_from_video(video, session_id: str, source_hz: float, start_ns: int
     in_canonical = np.abs(OPENNI_TO_CANONICAL @ video.object_rotations[before])  # (n, K, 3, 3)
     extents = np.einsum("nkij,kj->nki", in_canonical, video.object_sizes_mm) / 1000.0
     labels = Labeling(
-        method="ground_truth", segmentation="ground_truth", activity=video.activity, object_ids=tuple(video.object_ids),
+        method="ground_truth",
+        segmentation="ground_truth",
+        activity=video.activity,
+        object_ids=tuple(video.object_ids),
         segments=segments_over(video.segments, before + 1),  # each over the robot frames whose source frame it covers
     )
     return RobotRecording(

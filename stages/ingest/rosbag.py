@@ -117,7 +117,9 @@ class ConversionReport:
         if self.recorder_clock_jumps:
             lines.append(f"recorder clock jumps: {self.recorder_clock_jumps} (stamps unchanged)")
         ignored = ", ".join(f"{n} {why}" for why, n in sorted(self.detections_ignored.items()))
-        lines.append(f"objects: {self.objects} from {self.detections} detections" + (f"; ignored {ignored}" if ignored else ""))
+        lines.append(
+            f"objects: {self.objects} from {self.detections} detections" + (f"; ignored {ignored}" if ignored else "")
+        )
         lines.append(f"ground truth: {self.ground_truth}")
         return lines + self.notes
 
@@ -126,9 +128,13 @@ class ConversionReport:
 class _Rows:
     """Transforms and detections as received, in bag-time order (one row each)."""
 
-    skeleton: dict[str, list] = field(default_factory=lambda: {k: [] for k in ("stamp", "log", "user", "joint", "pos", "quat")})
+    skeleton: dict[str, list] = field(
+        default_factory=lambda: {k: [] for k in ("stamp", "log", "user", "joint", "pos", "quat")}
+    )
     object_tf: dict[str, list] = field(default_factory=lambda: {k: [] for k in ("stamp", "log", "key", "type", "pos")})
-    detections: dict[str, list] = field(default_factory=lambda: {k: [] for k in ("stamp", "log", "key", "type", "pos", "size")})
+    detections: dict[str, list] = field(
+        default_factory=lambda: {k: [] for k in ("stamp", "log", "key", "type", "pos", "size")}
+    )
     other_frames: dict[str, str] = field(default_factory=dict)  # child -> parent, frames not of the skeleton
     ground_truth: Labeling | None = None
     ground_truth_stamp: int = 0  # the labels' frame 1 is at this stamp
@@ -143,12 +149,19 @@ def bag_files(path: Path) -> list[Path]:
     """The files a log consists of (for its digest), or InputError when it is not a log."""
     if path.is_dir():
         if not (path / "metadata.yaml").is_file():
-            raise InputError(path, None, "a directory without metadata.yaml", "a ROS 2 bag directory, or a .bag, .mcap or .db3 file")
+            raise InputError(
+                path, None, "a directory without metadata.yaml", "a ROS 2 bag directory, or a .bag, .mcap or .db3 file"
+            )
         return sorted(p for p in path.iterdir() if p.is_file())
     if not path.exists():
         raise InputError(path, None, "no such file or directory")
     if path.suffix not in BAG_SUFFIXES:
-        raise InputError(path, None, f"unknown log type {path.suffix or '(no suffix)'}", "a ROS 2 bag directory, or a .bag, .mcap or .db3 file")
+        raise InputError(
+            path,
+            None,
+            f"unknown log type {path.suffix or '(no suffix)'}",
+            "a ROS 2 bag directory, or a .bag, .mcap or .db3 file",
+        )
     return [path]
 
 
@@ -206,15 +219,26 @@ class _TfClassifier:
 def _read_rows(path: Path, reader, profile: RosbagProfile, report: ConversionReport) -> _Rows:
     """Decode the topics the conversion uses; refuse a log that has none of what it needs."""
     if reader.message_count == 0:
-        raise InputError(path, None, "the log holds no messages", "a robot log with openni_tracker skeleton frames on /tf")
+        raise InputError(
+            path, None, "the log holds no messages", "a robot log with openni_tracker skeleton frames on /tf"
+        )
     tf_topics = set(profile.skeleton.topics)
     tf_conns = [c for c in reader.connections if c.topic in tf_topics and c.msgtype in TF_TYPES]
     if not tf_conns:
         found = ", ".join(sorted({f"{c.topic} [{c.msgtype}]" for c in reader.connections})) or "none"
         wanted = " or ".join(sorted(tf_topics))
-        raise InputError(path, None, f"no {wanted} topic; topics found: {found}", f"{wanted} as tf2_msgs/msg/TFMessage or tf/msg/tfMessage")
-    det_conns = [c for c in reader.connections if c.topic == profile.objects.topic and c.msgtype == ros_types.DETECTION3D_ARRAY]
-    gt_conns = [c for c in reader.connections if c.topic in profile.ground_truth.topics and c.msgtype.endswith("/SegmentLabels")]
+        raise InputError(
+            path,
+            None,
+            f"no {wanted} topic; topics found: {found}",
+            f"{wanted} as tf2_msgs/msg/TFMessage or tf/msg/tfMessage",
+        )
+    det_conns = [
+        c for c in reader.connections if c.topic == profile.objects.topic and c.msgtype == ros_types.DETECTION3D_ARRAY
+    ]
+    gt_conns = [
+        c for c in reader.connections if c.topic in profile.ground_truth.topics and c.msgtype.endswith("/SegmentLabels")
+    ]
     connections = tf_conns + det_conns + gt_conns
     report.messages_claimed = sum(c.msgcount for c in connections)
     classify = _TfClassifier(profile).classify
@@ -247,7 +271,9 @@ def _read_rows(path: Path, reader, profile: RosbagProfile, report: ConversionRep
                     sk["pos"].append(t)
                     sk["quat"].append(r)
                 else:
-                    for name, value in zip(("stamp", "log", "key", "type", "pos"), (stamp, log_ns, kind[1], kind[2], t)):
+                    for name, value in zip(
+                        ("stamp", "log", "key", "type", "pos"), (stamp, log_ns, kind[1], kind[2], t)
+                    ):
                         ot[name].append(value)
             continue
         msg = decode(index, conn, raw)
@@ -260,7 +286,12 @@ def _read_rows(path: Path, reader, profile: RosbagProfile, report: ConversionRep
     report.messages_read = read
     if read < report.messages_claimed:  # a damaged file, or (ROS 2) metadata that does not fit the storage
         hint = "; try the storage file itself" if path.is_dir() and read == 0 else ""
-        raise InputError(path, None, f"the log claims {report.messages_claimed} messages on the topics used but only {read} could be read{hint}", "a complete log")
+        raise InputError(
+            path,
+            None,
+            f"the log claims {report.messages_claimed} messages on the topics used but only {read} could be read{hint}",
+            "a complete log",
+        )
     if not sk["stamp"]:
         raise InputError(path, "/tf", _no_skeleton_problem(rows.other_frames), _skeleton_expectation(profile))
     return rows
@@ -294,7 +325,10 @@ def _read_detections(msg: Any, log_ns: int, det: dict[str, list]) -> None:
             object_class, key = int(hypothesis.id), getattr(d, "tracking_id", "")
         c, s = d.bbox.center.position, d.bbox.size
         stamp = _stamp_ns(d.header) or array_stamp
-        for name, value in zip(("stamp", "log", "key", "type", "pos", "size"), (stamp, log_ns, key, object_class, (c.x, c.y, c.z), (s.x, s.y, s.z))):
+        for name, value in zip(
+            ("stamp", "log", "key", "type", "pos", "size"),
+            (stamp, log_ns, key, object_class, (c.x, c.y, c.z), (s.x, s.y, s.z)),
+        ):
             det[name].append(value)
 
 
@@ -317,7 +351,9 @@ def _skeleton_expectation(profile: RosbagProfile) -> str:
 # Cleaning the transforms
 
 
-def correct_clock_jumps(stamp: np.ndarray, log: np.ndarray, threshold_ns: int) -> tuple[np.ndarray, list[tuple[int, int]], int]:
+def correct_clock_jumps(
+    stamp: np.ndarray, log: np.ndarray, threshold_ns: int
+) -> tuple[np.ndarray, list[tuple[int, int]], int]:
     """Stamps moved back onto one continuous clock, the header clock jumps (bag time, size ns),
     and the number of recorder clock jumps.
 
@@ -400,7 +436,12 @@ def _frames_by_user(sk: dict[str, np.ndarray], tolerance_ns: int, report: Conver
 
 
 def _follow_users(
-    path: Path, frames: dict[int, _UserFrames], wanted: int | None, profile: RosbagProfile, report: ConversionReport, start_ns: int
+    path: Path,
+    frames: dict[int, _UserFrames],
+    wanted: int | None,
+    profile: RosbagProfile,
+    report: ConversionReport,
+    start_ns: int,
 ) -> list[int]:
     """The user ids to follow, in order: a chain of ids the same person had after tracker losses."""
     timing = profile.timing
@@ -431,8 +472,13 @@ def _follow_users(
         report.chosen_by = "--user"
         matching = [c for c in chains if wanted in c]
         if not matching:
-            raise InputError(path, "/tf", f"no complete skeleton frames of user {wanted}", f"one of the users found: {', '.join(map(str, sorted(frames)))}")
-        chain = matching[0][matching[0].index(wanted):]
+            raise InputError(
+                path,
+                "/tf",
+                f"no complete skeleton frames of user {wanted}",
+                f"one of the users found: {', '.join(map(str, sorted(frames)))}",
+            )
+        chain = matching[0][matching[0].index(wanted) :]
     else:
         chain = max(chains, key=lambda c: (sum(len(frames[u].stamps) for u in c), -c[0]))
     for old, new in zip(chain, chain[1:]):
@@ -441,13 +487,20 @@ def _follow_users(
     return chain
 
 
-def _fill_gaps(path: Path, stamps: np.ndarray, period_ns: float, profile: RosbagProfile, report: ConversionReport) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _fill_gaps(
+    path: Path, stamps: np.ndarray, period_ns: float, profile: RosbagProfile, report: ConversionReport
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(output stamps, source frame index per output frame or -1, tracked) with gaps filled."""
     step = np.diff(stamps)
     longest = int(step.max(initial=0))
     if longest > profile.timing.max_gap_s * 1e9:
         at = int(np.argmax(step))
-        raise InputError(path, "/tf", f"the skeleton is missing for {longest / 1e9:.1f} s after frame stamp {stamps[at]}", f"gaps under timing.max_gap_s = {profile.timing.max_gap_s} s")
+        raise InputError(
+            path,
+            "/tf",
+            f"the skeleton is missing for {longest / 1e9:.1f} s after frame stamp {stamps[at]}",
+            f"gaps under timing.max_gap_s = {profile.timing.max_gap_s} s",
+        )
     missing = np.where(step > profile.timing.gap_factor * period_ns, np.rint(step / period_ns).astype(np.int64) - 1, 0)
     missing = np.maximum(missing, 0)
     repeats = np.concatenate([missing + 1, [1]])
@@ -473,13 +526,21 @@ def _object_type(raw: Any, class_map: dict[str, str]) -> str | None:
 
 
 def _assemble_objects(
-    rows: dict[str, list], stamps: np.ndarray, period_ns: float, threshold_ns: int, class_map: dict[str, str], report: ConversionReport, source_name: str
+    rows: dict[str, list],
+    stamps: np.ndarray,
+    period_ns: float,
+    threshold_ns: int,
+    class_map: dict[str, str],
+    report: ConversionReport,
+    source_name: str,
 ) -> tuple[tuple[int, ...], tuple[str, ...], dict[str, np.ndarray]]:
     """Object ids, types and per-frame arrays from detections or object tf frames."""
     n = len(stamps)
     if not rows["stamp"]:
         return (), (), empty_object_arrays(n, 0)
-    stamp, _, _ = correct_clock_jumps(np.asarray(rows["stamp"], np.int64), np.asarray(rows["log"], np.int64), threshold_ns)
+    stamp, _, _ = correct_clock_jumps(
+        np.asarray(rows["stamp"], np.int64), np.asarray(rows["log"], np.int64), threshold_ns
+    )
     types = [_object_type(t, class_map) for t in rows["type"]]
     known = np.array([t is not None for t in types])
     report.detections += len(types)
@@ -487,11 +548,15 @@ def _assemble_objects(
     keys = [str(k) if k != "" else f"class {t}" for k, t in zip(rows["key"], types)]
     if any(k.startswith("class ") for k, ok in zip(keys, known) if ok):
         report.notes.append(f"{source_name} without a tracking id are told apart by class only")
-    valid_keys = sorted({k for k, ok in zip(keys, known) if ok}, key=lambda k: (not k.isdigit(), int(k) if k.isdigit() else 0, k))
+    valid_keys = sorted(
+        {k for k, ok in zip(keys, known) if ok}, key=lambda k: (not k.isdigit(), int(k) if k.isdigit() else 0, k)
+    )
     numeric = all(k.isdigit() for k in valid_keys)
     ids = tuple(int(k) for k in valid_keys) if numeric else tuple(range(1, len(valid_keys) + 1))
     if not numeric and valid_keys:
-        report.notes.append(f"object tracking ids are not numbers: numbered 1..{len(ids)} in order {', '.join(valid_keys)}")
+        report.notes.append(
+            f"object tracking ids are not numbers: numbered 1..{len(ids)} in order {', '.join(valid_keys)}"
+        )
     slot = {k: i for i, k in enumerate(valid_keys)}
     object_types: list[str] = [""] * len(valid_keys)
     for k, t, ok in zip(keys, types, known):
@@ -518,14 +583,18 @@ def _assemble_objects(
         arrays["object_centroids"][frame[keep], k_index[keep]] = pos[row_index[keep]]
         flags = FLAG_CENTROID
         if "size" in rows:
-            arrays["object_extents"][frame[keep], k_index[keep]] = np.asarray(rows["size"], dtype=np.float64)[row_index[keep]]
+            arrays["object_extents"][frame[keep], k_index[keep]] = np.asarray(rows["size"], dtype=np.float64)[
+                row_index[keep]
+            ]
             flags |= FLAG_EXTENT
         arrays["object_flags"][frame[keep], k_index[keep]] = flags
     report.objects = len(ids)
     return ids, tuple(object_types), arrays
 
 
-def _align_labels(labels: Labeling, labels_stamp: int, first_stamp: int, period_ns: float, n: int, report: ConversionReport) -> Labeling:
+def _align_labels(
+    labels: Labeling, labels_stamp: int, first_stamp: int, period_ns: float, n: int, report: ConversionReport
+) -> Labeling:
     """Labels renumbered to the session's frames: label frame 1 is at the labels' header stamp,
     session frame 1 at the first complete skeleton frame, both at the nominal period."""
     shift = int(np.rint((first_stamp - labels_stamp) / period_ns))
@@ -535,7 +604,9 @@ def _align_labels(labels: Labeling, labels_stamp: int, first_stamp: int, period_
         if s.end_frame - shift >= 1 and s.start_frame - shift <= n
     )
     if shift or segments != labels.segments:
-        report.notes.append(f"ground-truth segments renumbered by {-shift:+d} frames to the skeleton's frames and cut to 1..{n}")
+        report.notes.append(
+            f"ground-truth segments renumbered by {-shift:+d} frames to the skeleton's frames and cut to 1..{n}"
+        )
     return replace(labels, segments=segments)
 
 
@@ -543,7 +614,9 @@ def _align_labels(labels: Labeling, labels_stamp: int, first_stamp: int, period_
 # The session
 
 
-def read_rosbag(path: Path, profile: RosbagProfile | None = None, user: int | None = None, rate_hz: float | None = None) -> tuple[Session, ConversionReport]:
+def read_rosbag(
+    path: Path, profile: RosbagProfile | None = None, user: int | None = None, rate_hz: float | None = None
+) -> tuple[Session, ConversionReport]:
     """Read a robot log into a Session and say what was found and done (InputError to refuse)."""
     path = Path(path)
     profile = profile or RosbagProfile()
@@ -563,7 +636,9 @@ def read_rosbag(path: Path, profile: RosbagProfile | None = None, user: int | No
     report.clock_jumps = [(float((at - int(sk["log"].min())) / 1e9), size / 1e9) for at, size in jumps]
     by_user = _frames_by_user(sk, int(timing.stamp_tolerance_s * 1e9), report)
     if not by_user:
-        raise InputError(path, "/tf", "no complete skeleton frame (all 15 joints at one stamp)", _skeleton_expectation(profile))
+        raise InputError(
+            path, "/tf", "no complete skeleton frame (all 15 joints at one stamp)", _skeleton_expectation(profile)
+        )
     chain = _follow_users(path, by_user, user, profile, report, start_ns)
     stamps = np.concatenate([by_user[u].stamps for u in chain])
     positions = np.concatenate([by_user[u].positions for u in chain])
@@ -583,23 +658,31 @@ def read_rosbag(path: Path, profile: RosbagProfile | None = None, user: int | No
     joint_positions = np.full((n, N_JOINTS, 3), np.nan)
     joint_positions[tracked] = positions[source[tracked]]
     orientations = np.full((n, N_ORIENTED_JOINTS, 9), np.nan)
-    orientations[tracked] = quaternion_to_matrix(quaternions[source[tracked], :N_ORIENTED_JOINTS]).reshape(-1, N_ORIENTED_JOINTS, 9)
+    orientations[tracked] = quaternion_to_matrix(quaternions[source[tracked], :N_ORIENTED_JOINTS]).reshape(
+        -1, N_ORIENTED_JOINTS, 9
+    )
     confidence = tracked.astype(np.float64)
     if profile.objects.tf_frame:
         object_rows, what = rows.object_tf, "object tf frames"
     else:
         object_rows, what = rows.detections, "detections"
-    ids, types, objects = _assemble_objects(object_rows, out_stamps, period_ns, threshold_ns, profile.objects.class_map, report, what)
+    ids, types, objects = _assemble_objects(
+        object_rows, out_stamps, period_ns, threshold_ns, profile.objects.class_map, report, what
+    )
     ground_truth = rows.ground_truth
     if ground_truth is not None:
         ground_truth = _align_labels(ground_truth, rows.ground_truth_stamp, out_stamps[0], period_ns, n, report)
         report.ground_truth = "simulated" if rows.simulated else "annotated"
         if tuple(ground_truth.object_ids) != ids:
-            report.notes.append(f"ground-truth object ids {list(ground_truth.object_ids)} differ from the detected objects {list(ids)}")
+            report.notes.append(
+                f"ground-truth object ids {list(ground_truth.object_ids)} differ from the detected objects {list(ids)}"
+            )
     info = SessionInfo(
         session_id=session_id_of(path),
         subject=profile.session.subject,
-        activity=ground_truth.activity if ground_truth is not None and ground_truth.activity else profile.session.activity,
+        activity=ground_truth.activity
+        if ground_truth is not None and ground_truth.activity
+        else profile.session.activity,
         object_ids=ids,
         object_types=types,
         source=SOURCE,
@@ -636,7 +719,13 @@ def session_output_path(path: Path, out_dir: Path) -> Path:
     return Path(out_dir) / f"{session_id_of(path)}.mcap"
 
 
-def convert_rosbag(path: Path, out_dir: Path, profile: RosbagProfile | None = None, user: int | None = None, rate_hz: float | None = None) -> tuple[Path, Session, ConversionReport]:
+def convert_rosbag(
+    path: Path,
+    out_dir: Path,
+    profile: RosbagProfile | None = None,
+    user: int | None = None,
+    rate_hz: float | None = None,
+) -> tuple[Path, Session, ConversionReport]:
     """Convert one robot log to out_dir/<stem>.mcap (atomic; nothing written when refused)."""
     path = Path(path)
     session, report = read_rosbag(path, profile, user, rate_hz)

@@ -124,16 +124,22 @@ class RosbagProfile:
             except re.error as exc:
                 raise InputError(path, key, f"not a regular expression: {exc}") from None
             if not groups <= set(compiled.groupindex):
-                raise InputError(path, key, "pattern lacks named groups", " and ".join(f"(?P<{g}>...)" for g in sorted(groups)))
+                raise InputError(
+                    path, key, "pattern lacks named groups", " and ".join(f"(?P<{g}>...)" for g in sorted(groups))
+                )
         bad_joints = sorted(set(self.skeleton.joints.values()) - set(JOINT_INDEX))
         if bad_joints:
-            raise InputError(path, "skeleton.joints", f"unknown joint {bad_joints[0]!r}", f"one of {', '.join(JOINT_INDEX)}")
+            raise InputError(
+                path, "skeleton.joints", f"unknown joint {bad_joints[0]!r}", f"one of {', '.join(JOINT_INDEX)}"
+            )
         missing = sorted(set(JOINT_INDEX) - set(self.skeleton.joints.values()))
         if missing:
             raise InputError(path, "skeleton.joints", f"no frame maps to {', '.join(missing)}", "all 15 CAD-120 joints")
         bad_types = sorted(set(self.objects.class_map.values()) - set(OBJECT_TYPES))
         if bad_types:
-            raise InputError(path, "objects.class_map", f"unknown object type {bad_types[0]!r}", f"one of {', '.join(OBJECT_TYPES)}")
+            raise InputError(
+                path, "objects.class_map", f"unknown object type {bad_types[0]!r}", f"one of {', '.join(OBJECT_TYPES)}"
+            )
 
 
 _SECTION_CLASSES = {

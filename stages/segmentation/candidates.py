@@ -108,7 +108,14 @@ from stages.segmentation.boundary import BoundaryModel, fit_boundary_model_on
 from stages.segmentation.dp import DEFAULT_TOP_K, top_k_segmentations
 from stages.segmentation.heuristic import heuristic_segmentations
 from stages.segmentation.moves import DEFAULT_TEMPERATURE, sampled_moves
-from stages.segmentation.scorer import DEFAULT_BOUNDARY_STRIDE, AdditiveScorer, LengthPrior, additive_scorer, fit_segment_cost, log_normal_lengths
+from stages.segmentation.scorer import (
+    DEFAULT_BOUNDARY_STRIDE,
+    AdditiveScorer,
+    LengthPrior,
+    additive_scorer,
+    fit_segment_cost,
+    log_normal_lengths,
+)
 from stages.segmentation.segments import Segment, expand_sampled_segments
 from stages.segmentation.vote import labeling_arrays, labels_from_segments, vote_labelings
 from stages.session import Labeling, SegmentLabel
@@ -124,7 +131,17 @@ DP_BEST_VOTES = (1.0, 2.0, 4.0, 8.0)
 HEURISTIC_SHARES = (0.5, 0.25, 1.0, 0.1)
 # Temperatures of the moves' chains tried on the training fold (stages.segmentation.moves).
 TEMPERATURES = (0.1, 0.25, 0.5, 1.0)
-PRIOR_GRID = ((0.0, 0.5), (0.0, 1.0), (0.5, 0.0), (1.0, 0.0), (2.0, 0.0), (4.0, 0.0), (0.5, 0.25), (1.0, 0.25), (2.0, 0.25))
+PRIOR_GRID = (
+    (0.0, 0.5),
+    (0.0, 1.0),
+    (0.5, 0.0),
+    (1.0, 0.0),
+    (2.0, 0.0),
+    (4.0, 0.0),
+    (0.5, 0.25),
+    (1.0, 0.25),
+    (2.0, 0.25),
+)
 
 
 @dataclass(frozen=True)
@@ -175,7 +192,14 @@ def session_scorer(frames: FrameQuantities, model: DetectionModel, params: Segme
     """The DP scorer of one session: the fold's additive model, the boundary evidence (its
     log-odds times the weight at every segment start) and the length prior, as `params` has them."""
     features = AdditiveFeatures(frames, params.feature_stride)
-    scorer = additive_scorer(features, model.thresholds, model.weights["additive"], frames.object_types, params.boundary_stride, prior=params.prior)
+    scorer = additive_scorer(
+        features,
+        model.thresholds,
+        model.weights["additive"],
+        frames.object_types,
+        params.boundary_stride,
+        prior=params.prior,
+    )
     if params.boundary is None or params.boundary_weight == 0:
         return scorer
     log_odds = params.boundary.log_odds(frames, scorer.sampled_frames - 1)
@@ -187,7 +211,9 @@ def to_frame_numbers(segments, frames: FrameQuantities) -> tuple[Segment, ...]:
     return tuple((int(numbers[a - 1]), int(numbers[b - 1])) for a, b in segments)
 
 
-def label_candidate(frames: FrameQuantities, segments, model: DetectionModel, feature_stride: int) -> tuple[np.ndarray, float]:
+def label_candidate(
+    frames: FrameQuantities, segments, model: DetectionModel, feature_stride: int
+) -> tuple[np.ndarray, float]:
     """Full-model labels (S, 1 + K) of a segmentation of positions 1..n, and their energy."""
     features = features_for_segments(frames, to_frame_numbers(segments, frames), feature_stride)
     found = predict(session_graph(features, model.thresholds, additive=False), model.weights["full"])
@@ -195,7 +221,9 @@ def label_candidate(frames: FrameQuantities, segments, model: DetectionModel, fe
     return labels, float(found.energy)
 
 
-def candidate_segmentations(frames: FrameQuantities, scorer: AdditiveScorer, params: SegmentationParams) -> list[tuple[str, str, list[Segment]]]:
+def candidate_segmentations(
+    frames: FrameQuantities, scorer: AdditiveScorer, params: SegmentationParams
+) -> list[tuple[str, str, list[Segment]]]:
     """(name, group, segments) of every candidate, DP answers first (the best one leading)."""
     n = frames.n_frames
     top = top_k_segmentations(scorer.n_positions, scorer, max_length=scorer.max_length, top_k=params.top_k)
@@ -205,7 +233,15 @@ def candidate_segmentations(frames: FrameQuantities, scorer: AdditiveScorer, par
 
     out = [(f"dp_{i + 1}", "dp", expand(r.segments)) for i, r in enumerate(top)]
     for i, r in enumerate(top):
-        moved = sampled_moves(r.segments, scorer, scorer.n_positions, scorer.max_length, params.n_moves, params.temperature, seed=params.seed * 1000 + i)
+        moved = sampled_moves(
+            r.segments,
+            scorer,
+            scorer.n_positions,
+            scorer.max_length,
+            params.n_moves,
+            params.temperature,
+            seed=params.seed * 1000 + i,
+        )
         out += [(f"dp_{i + 1}_move_{j + 1}", "moves", expand(m)) for j, m in enumerate(moved)]
     out += [(name, "heuristic", s) for name, s in heuristic_segmentations(frames.joints_rel_head).items()]
     return out
@@ -214,7 +250,9 @@ def candidate_segmentations(frames: FrameQuantities, scorer: AdditiveScorer, par
 LabelCache = dict[tuple[Segment, ...], tuple[np.ndarray, float]]
 
 
-def labelled_candidates(frames: FrameQuantities, model: DetectionModel, params: SegmentationParams, labelled: LabelCache | None = None) -> list[Candidate]:
+def labelled_candidates(
+    frames: FrameQuantities, model: DetectionModel, params: SegmentationParams, labelled: LabelCache | None = None
+) -> list[Candidate]:
     """Every candidate with its full-model labels. A segmentation is labelled once (the moves'
     chains repeat states); `labelled` keeps the labels of one session across calls."""
     scorer = session_scorer(frames, model, params)
@@ -239,11 +277,16 @@ def vote_groups(candidates: list[Candidate], votes: VoteWeights) -> dict[str, tu
     return {
         "dp_moves": (dp_group, dp_votes),
         "heuristic": (heuristics, [1.0] * len(heuristics)),
-        "combined": (list(candidates), [votes.dp_best if c is best else share if c.group == "heuristic" else 1.0 for c in candidates]),
+        "combined": (
+            list(candidates),
+            [votes.dp_best if c is best else share if c.group == "heuristic" else 1.0 for c in candidates],
+        ),
     }
 
 
-def combine(candidates: list[Candidate], frames: FrameQuantities, votes: VoteWeights = VoteWeights()) -> dict[str, SegmentedSession]:
+def combine(
+    candidates: list[Candidate], frames: FrameQuantities, votes: VoteWeights = VoteWeights()
+) -> dict[str, SegmentedSession]:
     """The four results of Table 1 rows 6-9 from the labelled candidates (DP's best first)."""
     best = candidates[0]
     results = {"dp": SegmentedSession(to_frame_numbers(best.segments, frames), best.labels)}
@@ -253,7 +296,9 @@ def combine(candidates: list[Candidate], frames: FrameQuantities, votes: VoteWei
     return results
 
 
-def dp_best(frames: FrameQuantities, scorer: AdditiveScorer, model: DetectionModel, feature_stride: int) -> SegmentedSession:
+def dp_best(
+    frames: FrameQuantities, scorer: AdditiveScorer, model: DetectionModel, feature_stride: int
+) -> SegmentedSession:
     """The DP's best segmentation under `scorer` with its full-model labels."""
     (best,) = top_k_segmentations(scorer.n_positions, scorer, max_length=scorer.max_length, top_k=1)
     segments = expand_sampled_segments(best.segments, scorer.sampled_frames, frames.n_frames)
@@ -276,7 +321,12 @@ def sub_activity_f1(results: Sequence[SegmentedSession], truths: Sequence[Labeli
     return classification_scores(np.concatenate(true), np.concatenate(predicted), len(SUB_ACTIVITIES)).macro_f1
 
 
-def dp_label_f1(train: Sequence[tuple[FrameQuantities, Labeling]], scorers: Sequence[AdditiveScorer], model: DetectionModel, feature_stride: int) -> float:
+def dp_label_f1(
+    train: Sequence[tuple[FrameQuantities, Labeling]],
+    scorers: Sequence[AdditiveScorer],
+    model: DetectionModel,
+    feature_stride: int,
+) -> float:
     """Frame-level sub-activity macro F1 of the DP's best segmentations labelled by the full model."""
     results = [dp_best(frames, scorer, model, feature_stride) for (frames, _), scorer in zip(train, scorers)]
     return sub_activity_f1(results, [truth for _, truth in train])
@@ -300,7 +350,9 @@ def choose_scorer_terms(
     The two sets of sessions are kept apart so that the weight is chosen on sessions the boundary
     model did not see."""
     boundary = fit_boundary_model_on(boundary_train, params.boundary_stride) if boundary_train else None
-    log_mean, log_std = log_normal_lengths([s.end_frame - s.start_frame + 1 for _, truth in train for s in truth.segments])
+    log_mean, log_std = log_normal_lengths(
+        [s.end_frame - s.start_frame + 1 for _, truth in train for s in truth.segments]
+    )
     counts = [len(truth.segments) for _, truth in train]
     best, best_f1 = replace(params, prior=LengthPrior(log_mean, log_std), boundary=None, boundary_weight=0.0), -1.0
     for boundary_weight in weights if boundary is not None else (0.0,):
@@ -335,11 +387,15 @@ def choose_vote_weights(
     truths = [truth for _, truth in train]
     caches: list[LabelCache] = [{} for _ in train]
 
-    def best_of(labelled, options: Sequence[float], make: Callable[[float], VoteWeights], result: str) -> tuple[VoteWeights, float]:
+    def best_of(
+        labelled, options: Sequence[float], make: Callable[[float], VoteWeights], result: str
+    ) -> tuple[VoteWeights, float]:
         chosen, chosen_f1 = make(options[0]), -1.0
         for value in options:
             votes = make(value)
-            f1 = sub_activity_f1([combine(candidates, frames, votes)[result] for candidates, frames in labelled], truths)
+            f1 = sub_activity_f1(
+                [combine(candidates, frames, votes)[result] for candidates, frames in labelled], truths
+            )
             if f1 > chosen_f1:
                 chosen, chosen_f1 = votes, f1
         return chosen, chosen_f1
@@ -347,20 +403,28 @@ def choose_vote_weights(
     best, best_f1, best_labelled = params, -1.0, []
     for temperature in temperatures:
         tried = replace(params, temperature=temperature)
-        labelled = [(labelled_candidates(frames, model, tried, cache), frames) for (frames, _), cache in zip(train, caches)]
+        labelled = [
+            (labelled_candidates(frames, model, tried, cache), frames) for (frames, _), cache in zip(train, caches)
+        ]
         votes, f1 = best_of(labelled, dp_best_votes, lambda value: VoteWeights(dp_best=value), "dp_moves")
         if f1 > best_f1:
             best, best_f1, best_labelled = replace(tried, votes=votes), f1, labelled
-    votes, _ = best_of(best_labelled, heuristic_shares, lambda value: VoteWeights(best.votes.dp_best, value), "combined")
+    votes, _ = best_of(
+        best_labelled, heuristic_shares, lambda value: VoteWeights(best.votes.dp_best, value), "combined"
+    )
     return replace(best, votes=votes)
 
 
-def segment_session(frames: FrameQuantities, model: DetectionModel, params: SegmentationParams) -> dict[str, SegmentedSession]:
+def segment_session(
+    frames: FrameQuantities, model: DetectionModel, params: SegmentationParams
+) -> dict[str, SegmentedSession]:
     """Segment and label one session without its ground truth: 'dp', 'dp_moves', 'heuristic', 'combined'."""
     return combine(labelled_candidates(frames, model, params), frames, params.votes)
 
 
-def labeling_from(result: SegmentedSession, frames: FrameQuantities, model: DetectionModel, segmentation: str) -> Labeling:
+def labeling_from(
+    result: SegmentedSession, frames: FrameQuantities, model: DetectionModel, segmentation: str
+) -> Labeling:
     """A Labeling of one result, with the high-level activity the fold's classifier gives it."""
     segments = tuple(
         SegmentLabel(a, b, SUB_ACTIVITIES[int(row[0])], tuple(AFFORDANCES[int(x)] for x in row[1:]))

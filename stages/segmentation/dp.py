@@ -260,7 +260,18 @@ def top_k_segmentations(
     for flat, score in zip(chosen[0], best[0]):
         if not np.isfinite(score):
             break
-        results.append(_backtrack(int(flat) // top_k, int(flat) % top_k, n_positions, length_of, enter_rank_of, prev_label_of, prev_rank_of, float(score)))
+        results.append(
+            _backtrack(
+                int(flat) // top_k,
+                int(flat) % top_k,
+                n_positions,
+                length_of,
+                enter_rank_of,
+                prev_label_of,
+                prev_rank_of,
+                float(score),
+            )
+        )
     return results
 
 

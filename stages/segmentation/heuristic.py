@@ -171,7 +171,9 @@ def heuristic_segmentations(
     candidates: dict[str, list[Segment]] = {}
     for method in methods:
         for threshold in thresholds:
-            candidates[f"fh_{method}_c{threshold:g}"] = graph_segmentation(joints_rel_head, method, threshold, min_length, max_length)
+            candidates[f"fh_{method}_c{threshold:g}"] = graph_segmentation(
+                joints_rel_head, method, threshold, min_length, max_length
+            )
     n_frames = len(joints_rel_head)
     for size in uniform_sizes:
         for fraction in uniform_offsets:

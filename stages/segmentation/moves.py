@@ -24,7 +24,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from stages.segmentation.dp import SegmentScorer, backward_messages, fixed_scores, forward_messages, node_row, segment_node_rows
+from stages.segmentation.dp import (
+    SegmentScorer,
+    backward_messages,
+    fixed_scores,
+    forward_messages,
+    node_row,
+    segment_node_rows,
+)
 from stages.segmentation.segments import Segment, segments_from_starts, starts_of, validate_segmentation
 
 DEFAULT_N_CANDIDATES = 10
@@ -69,7 +76,11 @@ class ChainState:
             end = int(starts[where]) - 1 if where < len(starts) else n
             new_starts = np.insert(starts, where, slot)
             rows = np.stack([node_row(self.scorer, int(starts[first]), slot - 1), node_row(self.scorer, slot, end)])
-        best = self.start + rows[0] if first == 0 else (self.forward[first - 1][:, None] + self.transition).max(axis=0) + rows[0]
+        best = (
+            self.start + rows[0]
+            if first == 0
+            else (self.forward[first - 1][:, None] + self.transition).max(axis=0) + rows[0]
+        )
         for row in rows[1:]:
             best = (best[:, None] + self.transition).max(axis=0) + row
         return new_starts, first, last, rows, float((best + self.backward[last]).max())

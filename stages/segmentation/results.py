@@ -27,8 +27,20 @@ from stages.segmentation.vote import UNLABELLED, labeling_arrays, labels_from_se
 from stages.session import Labeling
 
 PREDICTION_COLUMNS = (
-    "session_id", "subject", "fold", "method", "segmentation", "target", "segment", "object_id",
-    "start_frame", "end_frame", "predicted", "truth", "energy", "backend",
+    "session_id",
+    "subject",
+    "fold",
+    "method",
+    "segmentation",
+    "target",
+    "segment",
+    "object_id",
+    "start_frame",
+    "end_frame",
+    "predicted",
+    "truth",
+    "energy",
+    "backend",
 )
 METRIC_COLUMNS = ("method", "task", "target", "segmentation", "fold", "subject", "horizon_s", "metric", "value", "n")
 
@@ -65,13 +77,42 @@ def majority_truth(segments: Sequence[Segment], truth_frames: np.ndarray) -> np.
 
 
 def prediction_rows(
-    session_id: str, subject: str, fold: str, object_ids: Sequence[int], labelings: Sequence[Labeling], truth: TruthFrames | None
+    session_id: str,
+    subject: str,
+    fold: str,
+    object_ids: Sequence[int],
+    labelings: Sequence[Labeling],
+    truth: TruthFrames | None,
 ) -> dict[str, list]:
     """Predictions columns of one session's segmentation results (method 'full')."""
     cols: dict[str, list] = {name: [] for name in PREDICTION_COLUMNS}
 
-    def add(segmentation: str, target: str, segment: int, object_id: int, start: int, end: int, predicted: str, true: str | None) -> None:
-        values = (session_id, subject, fold, "full", segmentation, target, segment, object_id, start, end, predicted, true, float("nan"), "vote")
+    def add(
+        segmentation: str,
+        target: str,
+        segment: int,
+        object_id: int,
+        start: int,
+        end: int,
+        predicted: str,
+        true: str | None,
+    ) -> None:
+        values = (
+            session_id,
+            subject,
+            fold,
+            "full",
+            segmentation,
+            target,
+            segment,
+            object_id,
+            start,
+            end,
+            predicted,
+            true,
+            float("nan"),
+            "vote",
+        )
         for name, value in zip(PREDICTION_COLUMNS, values):
             cols[name].append(value)
 
@@ -87,11 +128,22 @@ def prediction_rows(
             for i, (object_id, affordance) in enumerate(zip(object_ids, seg.affordances)):
                 aff = AFFORDANCES[row[1 + i]] if row is not None and row[1 + i] >= 0 else None
                 add(labeling.segmentation, "affordance", t, object_id, seg.start_frame, seg.end_frame, affordance, aff)
-        add(labeling.segmentation, "activity", -1, -1, segments[0][0], last, labeling.activity, (truth.activity or None) if truth else None)
+        add(
+            labeling.segmentation,
+            "activity",
+            -1,
+            -1,
+            segments[0][0],
+            last,
+            labeling.activity,
+            (truth.activity or None) if truth else None,
+        )
     return cols
 
 
-def predicted_segmentations(predictions: dict[str, dict[str, list[dict]]], session_id: str, object_ids: Sequence[int]) -> dict[str, tuple]:
+def predicted_segmentations(
+    predictions: dict[str, dict[str, list[dict]]], session_id: str, object_ids: Sequence[int]
+) -> dict[str, tuple]:
     """{segmentation: (segments, labels (S, 1 + K), activity)} of one session from prediction rows
     grouped {session id: {segmentation: [row dicts]}} (the inverse of `prediction_rows`)."""
     column = {object_id: 1 + i for i, object_id in enumerate(object_ids)}
@@ -152,14 +204,22 @@ def fold_metric_rows(accumulators: dict[str, FoldAccumulator], fold: str, subjec
     cols: dict[str, list] = {name: [] for name in METRIC_COLUMNS}
 
     def add(target: str, segmentation: str, metric: str, value: float, n: int) -> None:
-        for name, v in zip(METRIC_COLUMNS, ("full", "detection", target, segmentation, fold, subject, None, metric, float(value), int(n))):
+        for name, v in zip(
+            METRIC_COLUMNS,
+            ("full", "detection", target, segmentation, fold, subject, None, metric, float(value), int(n)),
+        ):
             cols[name].append(v)
 
     for segmentation, acc in accumulators.items():
         for target, truth, predicted, n_classes in (
             ("sub_activity", acc.sub_truth, acc.sub_pred, len(SUB_ACTIVITIES)),
             ("affordance", acc.aff_truth, acc.aff_pred, len(AFFORDANCES)),
-            ("activity", [np.asarray(acc.activity_truth, dtype=np.int64)], [np.asarray(acc.activity_pred, dtype=np.int64)], len(ACTIVITIES)),
+            (
+                "activity",
+                [np.asarray(acc.activity_truth, dtype=np.int64)],
+                [np.asarray(acc.activity_pred, dtype=np.int64)],
+                len(ACTIVITIES),
+            ),
         ):
             t, p = np.concatenate(truth), np.concatenate(predicted)
             if len(t) == 0:

@@ -142,7 +142,12 @@ class AdditiveScorer:
 
 
 def segment_node_scores(
-    features: AdditiveFeatures, thresholds: BinThresholds, weights: Weights, object_types: Sequence[str], starts: np.ndarray, ends: np.ndarray
+    features: AdditiveFeatures,
+    thresholds: BinThresholds,
+    weights: Weights,
+    object_types: Sequence[str],
+    starts: np.ndarray,
+    ends: np.ndarray,
 ) -> np.ndarray:
     """(P, K2) additive node scores of the segments [starts[i], ends[i]] (0-based inclusive frames)."""
     seg = features.segment(starts, ends)
@@ -183,7 +188,9 @@ def additive_scorer(
         starts = ends[:, None] - offsets[None, :]
         valid = starts >= 0
         frame_starts = starts[valid] * boundary_stride
-        frame_ends = np.minimum((np.broadcast_to(ends[:, None], starts.shape)[valid] + 1) * boundary_stride, n_frames) - 1
+        frame_ends = (
+            np.minimum((np.broadcast_to(ends[:, None], starts.shape)[valid] + 1) * boundary_stride, n_frames) - 1
+        )
         block = table[first : first + len(ends)]
         block[valid] = segment_node_scores(features, thresholds, weights, object_types, frame_starts, frame_ends)
     transition = np.ascontiguousarray(weights.ts[:, :, -1])
@@ -192,7 +199,9 @@ def additive_scorer(
 
 
 def best_segment_count(scorer: AdditiveScorer, cost: float) -> int:
-    (best,) = top_k_segmentations(scorer.n_positions, scorer.with_segment_cost(cost), max_length=scorer.max_length, top_k=1)
+    (best,) = top_k_segmentations(
+        scorer.n_positions, scorer.with_segment_cost(cost), max_length=scorer.max_length, top_k=1
+    )
     return len(best.segments)
 
 

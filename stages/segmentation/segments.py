@@ -31,7 +31,9 @@ def validate_segmentation(segments: Sequence[Segment], n_frames: int) -> None:
         raise ValueError(f"segment {bad} is empty: {tuple(bounds[bad])}")
     if np.any(starts[1:] != ends[:-1] + 1):
         bad = int(np.flatnonzero(starts[1:] != ends[:-1] + 1)[0])
-        raise ValueError(f"segments {bad} and {bad + 1} are not contiguous: {tuple(bounds[bad])}, {tuple(bounds[bad + 1])}")
+        raise ValueError(
+            f"segments {bad} and {bad + 1} are not contiguous: {tuple(bounds[bad])}, {tuple(bounds[bad + 1])}"
+        )
 
 
 def segments_from_starts(starts: Sequence[int] | np.ndarray, n_frames: int) -> list[Segment]:

@@ -53,7 +53,10 @@ def labeling_arrays(labeling: Labeling) -> tuple[list[Segment], np.ndarray]:
     1-based frame numbers."""
     segments = [(s.start_frame, s.end_frame) for s in labeling.segments]
     labels = np.array(
-        [[SUB_ACTIVITY_INDEX[s.sub_activity], *(AFFORDANCE_INDEX[a] for a in s.affordances)] for s in labeling.segments],
+        [
+            [SUB_ACTIVITY_INDEX[s.sub_activity], *(AFFORDANCE_INDEX[a] for a in s.affordances)]
+            for s in labeling.segments
+        ],
         dtype=np.int64,
     ).reshape(len(segments), 1 + len(labeling.object_ids))
     return segments, labels
@@ -91,7 +94,9 @@ def majority_vote(candidate_labels: np.ndarray, weights: Sequence[float] | None 
         if votes.shape != (m,) or not np.all(votes > 0):
             raise ValueError(f"need {m} positive candidate weights, got {votes.tolist()}")
         votes = np.broadcast_to(votes[:, None], flat.shape).ravel()
-    counts = np.bincount((cell * n_values + flat).ravel(), weights=votes, minlength=n_cells * n_values).reshape(n_cells, n_values)
+    counts = np.bincount((cell * n_values + flat).ravel(), weights=votes, minlength=n_cells * n_values).reshape(
+        n_cells, n_values
+    )
     is_max = counts[cell, flat] == counts.max(axis=1)[None, :]
     first = np.argmax(is_max, axis=0)
     return flat[first, np.arange(n_cells)].reshape(candidates.shape[1:])

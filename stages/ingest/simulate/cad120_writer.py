@@ -55,8 +55,10 @@ def activity_label_line(video: SimulatedVideo) -> str:
 
 
 def labeling_lines(video: SimulatedVideo) -> tuple[str, ...]:
-    return tuple(f"{video.video_id},{s.start_frame},{s.end_frame},{s.sub_activity}," + ",".join(s.affordances)
-                 for s in video.segments)
+    return tuple(
+        f"{video.video_id},{s.start_frame},{s.end_frame},{s.sub_activity}," + ",".join(s.affordances)
+        for s in video.segments
+    )
 
 
 def skeleton_text(video: SimulatedVideo) -> str:
@@ -64,8 +66,12 @@ def skeleton_text(video: SimulatedVideo) -> str:
     n = video.n_frames
     cols = [np.arange(1, n + 1, dtype=float)[:, None]]
     for j in range(11):
-        cols += [video.orientations[:, j], video.orientation_confidence[:, j, None],
-                 video.noisy_joints_mm[:, j], video.joint_confidence[:, j, None]]
+        cols += [
+            video.orientations[:, j],
+            video.orientation_confidence[:, j, None],
+            video.noisy_joints_mm[:, j],
+            video.joint_confidence[:, j, None],
+        ]
     for j in range(11, 15):
         cols += [video.noisy_joints_mm[:, j], video.joint_confidence[:, j, None]]
     rows = np.concatenate(cols, axis=1)
@@ -74,8 +80,15 @@ def skeleton_text(video: SimulatedVideo) -> str:
 
 def object_text(video: SimulatedVideo, k: int) -> str:
     n = video.n_frames
-    rows = np.concatenate([np.arange(1, n + 1)[:, None], np.full((n, 1), video.object_ids[k]),
-                           video.tracked_boxes[:, k], video.transforms[:, k]], axis=1)
+    rows = np.concatenate(
+        [
+            np.arange(1, n + 1)[:, None],
+            np.full((n, 1), video.object_ids[k]),
+            video.tracked_boxes[:, k],
+            video.transforms[:, k],
+        ],
+        axis=1,
+    )
     return "".join(_OBJECT_FORMAT % tuple(r) + "\n" for r in rows.tolist()) + "END\n"
 
 
@@ -106,8 +119,12 @@ def png_bytes(depth: np.ndarray, compress_level: int) -> bytes:
     rows[:, 0] = 0  # filter type None
     rows[:, 1:] = np.ascontiguousarray(depth, dtype=">u2").view(np.uint8).reshape(height, 2 * width)
     header = struct.pack(">IIBBBBB", width, height, 16, 0, 0, 0, 0)  # 16-bit greyscale, no interlace
-    return (b"\x89PNG\r\n\x1a\n" + _png_chunk(b"IHDR", header)
-            + _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), compress_level)) + _png_chunk(b"IEND", b""))
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + _png_chunk(b"IHDR", header)
+        + _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), compress_level))
+        + _png_chunk(b"IEND", b"")
+    )
 
 
 def write_png_depth(path: Path, depth: np.ndarray, compress_level: int) -> None:
@@ -141,8 +158,16 @@ def write_video(out: Path, video: SimulatedVideo, config: SimulationConfig) -> W
         renderer = DepthRenderer(video, config)
         for f in range(video.n_frames):
             write_png_depth(depth_dir / f"Depth_{f + 1}.png", renderer.render(f), config.png_compress_level)
-    return WrittenVideo(vid, video.subject, video.activity, video.n_frames, folder, depth_dir,
-                        activity_label_line(video), labeling_lines(video))
+    return WrittenVideo(
+        vid,
+        video.subject,
+        video.activity,
+        video.n_frames,
+        folder,
+        depth_dir,
+        activity_label_line(video),
+        labeling_lines(video),
+    )
 
 
 def _simulate_and_write(out: Path, config: SimulationConfig, subject: int, activity: str, index: int) -> WrittenVideo:
@@ -150,9 +175,12 @@ def _simulate_and_write(out: Path, config: SimulationConfig, subject: int, activ
 
 
 def marker_text(config: SimulationConfig) -> str:
-    return ("SIMULATED DATA written by `atcrf simulate cad120`: a scripted world in the CAD-120 layout,\n"
-            "not recordings of people. Results on it are simulated results, never CAD-120 results.\n\n"
-            + config.describe() + "\n")
+    return (
+        "SIMULATED DATA written by `atcrf simulate cad120`: a scripted world in the CAD-120 layout,\n"
+        "not recordings of people. Results on it are simulated results, never CAD-120 results.\n\n"
+        + config.describe()
+        + "\n"
+    )
 
 
 def _clear_previous_corpus(out: Path) -> None:
@@ -166,9 +194,15 @@ def _clear_previous_corpus(out: Path) -> None:
     if not entries:
         return
     if not (out / MARKER_NAME).is_file():
-        raise FileExistsError(f"{out} is not empty and holds no {MARKER_NAME} (expected a new folder or an earlier simulated corpus)")
+        raise FileExistsError(
+            f"{out} is not empty and holds no {MARKER_NAME} (expected a new folder or an earlier simulated corpus)"
+        )
     for entry in entries:
-        if entry.is_dir() and entry.name.startswith("Subject") and entry.name.endswith(("_annotations", "_rgbd_images")):
+        if (
+            entry.is_dir()
+            and entry.name.startswith("Subject")
+            and entry.name.endswith(("_annotations", "_rgbd_images"))
+        ):
             shutil.rmtree(entry)
 
 

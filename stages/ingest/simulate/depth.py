@@ -26,12 +26,22 @@ EDGE_JUMP_MM = 40.0  # a depth step larger than this plus the quantisation step 
 _J = JOINT_INDEX
 # Body capsules: (joint a, joint b, radius mm for a 1.75 m person); a == b is a sphere.
 BODY_CAPSULES: tuple[tuple[str, str, float], ...] = (
-    ("HEAD", "HEAD", 95.0), ("NECK", "HEAD", 45.0), ("NECK", "TORSO", 115.0), ("TORSO", "HIP_CENTRE", 120.0),
-    ("LEFT_SHOULDER", "RIGHT_SHOULDER", 55.0), ("LEFT_HIP", "RIGHT_HIP", 80.0),
-    ("LEFT_SHOULDER", "LEFT_ELBOW", 45.0), ("LEFT_ELBOW", "LEFT_HAND", 35.0), ("LEFT_HAND", "LEFT_HAND", 40.0),
-    ("RIGHT_SHOULDER", "RIGHT_ELBOW", 45.0), ("RIGHT_ELBOW", "RIGHT_HAND", 35.0), ("RIGHT_HAND", "RIGHT_HAND", 40.0),
-    ("LEFT_HIP", "LEFT_KNEE", 70.0), ("LEFT_KNEE", "LEFT_FOOT", 50.0),
-    ("RIGHT_HIP", "RIGHT_KNEE", 70.0), ("RIGHT_KNEE", "RIGHT_FOOT", 50.0),
+    ("HEAD", "HEAD", 95.0),
+    ("NECK", "HEAD", 45.0),
+    ("NECK", "TORSO", 115.0),
+    ("TORSO", "HIP_CENTRE", 120.0),
+    ("LEFT_SHOULDER", "RIGHT_SHOULDER", 55.0),
+    ("LEFT_HIP", "RIGHT_HIP", 80.0),
+    ("LEFT_SHOULDER", "LEFT_ELBOW", 45.0),
+    ("LEFT_ELBOW", "LEFT_HAND", 35.0),
+    ("LEFT_HAND", "LEFT_HAND", 40.0),
+    ("RIGHT_SHOULDER", "RIGHT_ELBOW", 45.0),
+    ("RIGHT_ELBOW", "RIGHT_HAND", 35.0),
+    ("RIGHT_HAND", "RIGHT_HAND", 40.0),
+    ("LEFT_HIP", "LEFT_KNEE", 70.0),
+    ("LEFT_KNEE", "LEFT_FOOT", 50.0),
+    ("RIGHT_HIP", "RIGHT_KNEE", 70.0),
+    ("RIGHT_KNEE", "RIGHT_FOOT", 50.0),
 )
 
 
@@ -119,9 +129,11 @@ class DepthRenderer:
         scene, cam = video.scene, video.scene.camera
         self.camera = cam
         t = np.full((IMAGE_HEIGHT, IMAGE_WIDTH), np.inf, dtype=np.float32)
-        for normal, point in ((np.array([0.0, 1.0, 0.0]), np.zeros(3)),
-                              (np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, scene.back_wall_z])),
-                              (np.array([1.0, 0.0, 0.0]), np.array([scene.side_wall_x, 0.0, 0.0]))):
+        for normal, point in (
+            (np.array([0.0, 1.0, 0.0]), np.zeros(3)),
+            (np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, scene.back_wall_z])),
+            (np.array([1.0, 0.0, 0.0]), np.array([scene.side_wall_x, 0.0, 0.0])),
+        ):
             n_cam = (normal @ cam.rotation).astype(np.float32)
             dist = float(n_cam @ cam.room_to_camera(point))
             with np.errstate(divide="ignore"):
@@ -186,8 +198,10 @@ class DepthRenderer:
         windows = [w for w in windows if w is not None]
         if not windows:
             return t, None
-        rect = (slice(min(w[0].start for w in windows), max(w[0].stop for w in windows)),
-                slice(min(w[1].start for w in windows), max(w[1].stop for w in windows)))
+        rect = (
+            slice(min(w[0].start for w in windows), max(w[0].stop for w in windows)),
+            slice(min(w[1].start for w in windows), max(w[1].stop for w in windows)),
+        )
         return t, rect
 
     def render(self, f: int) -> np.ndarray:
@@ -207,7 +221,7 @@ class DepthRenderer:
             # edges still hold unless the ring lies on the image border) are found anew.
             i0, i1 = r0 + (r0 > 0), r1 - (r1 < IMAGE_HEIGHT)
             j0, j1 = c0 + (c0 > 0), c1 - (c1 < IMAGE_WIDTH)
-            sub = _depth_edges(depth[r0:r1, c0:c1], cfg.depth_quantisation)[i0 - r0:i1 - r0, j0 - c0:j1 - c0]
+            sub = _depth_edges(depth[r0:r1, c0:c1], cfg.depth_quantisation)[i0 - r0 : i1 - r0, j0 - c0 : j1 - c0]
             outside = ~((rows >= i0) & (rows < i1) & (cols >= j0) & (cols < j1))
             sr, sc = np.nonzero(sub)
             rows = np.concatenate([rows[outside], sr + i0])

@@ -119,8 +119,16 @@ def _arm_pole(right: np.ndarray, forward: np.ndarray, arm: np.ndarray) -> np.nda
 LEAN_GRID = np.radians(np.arange(0.0, 72.0, 2.0))
 
 
-def pose_skeleton(body: BodyDims, base: np.ndarray, hand_targets: np.ndarray, active: np.ndarray, sway_mm: float,
-                  phase: float, rest_weight: np.ndarray, rest_points: np.ndarray) -> dict[str, np.ndarray]:
+def pose_skeleton(
+    body: BodyDims,
+    base: np.ndarray,
+    hand_targets: np.ndarray,
+    active: np.ndarray,
+    sway_mm: float,
+    phase: float,
+    rest_weight: np.ndarray,
+    rest_points: np.ndarray,
+) -> dict[str, np.ndarray]:
     """Skeleton (N, 15, 3) in room mm following the hand targets (N, 2, 3).
 
     `active` (N,) is the hand doing the task (its target steers hip shift, yaw and gaze). A hand
@@ -145,8 +153,22 @@ def pose_skeleton(body: BodyDims, base: np.ndarray, hand_targets: np.ndarray, ac
     # Smallest forward lean (on a grid) that brings the working hands' targets within 92% of the
     # arm's reach; where none does, the lean that comes closest.
     working = rest_weight < 0.5
-    excess = np.stack([np.max(np.where(working, np.linalg.norm(hand_targets - _upper_body(body, hip, yaw, np.full(n, lean))[2], axis=-1), 0.0), axis=1)
-                       for lean in LEAN_GRID]) - 0.92 * body.reach  # (leans, N)
+    excess = (
+        np.stack(
+            [
+                np.max(
+                    np.where(
+                        working,
+                        np.linalg.norm(hand_targets - _upper_body(body, hip, yaw, np.full(n, lean))[2], axis=-1),
+                        0.0,
+                    ),
+                    axis=1,
+                )
+                for lean in LEAN_GRID
+            ]
+        )
+        - 0.92 * body.reach
+    )  # (leans, N)
     ok = excess <= 0
     need = LEAN_GRID[np.where(ok.any(0), ok.argmax(0), excess.argmin(0))]
     lean = moving_average(sliding_max(need, 5), 9)
@@ -165,7 +187,8 @@ def pose_skeleton(body: BodyDims, base: np.ndarray, hand_targets: np.ndarray, ac
     head_pitch = moving_average(head_pitch, 5)
     head_yaw = moving_average(head_yaw, 5)
     head_dir = np.cos(head_pitch)[:, None] * spine + np.sin(head_pitch)[:, None] * _unit(
-        forward - np.sum(forward * spine, -1, keepdims=True) * spine)
+        forward - np.sum(forward * spine, -1, keepdims=True) * spine
+    )
     head = neck + head_dir * body.head_above_neck
     # Legs: hips turn a third as much as the shoulders; the feet stand under the shifted hips
     # and the knees bend forward to take up the sway and the lean.

@@ -61,11 +61,24 @@ class _Performer:
         self.rest = np.array([self._rest_point(LEFT), self._rest_point(RIGHT)])
         k = len(script.object_types)
         scale = STACKED_BOX_SCALE if script.activity in ("stacking_objects", "unstacking_objects") else 1.0
-        self.sizes = np.array([scene.microwave.size if t == "microwave"
-                               else np.array(OBJECT_SIZES_MM[t]) * rng.uniform(0.88, 1.12, 3) * (scale if t == "box" else 1.0)
-                               for t in script.object_types])
-        self.yaw = np.array([0.0 if t == "microwave" else rng.uniform(-np.pi / 2, np.pi / 2) if t in ELONGATED
-                             else rng.normal(0.0, 0.25) for t in script.object_types])
+        self.sizes = np.array(
+            [
+                scene.microwave.size
+                if t == "microwave"
+                else np.array(OBJECT_SIZES_MM[t]) * rng.uniform(0.88, 1.12, 3) * (scale if t == "box" else 1.0)
+                for t in script.object_types
+            ]
+        )
+        self.yaw = np.array(
+            [
+                0.0
+                if t == "microwave"
+                else rng.uniform(-np.pi / 2, np.pi / 2)
+                if t in ELONGATED
+                else rng.normal(0.0, 0.25)
+                for t in script.object_types
+            ]
+        )
         self.pos = np.zeros((k, 3))
         self.held = np.full(k, -1, dtype=np.int8)
         self.offset = np.zeros((k, 3))
@@ -84,8 +97,12 @@ class _Performer:
         b, base = self.body, self.base
         side = 1.0 if hand == LEFT else -1.0  # the person's left is +x
         if self.style.rest_on_table:
-            return np.array([base[0] + side * 0.09 * b.height, self.scene.table_top + 35.0, self.scene.table_z[1] - 70.0])
-        return np.array([base[0] + side * (b.shoulder_half_width + 40.0), self.shoulder_y - 0.9 * b.reach, base[2] - 60.0])
+            return np.array(
+                [base[0] + side * 0.09 * b.height, self.scene.table_top + 35.0, self.scene.table_z[1] - 70.0]
+            )
+        return np.array(
+            [base[0] + side * (b.shoulder_half_width + 40.0), self.shoulder_y - 0.9 * b.reach, base[2] - 60.0]
+        )
 
     def _footprint(self, i: int) -> float:
         return 0.5 * float(np.hypot(self.sizes[i, 0], self.sizes[i, 2]))
@@ -93,8 +110,11 @@ class _Performer:
     def _free_spot(self, i: int, near: np.ndarray | None = None) -> np.ndarray:
         """A table position for object i clear of the other objects and of the microwave."""
         (x0, x1), (z0, z1) = self.scene.reach_zone(self.style)
-        others = [j for j in range(len(self.pos))
-                  if j != i and self.script.object_types[j] != "microwave" and not np.isnan(self.pos[j, 0])]
+        others = [
+            j
+            for j in range(len(self.pos))
+            if j != i and self.script.object_types[j] != "microwave" and not np.isnan(self.pos[j, 0])
+        ]
         mw = self.scene.microwave
         best, best_gap = None, -np.inf
         for _ in range(40):
@@ -103,8 +123,10 @@ class _Performer:
                 xz = np.clip(xz, [x0, z0], [x1, z1])
             else:
                 xz = np.array([self.rng.uniform(x0, x1), self.rng.uniform(z0, z1)])
-            gap = min([np.hypot(*(xz - self.pos[j, [0, 2]])) - self._footprint(i) - self._footprint(j) for j in others],
-                      default=1e9)
+            gap = min(
+                [np.hypot(*(xz - self.pos[j, [0, 2]])) - self._footprint(i) - self._footprint(j) for j in others],
+                default=1e9,
+            )
             if mw is not None:
                 dx = max(abs(xz[0] - mw.centre[0]) - mw.size[0] / 2 - 150.0, 0.0)  # keep the door's swing clear
                 dz = max(abs(xz[1] - mw.centre[2]) - mw.size[2] / 2, 0.0)
@@ -142,7 +164,9 @@ class _Performer:
             if np.isnan(self.pos[i, 0]):
                 self.pos[i] = self._free_spot(i)
         if script.activity == "stacking_objects":
-            self.stack = [next(i for i in range(len(self.pos)) if i not in [s.obj for s in script.steps if s.action == S.A_MOVE])]
+            self.stack = [
+                next(i for i in range(len(self.pos)) if i not in [s.obj for s in script.steps if s.action == S.A_MOVE])
+            ]
         if script.held_at_start is not None:
             i = script.held_at_start
             self.active = self._choose_hand(i)
@@ -192,16 +216,28 @@ class _Performer:
             "rest_w": np.repeat(self.rest_w[None], n, 0),
         }
 
-    def _move_hand(self, c: dict, hand: int, goal: np.ndarray, start: float, end: float, lift: float,
-                   via: np.ndarray | None = None, may_lengthen: bool = True) -> None:
+    def _move_hand(
+        self,
+        c: dict,
+        hand: int,
+        goal: np.ndarray,
+        start: float,
+        end: float,
+        lift: float,
+        via: np.ndarray | None = None,
+        may_lengthen: bool = True,
+    ) -> None:
         """Fill the segment with a hand motion to `goal` between fractions start and end of it.
 
         A segment too short for the task hand's distance at MAX_MEAN_HAND_SPEED_MM_S is lengthened
         (the labels follow, the motion starts after a pause), since a hand cannot cross the table
         in a third of a second."""
         p0 = self.hands[hand]
-        distance = float(np.linalg.norm(goal - p0)) if via is None else float(
-            np.linalg.norm(via - p0) + np.linalg.norm(goal - via))
+        distance = (
+            float(np.linalg.norm(goal - p0))
+            if via is None
+            else float(np.linalg.norm(via - p0) + np.linalg.norm(goal - via))
+        )
         needed = int(np.ceil(distance / (MAX_MEAN_HAND_SPEED_MM_S / self.rate) / max(end - start, 1e-6)))
         if may_lengthen and needed > len(c["active"]):
             extra = needed - len(c["active"])
@@ -247,9 +283,16 @@ class _Performer:
             frame += n
         cat = {key: np.concatenate([c[key] for c in self.chunks]) for key in self.chunks[0]}
         return Performance(
-            hand_targets=cat["hands"], active_hand=cat["active"], object_centroids=cat["pos"],
-            held_by=cat["held"].astype(np.int8), grasp_offsets=cat["offset"], tilt_x=cat["tilt_x"],
-            tilt_z=cat["tilt_z"], door_angle=cat["door"], object_yaw=self.yaw, object_sizes=self.sizes,
+            hand_targets=cat["hands"],
+            active_hand=cat["active"],
+            object_centroids=cat["pos"],
+            held_by=cat["held"].astype(np.int8),
+            grasp_offsets=cat["offset"],
+            tilt_x=cat["tilt_x"],
+            tilt_z=cat["tilt_z"],
+            door_angle=cat["door"],
+            object_yaw=self.yaw,
+            object_sizes=self.sizes,
             segment_bounds=bounds,
             rest_weight=cat["rest_w"] * (0.0 if self.style.rest_on_table else 1.0),  # a table rest stays put
             rest_points=self.rest,
@@ -279,16 +322,29 @@ class _Performer:
         if self.script.object_types[i] == "medcinebox":  # the hand goes to the lid, on top
             goal = goal + np.array([0.0, self.sizes[i, 1] / 2 + 15.0, 0.0])
         via = self._doorway(goal) if self._inside_microwave(goal) else None
-        self._move_hand(c, self.active, goal, 0.0, float(self.rng.uniform(0.75, 0.97)),
-                        self._lift(self.hands[self.active], goal, 0.15), via)
+        self._move_hand(
+            c,
+            self.active,
+            goal,
+            0.0,
+            float(self.rng.uniform(0.75, 0.97)),
+            self._lift(self.hands[self.active], goal, 0.15),
+            via,
+        )
         self._idle_other_hands(c, self.active)
 
     def _do_reach_door(self, c: dict, step: S.Step) -> None:
         self.active = self.style.dominant_hand
         c["active"][:] = self.active
         goal = self.scene.microwave.handle(np.array([self.door]))[0]
-        self._move_hand(c, self.active, goal, 0.0, float(self.rng.uniform(0.75, 0.97)),
-                        self._lift(self.hands[self.active], goal, 0.12))
+        self._move_hand(
+            c,
+            self.active,
+            goal,
+            0.0,
+            float(self.rng.uniform(0.75, 0.97)),
+            self._lift(self.hands[self.active], goal, 0.12),
+        )
         self._idle_other_hands(c, self.active)
 
     def _grab(self, c: dict, i: int) -> int:
@@ -333,8 +389,15 @@ class _Performer:
             if dest == S.DEST_MICROWAVE:
                 hand_goal = self._doorway(final - self.offset[i])
         via = self._doorway(self.hands[hand]) if self._inside_microwave(self.hands[hand] + self.offset[i]) else None
-        self._move_hand(c, hand, hand_goal, 0.0, float(self.rng.uniform(0.85, 1.0)),
-                        self._lift(self.hands[hand], hand_goal, 0.25), via)
+        self._move_hand(
+            c,
+            hand,
+            hand_goal,
+            0.0,
+            float(self.rng.uniform(0.85, 1.0)),
+            self._lift(self.hands[hand], hand_goal, 0.25),
+            via,
+        )
         self._idle_other_hands(c, hand)
 
     def _do_place(self, c: dict, step: S.Step) -> None:
@@ -365,8 +428,9 @@ class _Performer:
         tilt = angle * timed_progress(n, 0.0, 0.3) * (1 - timed_progress(n, 0.75, 1.0))
         c["tilt_z"][:, i] = side * tilt
         wobble = 8.0 * np.sin(2 * np.pi * self.rng.uniform(1.0, 1.6) * t) * (tilt / angle)
-        c["hands"][:, hand] = self.hands[hand] + np.outer(wobble, [0.0, 1.0, 0.0]) + np.outer(
-            tilt / angle * 25.0, [-side, 0.0, 0.0])
+        c["hands"][:, hand] = (
+            self.hands[hand] + np.outer(wobble, [0.0, 1.0, 0.0]) + np.outer(tilt / angle * 25.0, [-side, 0.0, 0.0])
+        )
         self._idle_other_hands(c, hand)
 
     def _do_drink(self, c: dict, step: S.Step) -> None:
@@ -384,8 +448,14 @@ class _Performer:
         self.active = self.style.dominant_hand
         c["active"][:] = self.active
         goal = self.near_mouth if step.dest == S.DEST_MOUTH else self.food + self.rng.normal(0.0, 20.0, 3)
-        self._move_hand(c, self.active, goal, 0.0, float(self.rng.uniform(0.8, 1.0)),
-                        self._lift(self.hands[self.active], goal, 0.15))
+        self._move_hand(
+            c,
+            self.active,
+            goal,
+            0.0,
+            float(self.rng.uniform(0.8, 1.0)),
+            self._lift(self.hands[self.active], goal, 0.15),
+        )
         self._idle_other_hands(c, self.active)
 
     def _do_eat(self, c: dict, step: S.Step) -> None:
@@ -394,7 +464,9 @@ class _Performer:
         start = self.hands[hand].copy()
         there = timed_progress(n, 0.0, 0.35) * (1 - timed_progress(n, 0.7, 1.0))
         chew = 6.0 * np.sin(2 * np.pi * 1.8 * np.arange(n) / self.rate)[:, None] * np.array([0.0, 1.0, 0.0])
-        c["hands"][:, hand] = start + there[:, None] * (self.mouth + np.array([0.0, -25.0, -45.0]) - start) + chew * there[:, None]
+        c["hands"][:, hand] = (
+            start + there[:, None] * (self.mouth + np.array([0.0, -25.0, -45.0]) - start) + chew * there[:, None]
+        )
         self._idle_other_hands(c, hand)
 
     def _door_motion(self, c: dict, step: S.Step, opening: bool) -> None:
@@ -410,7 +482,9 @@ class _Performer:
             self.hands[hand] = c["hands"][-1, hand]
         else:  # medicine box lid: a small twisting arc of the hand over the box
             t = np.linspace(0, 1, n)
-            arc = np.stack([30.0 * np.sin(2 * np.pi * t), 40.0 * np.sin(np.pi * t), 30.0 * (1 - np.cos(2 * np.pi * t))], -1)
+            arc = np.stack(
+                [30.0 * np.sin(2 * np.pi * t), 40.0 * np.sin(np.pi * t), 30.0 * (1 - np.cos(2 * np.pi * t))], -1
+            )
             c["hands"][:, hand] = self.hands[hand] + arc * (1.0 if opening else 0.5)
         self._idle_other_hands(c, hand)
 
@@ -436,7 +510,9 @@ class _Performer:
         self._idle_other_hands(c, hand)
 
 
-def perform(scene: Scene, style: SubjectStyle, script: S.Script, rng: np.random.Generator, rate_hz: float) -> Performance:
+def perform(
+    scene: Scene, style: SubjectStyle, script: S.Script, rng: np.random.Generator, rate_hz: float
+) -> Performance:
     """The per-frame plan of a script in a scene."""
     return _Performer(scene, style, script, rng, rate_hz).perform()
 

@@ -84,7 +84,14 @@ DEST_HOLD = "hold"  # lifted in front of the chest
 DEST_FOOD = "food"  # the (unannotated) food on the table
 
 # Actions the body performs.
-A_NULL, A_REACH, A_REACH_DOOR, A_MOVE, A_MOVE_HAND, A_PLACE = "null", "reach", "reach_door", "move", "move_hand", "place"
+A_NULL, A_REACH, A_REACH_DOOR, A_MOVE, A_MOVE_HAND, A_PLACE = (
+    "null",
+    "reach",
+    "reach_door",
+    "move",
+    "move_hand",
+    "place",
+)
 A_POUR, A_DRINK, A_EAT, A_OPEN, A_CLOSE, A_CLEAN = "pour", "drink", "eat", "open", "close", "clean"
 
 
@@ -164,8 +171,11 @@ def choose_objects(activity: str, rng: np.random.Generator) -> tuple[str, ...]:
 
 
 def _fetch_place(obj: int, dest: str, containable: int | None = None) -> list[Step]:
-    return [Step("reaching", A_REACH, obj), Step("moving", A_MOVE, obj, dest=dest),
-            Step("placing", A_PLACE, obj, containable=containable)]
+    return [
+        Step("reaching", A_REACH, obj),
+        Step("moving", A_MOVE, obj, dest=dest),
+        Step("placing", A_PLACE, obj, containable=containable),
+    ]
 
 
 def _door(obj: int, action: str, hinged: bool = True) -> list[Step]:
@@ -195,9 +205,13 @@ def _cycles(activity: str, types: tuple[str, ...], rng: np.random.Generator) -> 
     if activity == "making_cereal":
         bowl, box, milk = 0, 1, 2
         return [
-            [Step("reaching", A_REACH, src), Step("moving", A_MOVE, src, dest=DEST_POUR),
-             Step("pouring", A_POUR, src, other=bowl), Step("moving", A_MOVE, src, dest=DEST_TABLE),
-             Step("placing", A_PLACE, src)]
+            [
+                Step("reaching", A_REACH, src),
+                Step("moving", A_MOVE, src, dest=DEST_POUR),
+                Step("pouring", A_POUR, src, other=bowl),
+                Step("moving", A_MOVE, src, dest=DEST_TABLE),
+                Step("placing", A_PLACE, src),
+            ]
             for src in (box, milk)
         ], init
     if activity == "taking_medicine":
@@ -214,17 +228,28 @@ def _cycles(activity: str, types: tuple[str, ...], rng: np.random.Generator) -> 
     if activity == "taking_food":
         mw, food = 0, 1
         init["in_microwave"] = (food,)
-        return [_door(mw, A_OPEN),
-                [Step("reaching", A_REACH, food), Step("moving", A_MOVE, food, dest=DEST_TABLE, containable=mw),
-                 Step("placing", A_PLACE, food)],
-                _door(mw, A_CLOSE)], init
+        return [
+            _door(mw, A_OPEN),
+            [
+                Step("reaching", A_REACH, food),
+                Step("moving", A_MOVE, food, dest=DEST_TABLE, containable=mw),
+                Step("placing", A_PLACE, food),
+            ],
+            _door(mw, A_CLOSE),
+        ], init
     if activity == "cleaning_objects":
         mw, cloth = 0, 1
-        return [_door(mw, A_OPEN),
-                [Step("reaching", A_REACH, cloth), Step("moving", A_MOVE, cloth, dest=DEST_MICROWAVE),
-                 Step("cleaning", A_CLEAN, cloth, other=mw), Step("moving", A_MOVE, cloth, dest=DEST_TABLE),
-                 Step("placing", A_PLACE, cloth)],
-                _door(mw, A_CLOSE)], init
+        return [
+            _door(mw, A_OPEN),
+            [
+                Step("reaching", A_REACH, cloth),
+                Step("moving", A_MOVE, cloth, dest=DEST_MICROWAVE),
+                Step("cleaning", A_CLEAN, cloth, other=mw),
+                Step("moving", A_MOVE, cloth, dest=DEST_TABLE),
+                Step("placing", A_PLACE, cloth),
+            ],
+            _door(mw, A_CLOSE),
+        ], init
     if activity == "having_meal":
         n_eat = int(rng.choice([1, 2, 3], p=[0.35, 0.45, 0.2]))
         n_drink = int(rng.choice([1, 2, 3], p=[0.45, 0.4, 0.15]))
@@ -244,8 +269,13 @@ def _cycles(activity: str, types: tuple[str, ...], rng: np.random.Generator) -> 
 
 
 def _drink_cycle(cup: int) -> list[Step]:
-    return [Step("reaching", A_REACH, cup), Step("moving", A_MOVE, cup, dest=DEST_MOUTH),
-            Step("drinking", A_DRINK, cup), Step("moving", A_MOVE, cup, dest=DEST_TABLE), Step("placing", A_PLACE, cup)]
+    return [
+        Step("reaching", A_REACH, cup),
+        Step("moving", A_MOVE, cup, dest=DEST_MOUTH),
+        Step("drinking", A_DRINK, cup),
+        Step("moving", A_MOVE, cup, dest=DEST_TABLE),
+        Step("placing", A_PLACE, cup),
+    ]
 
 
 def build_script(activity: str, style: SubjectStyle, rng: np.random.Generator) -> Script:
@@ -283,5 +313,12 @@ def build_script(activity: str, style: SubjectStyle, rng: np.random.Generator) -
     if sum(durations) < MIN_FRAMES:  # stretch a too-short video evenly
         stretch = MIN_FRAMES / sum(durations)
         durations = [int(np.ceil(d * stretch)) for d in durations]
-    return Script(activity, types, tuple(steps), tuple(durations), stacked=init.get("stacked", ()),
-                  in_microwave=init.get("in_microwave", ()), held_at_start=held_at_start)
+    return Script(
+        activity,
+        types,
+        tuple(steps),
+        tuple(durations),
+        stacked=init.get("stacked", ()),
+        in_microwave=init.get("in_microwave", ()),
+        held_at_start=held_at_start,
+    )

@@ -18,9 +18,19 @@ from .config import SimulationConfig
 
 # Skeleton jitter per joint as a multiple of config.joint_noise_m (the hands use hand_noise_m).
 JOINT_NOISE_SCALE = {
-    "HEAD": 1.0, "NECK": 0.8, "TORSO": 0.8, "LEFT_SHOULDER": 1.2, "RIGHT_SHOULDER": 1.2,
-    "LEFT_ELBOW": 1.8, "RIGHT_ELBOW": 1.8, "LEFT_HIP": 1.2, "RIGHT_HIP": 1.2,
-    "LEFT_KNEE": 2.0, "RIGHT_KNEE": 2.0, "LEFT_FOOT": 2.5, "RIGHT_FOOT": 2.5,
+    "HEAD": 1.0,
+    "NECK": 0.8,
+    "TORSO": 0.8,
+    "LEFT_SHOULDER": 1.2,
+    "RIGHT_SHOULDER": 1.2,
+    "LEFT_ELBOW": 1.8,
+    "RIGHT_ELBOW": 1.8,
+    "LEFT_HIP": 1.2,
+    "RIGHT_HIP": 1.2,
+    "LEFT_KNEE": 2.0,
+    "RIGHT_KNEE": 2.0,
+    "LEFT_FOOT": 2.5,
+    "RIGHT_FOOT": 2.5,
 }
 HELD_HAND_NOISE_FACTOR = 1.6  # hand jitter grows while the hand holds an object (occlusion)
 HELD_HAND_JUMP_FACTOR = 2.0  # and so do the hand jumps
@@ -51,8 +61,9 @@ def _episodes(rng: np.random.Generator, hazard: np.ndarray, lengths: tuple[int, 
     return episodes
 
 
-def skeleton_noise(true_joints: np.ndarray, hand_holds: np.ndarray, config: SimulationConfig,
-                   rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def skeleton_noise(
+    true_joints: np.ndarray, hand_holds: np.ndarray, config: SimulationConfig, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Noisy joints (N, 15, 3) mm, position confidences (N, 15) and orientation confidences (N, 11).
 
     `hand_holds` (N, 2) says whether each hand holds an object."""
@@ -89,8 +100,9 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where(union > 0, inter / np.maximum(union, 1e-9), 0.0)
 
 
-def track_boxes(true_boxes: np.ndarray, moving: np.ndarray, config: SimulationConfig,
-                rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def track_boxes(
+    true_boxes: np.ndarray, moving: np.ndarray, config: SimulationConfig, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Tracked boxes (N, K, 4) integer-valued px, transforms (N, K, 6) and a failure mask (N, K).
 
     The box follows the true box with a margin and jitter; failure episodes (more frequent while

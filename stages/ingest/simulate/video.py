@@ -117,12 +117,22 @@ def simulate_video(config: SimulationConfig, subject: int, activity: str, index:
     leading = 0
     if rng_style.random() < config.leading_unlabelled_probability:
         leading = int(rng_style.integers(LEADING_FRAMES[0], LEADING_FRAMES[1] + 1))
-        script = replace(script, steps=(S.Step("null", S.A_NULL),) + script.steps, durations=(leading,) + script.durations)
+        script = replace(
+            script, steps=(S.Step("null", S.A_NULL),) + script.steps, durations=(leading,) + script.durations
+        )
     scene = build_scene(rng_scene, style, script.has_microwave, config.kinect_pose_jitter)
     plan = perform(scene, style, script, rng_motion, config.rate_hz)
     body = BodyDims(style.height_mm)
-    pose = pose_skeleton(body, scene.person_base, plan.hand_targets, plan.active_hand, style.sway_mm,
-                         float(rng_motion.uniform(0, 2 * np.pi)), plan.rest_weight, plan.rest_points)
+    pose = pose_skeleton(
+        body,
+        scene.person_base,
+        plan.hand_targets,
+        plan.active_hand,
+        style.sway_mm,
+        float(rng_motion.uniform(0, 2 * np.pi)),
+        plan.rest_weight,
+        plan.rest_points,
+    )
     joints_room = pose["joints"]
     hands = joints_room[:, [JOINT_INDEX["LEFT_HAND"], JOINT_INDEX["RIGHT_HAND"]]]
     centroids_room = attach_held_objects(plan, hands)
