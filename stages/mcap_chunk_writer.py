@@ -1,13 +1,12 @@
 """A lean chunked MCAP writer whose files are byte-identical to mcap's `Writer`.
 
-Why it exists: a depth-less `atcrf convert` spent about half its time in mcap's Writer, which
-spends 3.2 us of Python per message in `add_message` alone (a
-`Message` dataclass, a record builder over BytesIO, a message index and statistics updated per
-message; measured on convert's 3,436 messages of bench/convert.py's corpus). This writer appends
-each message as one `struct.pack` of its fixed header plus the payload to a bytearray and its
-(log time, offset) pair to a per-channel list: 0.53 us a message on the same messages; the
-chunk's times, the statistics and the message indexes are derived once per chunk. What remains
-of writing a session file is mostly zstd.
+Why it exists: a depth-less `atcrf convert` spent about half its time in mcap's Writer, whose
+`add_message` does much per message in Python (a `Message` dataclass, a record builder over
+BytesIO, a message index and statistics updated per message). This writer appends each message as
+one `struct.pack` of its fixed header plus the payload to a bytearray and its (log time, offset)
+pair to a per-channel list, several times cheaper per message (bench/RESULTS.md,
+"bench/convert.py"); the chunk's times, the statistics and the message indexes are derived once
+per chunk. What remains of writing a session file is mostly zstd.
 
 Its output is the same bytes as `mcap.writer.Writer(stream, chunk_size, compression,
 enable_crcs=True, enable_data_crcs=True)` given the same calls (tests/test_session_mcap_writer.py

@@ -31,7 +31,7 @@ METADATA_NAME = "atcrf"
 @functools.cache
 def atcrf_version() -> str:
     """The installed atcrf's version (looked up once: importlib.metadata scans the installed
-    distributions, 0.3 ms a call, and every MCAP written names it twice)."""
+    distributions on every call, and every MCAP written names it twice)."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -42,7 +42,7 @@ def atcrf_version() -> str:
 
 class McapSink:
     """Registers each ROS 2 type and topic once and writes the session file's messages, through
-    ChunkedMcapWriter (mcap Writer's bytes at a tenth of its per-message cost)."""
+    ChunkedMcapWriter (mcap Writer's bytes at a fraction of its per-message cost)."""
 
     def __init__(self, stream, compression: str = "zstd", chunk_size: int = CHUNK_SIZE):
         from mcap.writer import CompressionType

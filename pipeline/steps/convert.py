@@ -67,7 +67,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="convert",
-    version=5,  # 5: the remote's footprint only; 4: footprints of elongated flat objects (depth_lift.TYPICAL_FOOTPRINT_MM); 3: depth lifting: flat objects as deep as wide, occluders give no centroid (depth_lift.py); 2: flat objects (0d24148)
+    version=5,  # 5: depth_lift's footprint prior for the remote only (earlier versions: this file's git log)
     expand="session",
     func=run,
     params={"rate_hz": 14.0, "depth_scale": 1.0},

@@ -51,11 +51,10 @@ def feature_files() -> tuple[str, ...]:
     return tuple(f"{kind}.parquet" for kind in KINDS)
 
 
-# Frame stride of the strided features: 2, chosen on 40 simulated sessions (4 leave-one-subject-out folds,
-# full model): strides 1, 2 and 10 tie (sub-activity micro P/R 0.878 / 0.884 / 0.879, affordance 0.919 /
-# 0.922 / 0.911), the original's 5 is the worst (0.852, 0.906); extraction costs 3-5 ms of CPU per
-# session at every stride and the fit does not depend on it. 2 rather than 1: the same accuracy with
-# half the sampled frames.
+# Frame stride of the strided features: 2. On 40 simulated sessions (4 leave-one-subject-out folds, full
+# model) strides 1, 2 and 10 tie, the original's 5 is the worst, and extraction costs about the same at
+# every stride (bench/RESULTS.md, "Feature stride"); 2 rather than 1: the same accuracy with half the
+# sampled frames.
 STEP = Step(
     name="features",
     version=4,

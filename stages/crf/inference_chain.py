@@ -71,7 +71,7 @@ def _eliminate_axis(message: np.ndarray, v: int, table: np.ndarray) -> np.ndarra
     """max over the earlier label on axis v of message + table[earlier, later], leaving the later label on axis v.
 
     A running maximum over the earlier labels: the same arithmetic as one broadcast-and-reduce, without
-    the (states x labels) temporary or a strided reduction (2-4x faster here).
+    the (states x labels) temporary or a strided reduction (faster here: bench/RESULTS.md, "CRF inference").
     """
     shape = list(message.shape)
     shape[v] = table.shape[1]

@@ -14,8 +14,8 @@ energy. The labeling is therefore optimal for the rounded energy; its float ener
 
 The model is built inside the call (CP-SAT models do not pickle) and solved with one worker and a
 fixed seed, so a call is deterministic and uses one core. `linearization_level = 2` makes CP-SAT use
-the full LP relaxation: on random CAD-120-sized potentials (5 segments x 2 objects) it cut the solve
-from 15 s to 0.8 s here.
+the full LP relaxation: on random CAD-120-sized potentials it cut the solve time many times over
+(bench/RESULTS.md, "CRF inference").
 """
 
 from __future__ import annotations

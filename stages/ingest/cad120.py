@@ -4,8 +4,9 @@ Layout and file formats are those of /work/shared/CAD120.md; every variant named
 accepted (short or full activity tokens, lower-case subjects, optional END and trailing commas,
 an extra top folder, optional depth images). Numeric files are parsed in one vectorised pass
 (pyarrow's CSV reader; a video's object files together); only when that fails are the lines
-walked one by one, file by file, to name the line and the problem. Bad input raises InputError (file, line, what was expected); findings that still
-allow a conversion are returned as one-line messages, the serious ones also as problems.
+walked one by one, file by file, to name the line and the problem. Bad input raises InputError
+(file, line, what was expected); findings that still allow a conversion are returned as one-line
+messages, the serious ones also as problems.
 """
 
 from __future__ import annotations
@@ -358,7 +359,8 @@ def _last_line(data: bytes) -> tuple[int, int]:
 
 def _parse_complete_files(paths: list[Path], n_values: int, read: dict[Path, bytes]) -> list[np.ndarray] | None:
     """The values of several numeric files of one layout, parsed together in one pyarrow call
-    (one call per file took 1.6 times as long for 600-line object files: a call's fixed cost).
+    (one call per file was markedly slower for 600-line object files: a call's fixed cost;
+    bench/RESULTS.md, "bench/convert.py").
 
     None unless every file is readable, has data lines and a last line END, and all parse: then
     read_numeric_file of each would give the same values and no finding. Otherwise that is the

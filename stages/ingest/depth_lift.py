@@ -25,36 +25,26 @@ that stays right when it tilts to pour (a carton on its side is as deep as it is
 its own depth span is not used, because a forearm sloping away behind it fills the depths
 between them without a gap.
 
-An occluder is not the object: when the depth at the box's middle continues beyond the box on
-at least three sides (`surrounds_the_box`), that surface is larger than the object and in front
-of it (a cloth wiping inside the microwave is hidden behind its front wall), and the object gets
-no centroid (NaN, FLAG_CENTROID unset) rather than the wall's. An object that shows stands out
-from what lies behind it. Hidden spells are not filled here: measured, interpolating gaps of up
-to 28 frames between lifted neighbours put 1 of 289 hidden held frames within 5 cm (objects are
-hidden for long, while inside the microwave), and the features step already carries the last
-known centroid forward and marks it imputed.
+An occluder is not the object: when the depth at the box's middle continues beyond the box on at
+least three sides (`surrounds_the_box`), that surface is larger than the object and in front of
+it (a cloth wiping inside the microwave is hidden behind its front wall), and the object gets no
+centroid (NaN, FLAG_CENTROID unset) rather than the wall's. An object that shows stands out from
+what lies behind it. Hidden spells are not filled here: interpolating between lifted neighbours
+put almost no hidden held frame within 5 cm (objects are hidden for long, while inside the
+microwave), and the features step already carries the last known centroid forward and marks it
+imputed.
 
-Measured by bench/held_objects.py (SIMULATED: 36 videos, seed 0, subjects 1, 3, 4, 5, nine
-activities holding every object type; held frames with a valid box and no tracker failure,
-against the true hand joint), within 5 cm among all 4,882 held frames (a missing centroid is a
-miss) 0.853 before the rules above, 0.913 after them (0.971 among the 94% with a centroid):
-book 0.776 -> 0.900, bowl 0.786 -> 0.955, box 0.970 -> 0.978, cup 0.982 -> 0.986, milk 0.919 ->
-0.954, plate 0.537 -> 0.904, remote 1.000, cloth 0.327 -> 0.425 (0.887 of its lifted frames; it is
-hidden in about half). Corpora not used to choose the flat and occluder rules: seed 11 (subjects
-1 and 3, seven activities, 14 videos, 2,100 held frames) 0.841 -> 0.866 with them (remote 0.97 ->
-0.03: the broadside remote above) -> 0.912 with the remote's footprint (0.980 among lifted);
-seed 5 (taking_food, microwaving_food, having_meal, picking_objects; 16 videos, 1,532 held
-frames) 0.849 -> 0.940, 0.980 among lifted; seed 23 (subjects 4 and 5, all ten activities, 18
-videos with held objects, 2,767 held frames, not used for anything) 0.892, 0.943 among lifted
-(plate 0.775, cloth 0.512, book 0.873). All four together: 0.911 of 11,281 held frames. The footprints are typical sizes, close to the simulator's objects (which
-vary by +-12%), so on real objects they are a rougher prior than these figures suggest. All values
-in OpenNI millimetres here; the caller converts.
+The flat and occluder rules were chosen on one simulated corpus of bench/held_objects.py; three
+others checked them and led to the remote's footprint and to dropping the book's. Held objects
+within 5 cm of the hand, per object type and corpus, before and after each rule:
+bench/RESULTS.md, "bench/held_objects.py" (simulated). The footprints are typical sizes, close
+to the simulator's objects (which vary by +-12%), so on real objects they are a rougher prior
+than those figures suggest. All values in OpenNI millimetres here; the caller converts.
 
 Depth comes from Depth_<f>.png or, without them, from the huge `<video_id>_rgbd.txt` raw text
 (millimetres by definition). The PNG scale (millimetres per unit) is not settled for CAD-120, so
-it is a parameter; since a
-lifted point scales linearly with it, `check_depth_scale` compares held objects with the hand
-to tell when it is wrong.
+it is a parameter; since a lifted point scales linearly with it, `check_depth_scale` compares
+held objects with the hand to tell when it is wrong.
 """
 
 from __future__ import annotations
@@ -83,9 +73,9 @@ EXTENT_SPREAD = 0.96  # ...which span this share of a uniformly covered face
 _SPREAD_QUANTILES = np.array([EXTENT_PERCENTILES[0] / 100, 0.5, EXTENT_PERCENTILES[1] / 100])
 # Horizontal footprints (long, short side, mm) of the elongated flat CAD-120 object types, typical
 # household sizes: which side faces the camera sets their depth (see the module docstring). The
-# others are about as deep as they are wide (plate, bowl, cloth, and a book at 24 x 17 cm: with
-# its footprint, a fresh simulated corpus put it within 5 cm in 0.30 of its held frames, against
-# 0.87 without, because its box mostly holds the hand too and looks wider than either side).
+# others are about as deep as they are wide (plate, bowl, cloth, and a book: a footprint of 24 x 17 cm
+# put it within 5 cm of the hand far less often on a fresh simulated corpus, because its box mostly
+# holds the hand too and looks wider than either side; bench/RESULTS.md, "bench/held_objects.py").
 TYPICAL_FOOTPRINT_MM: dict[str, tuple[float, float]] = {"remote": (180.0, 50.0)}
 RAWTEXT_LAYOUT = (
     "per line the frame number, then 640 x 480 x 4 integers (R, G, B, depth in mm; rows, columns, channels)"

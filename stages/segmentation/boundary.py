@@ -3,9 +3,10 @@ on training sessions from the motion around it.
 
 Why: the additive node score of Eq. 13 hardly places boundaries. Segment features are averages
 over the segment, so moving a boundary by a few frames changes them little; with the length
-prior the DP's segmentations came out nearly uniform (four simulated folds: segments of 40-45
-frames wherever the true ones lay, boundary F1 0.26). What does change at a true boundary is
-the motion: a hand stops at an object, an object starts or stops moving, a hand leaves it.
+prior the DP's segmentations came out nearly uniform, of about the same length wherever the true
+boundaries lay (simulated; bench/RESULTS.md, "Boundary evidence"). What does change at a true
+boundary is the motion: a hand stops at an object, an object starts or stops moving, a hand
+leaves it.
 
 Signals per frame (motion_signals): the summed speed of the joints relative to the head; per
 hand its speed relative to the torso, its height and its distance relative to the head; per
@@ -24,14 +25,13 @@ the boundary set under independent per-position boundary probabilities, so weigh
 natural scale; the weight is chosen on training sessions with the length prior
 (candidates.choose_scorer_terms).
 
-Measured (simulated corpus, 4 subjects x 10 activities x 3 videos, leave-one-subject-out): the
-log-odds rank the positions nearest a true boundary above the others with AUC 0.65, 0.62, 0.69,
-0.63 on the held-out subjects 1, 3, 4, 5 (0.70-0.72 on the training ones): weak evidence, but
-the DP had none. A first version with per-hand (left, right) rather than max / min over the hands
-reached 0.54 on subject 3, the left-handed one. The signals and windows were settled while
-looking at these held-out AUCs (so with each fold's test subject in view); the weight in the DP
-and the length prior are chosen per fold on training sessions only. Table 1 figures with and
-without the evidence: stages.segmentation.candidates.
+Measured on the simulated corpus (leave-one-subject-out): the log-odds rank the positions
+nearest a true boundary above the others better than chance on every held-out subject, weak
+evidence but the DP had none; per-hand (left, right) values in place of the largest and smallest
+over the hands barely beat chance on the left-handed subject. The signals and windows were
+settled while looking at the held-out figures (so with each fold's test subject in view); the
+weight in the DP and the length prior are chosen per fold on training sessions only. Figures,
+and Table 1 with and without the evidence: bench/RESULTS.md, "Boundary evidence".
 """
 
 from __future__ import annotations

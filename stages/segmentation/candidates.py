@@ -16,73 +16,19 @@ The DP scorer (session_scorer): the additive model's node and transition scores
 (stages.segmentation.boundary) and the length prior; choose_scorer_terms learns the evidence
 and chooses its weight and the prior on the fold's training sessions.
 
-Measured (simulated: 4 subjects x 10 activities x 3 videos, leave-one-subject-out, 30 test
-sessions per fold; the e2e workspace's fold models; /tmp harness running segment_session with
-the step's parameters and the evaluate_segmentation metrics; %). Sub-activity macro F1 per fold
-(subjects 1, 3, 4, 5) and mean, without -> with the boundary evidence:
-
-    dp         46.5 26.0 38.9 37.2 = 37.1  ->  48.5 26.4 44.7 42.9 = 40.6
-    dp_moves   46.8 26.7 39.0 37.7 = 37.6  ->  48.6 26.8 45.8 43.6 = 41.2
-    heuristic  41.4 26.7 38.5 43.8 = 37.6  (unchanged)
-    combined   47.1 26.8 39.0 38.8 = 38.0  ->  49.2 27.1 47.2 44.4 = 42.0
-    ground-truth segmentation (full model): 92.9 67.4 92.4 87.8 = 85.1
-
-With the evidence, mean sub-activity micro P/R dp 52.1, dp_moves 52.8, heuristic 50.1, combined
-53.9 (ground truth 89.6); affordance macro F1 34.7, 35.3, 28.7, 35.0; boundary F1 (5 frames)
-33.5, 33.3, 25.3, 33.3 (without: 24.5, 24.0, 25.3, 24.0); segments ratio 1.2, 1.1, 2.2, 1.2.
-The chosen evidence weights were 1, 1, 2, 0.5 (these fold models). Tried and not kept: moves informed by the evidence (splits drawn proportional to
-the boundary probability, merges to 1 - p): dp_moves 41.1, combined 41.8; a greedy search over
-boundary shifts (+-5, +-10 frames) accepted by the full-model energy at a fixed segment count:
-+1.0 and +2.3 on the DP's best without the evidence (two earlier fold models), -0.3 with it
-(boundary F1 fell 33 -> 28), at ~80 extra labellings per session and starting point. Without the evidence the DP's segments were nearly uniform
-(40-45 frames wherever the true boundaries lay).
-
 The vote runs per column (the sub-activity, and each object's affordance), the DP's best first
 so that it breaks ties, with weights (VoteWeights: the DP best's votes against 1 for every other
 DP answer and move state; the heuristic candidates' share of the DP group's total) chosen with
 the chains' temperature on the fold's prior sessions (choose_vote_weights).
 
-Why chains and not random moves (measured on the e2e fold models, simulated, 4 folds, subjects
-1, 3, 4, 5; sub-activity macro F1 per fold and mean, %). Random merge/split moves around the DP's
-answers, with the weighted vote: dp 49.1 26.5 44.9 42.2 = 40.7, dp_moves 49.1 26.7 45.5 42.2 =
-40.9, combined 49.1 27.6 45.5 43.2 = 41.3 at the moves' seed 0, but dp_moves 40.6 and combined
-40.2 at seed 1 and 39.8 / 39.9 with 40 moves: a random neighbour is on average worse than the DP
-answer and correlated with it, so voting over such neighbours could not beat the DP's best.
-With the chains (this code; /tmp harness running the segment step's choices and
-segment_session on the same fold models and sessions as `atcrf run`), choices made on 10 prior
-sessions and the boundary model learnt on 80 others:
+Why chains and not random moves: a random merge or split of a DP answer is on average worse than
+it and correlated with it, so a vote over such neighbours could not beat the DP's best; the vote
+over the chains' states did on the mean of every seed tried (not in every fold). Why a vote and
+not the candidate of best full-model energy: energies of segmentations with different numbers of
+segments are sums over different numbers of terms, so the best energy mostly picks the candidate
+with the most segments. Measured (simulated, with and without the boundary evidence, what was
+tried and not kept): bench/RESULTS.md, "Segmentation without ground truth".
 
-    moves' seed 0:   dp 40.7  dp_moves 46.3 27.4 45.6 45.4 = 41.2  combined 45.9 29.4 45.7 46.6 = 41.9
-    moves' seed 1:   dp 40.7  dp_moves 48.1 27.3 46.1 49.5 = 42.8  combined 48.9 28.3 46.8 50.4 = 43.6
-    moves' seed 2:   dp 40.7  dp_moves 47.1 27.9 46.4 46.3 = 41.9  combined 47.2 28.2 47.2 51.5 = 43.5
-    40 states, seed 0: dp 40.7  dp_moves 50.0 28.5 46.0 41.9 = 41.6  combined 49.9 28.7 46.6 40.4 = 41.4
-
-and on 20 prior sessions with the boundary model on 70 others (the segment step's defaults):
-
-    moves' seed 0:   dp 48.5 23.7 42.1 47.4 = 40.4  dp_moves 49.8 28.8 47.5 48.9 = 43.7  combined 50.1 29.1 48.0 49.6 = 44.2
-    moves' seed 1:   dp 40.4  dp_moves 48.2 26.3 46.3 52.5 = 43.3  combined 48.8 26.9 46.0 52.9 = 43.6
-    moves' seed 2:   dp 40.4  dp_moves 49.1 26.4 47.0 49.2 = 42.9  combined 49.2 28.7 45.8 51.4 = 43.8
-    40 states, seed 0: dp 40.4  dp_moves 52.0 29.4 47.9 48.0 = 44.3  combined 51.8 29.7 47.3 48.4 = 44.3
-    heuristic 42.4 26.9 38.1 43.5 = 37.7; ground-truth segmentation 94.0 66.3 92.4 89.8 = 85.6
-
-So combined >= dp_moves >= dp on the mean at every seed, which random moves did not give; with 20
-prior sessions dp_moves gains 2.5-3.3 points over dp (0.5-2.1 with 10), combined 0.3-0.9 more.
-Not in every fold (with 10 prior sessions subject 1's dp_moves was 1.0-2.8 below its dp; with 20,
-subject 1 at seed 1 by 0.3 and subject 4's combined at seeds 1 and 2), and with 40 states combined
-fell 0.2 below dp_moves (with 20 prior sessions: equal at the first decimal): the heuristics
-(37.7) add little. The choices are fragile: learning the
-boundary model on 70 sessions but choosing on 10 flipped subject 1's length prior to a constant
-cost and its dp to 32.6 (mean dp 35.3). Chosen across folds and seeds: temperatures 0.1-1.0, the
-DP best's votes 1-8, heuristic shares 0.1-1. Affordance macro F1 moved by at most 2.6 points.
-
-Vote, not "the candidate of best full-model energy": energies of
-segmentations with different numbers of segments are sums over different numbers of terms, so
-among all candidates the best energy mostly picks the one with the most segments (measured on one
-simulated fold: sub-activity macro F1 0.37 against 0.55 for the vote, segments ratio 3.0). Within
-the DP's neighbourhood (a move changes the count by one) energies compare, but over four
-simulated folds (4 subjects x 3 activities, 12 test sessions) the best-energy
-pick gave sub-activity macro F1 0.42 against 0.42 for the vote, and the vote with 10 random moves
-per DP answer was the one variant whose combined row did not fall below it (5 moves: 0.424 / 0.424).
 Frames here are positions 1..n over the session's frames (FrameQuantities.frame_numbers maps
 them to source frame numbers, which the results use).
 """
@@ -122,7 +68,6 @@ from stages.session import Labeling, SegmentLabel
 
 SEGMENTATIONS = ("dp", "dp_moves", "heuristic", "combined")
 DEFAULT_N_MOVES = 10  # per DP answer
-# Length priors tried on the training fold: (weight, cost) as multiples of the count-matching cost.
 # Boundary-evidence weights tried on the training fold (1: its log-likelihood scale, 0: none).
 BOUNDARY_WEIGHTS = (0.0, 0.5, 1.0, 2.0)
 # Votes tried on the training fold (choose_vote_weights): of the DP's best, relative to each other
@@ -131,6 +76,7 @@ DP_BEST_VOTES = (1.0, 2.0, 4.0, 8.0)
 HEURISTIC_SHARES = (0.5, 0.25, 1.0, 0.1)
 # Temperatures of the moves' chains tried on the training fold (stages.segmentation.moves).
 TEMPERATURES = (0.1, 0.25, 0.5, 1.0)
+# Length priors tried on the training fold: (weight, cost) as multiples of the count-matching cost.
 PRIOR_GRID = (
     (0.0, 0.5),
     (0.0, 1.0),

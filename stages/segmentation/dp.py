@@ -21,15 +21,15 @@ completion of the lower one is beaten by the same completion of the higher one. 
 gives the k best (segmentation, labelling) pairs instead.
 
 Choice of the default maximum length L = 200 frames (at ~14 Hz; CAD120.md statistics of 1207
-ground-truth segments): it covers the longest segment of every sub-activity except cleaning
-(max 271, 12 segments in all) and the long tail of null (max 510); the medians are 33-171 frames.
-A segment longer than L is still representable as consecutive segments with the same label. The
-DP cost grows linearly with L, and 200 keeps a 1300-frame video well under a second
+ground-truth segments): it covers the longest segment of every sub-activity except cleaning (max
+271, 12 segments in all) and the long tail of null (max 510); the medians are 33-171 frames. A
+segment longer than L is still representable as consecutive segments with the same label. The DP
+cost grows linearly with L, and 200 keeps a 1300-frame video well under a second
 (bench/segmentation.py). On positions that are blocks of `step` frames use
-default_max_length(step). The scorer's cost grows with positions x L, and bench/segmentation.py
-measured scoring every candidate of a 1300-frame video at 15-27 us per segment (machine load
-varied): 3.6-6.6 s with a boundary allowed at every frame (240 100 segments), 0.19-0.37 s with one
-every 5 frames (9 620 segments; 5 frames is also the boundary metric's tolerance).
+default_max_length(step). The scorer's cost grows with positions x L: a boundary every 5 frames
+(the boundary metric's tolerance) rather than every frame scores 25 times fewer candidate
+segments of a 1300-frame video, and its time falls about as much (bench/RESULTS.md,
+"bench/segmentation.py").
 """
 
 from __future__ import annotations

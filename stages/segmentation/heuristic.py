@@ -17,8 +17,9 @@ a threshold c lets a component of s frames absorb an edge up to c / s mean steps
 internal difference.
 
 Post-processing (FEATURES_SPEC 9.2): segments shorter than `min_length` frames merge into the
-previous one (the first into the next; runs of short segments fuse first), then a segment longer than `max_length` is cut into
-equal pieces (the original cut every 50 frames, leaving a possibly tiny remainder).
+previous one (the first into the next; runs of short segments fuse first), then a segment longer
+than `max_length` is cut into equal pieces (the original cut every 50 frames, leaving a possibly
+tiny remainder).
 
 Uniform: segments of a fixed size, the first shortened by an offset, over a grid of both.
 """
@@ -32,10 +33,9 @@ import numpy as np
 from stages.segmentation.segments import Segment, segments_from_starts
 
 EDGE_METHODS: tuple[str, ...] = ("distance", "rate")
-# Unit-free FH thresholds (mean steps x frames). On the simulated corpus (40 videos, one per
-# subject and activity, bench/segmentation.py) this grid gives segments ratios 3.0, 2.3, 1.9, 1.5
-# ("distance") and 2.5, 2.1, 1.7, 1.4 ("rate") with the 50-frame cap: from over-segmentation to
-# about the true count; smaller thresholds cut far more finely (ratio 5 at 2).
+# Unit-free FH thresholds (mean steps x frames), calibrated on the simulated corpus: with the
+# 50-frame cap this grid goes from over-segmentation to about the true count for both edge weights;
+# smaller thresholds cut far more finely (bench/segmentation.py: bench/RESULTS.md).
 DEFAULT_THRESHOLDS: tuple[float, ...] = (5.0, 10.0, 20.0, 50.0)
 DEFAULT_MIN_LENGTH = 4  # frames, as the original post-processing
 DEFAULT_MAX_LENGTH = 50  # frames, as the original: about the mean CAD-120 segment (52 frames)

@@ -13,8 +13,8 @@ the labels' marginal under that distribution rather than counting every random n
 Why not uniform random moves: a random merge or split of the DP's best is, on average, worse
 than it and strongly correlated with it, so a vote over such moves could not beat the DP's best
 (measured on the simulated benchmark: the ordering dp_moves >= dp held at one seed and failed at
-another, and more moves made it worse). At temperature infinity every move is accepted: a random
-walk of merges and splits.
+another, and more moves made it worse; bench/RESULTS.md, "Segmentation without ground truth").
+At temperature infinity every move is accepted: a random walk of merges and splits.
 """
 
 from __future__ import annotations
@@ -42,9 +42,8 @@ class ChainState:
     """A segmentation of positions 1..n with its DP score under its best labelling, kept as the
     node scores and the forward and backward Viterbi messages of its segments: a move changes one
     or two segments, so its score is the old messages on either side joined through the new
-    segments' node scores, O(labels^2) instead of a pass over every segment (bench/segmentation.py,
-    1300 frames, two chains of 10 states: DP, chains and heuristics 1.70 s with a full pass per
-    proposal, 0.45 s this way)."""
+    segments' node scores, O(labels^2) instead of a pass over every segment (timed by
+    bench/segmentation.py: bench/RESULTS.md, "bench/segmentation.py")."""
 
     def __init__(self, starts: np.ndarray, n_positions: int, scorer: SegmentScorer, max_length: int):
         self.n_positions, self.scorer, self.max_length = n_positions, scorer, max_length

@@ -25,16 +25,15 @@ p covers frames p * stride .. (p + 1) * stride - 1 (0-based, the last one clippe
 
 Length prior: every segment adds a node term, so the additive score need not prefer the true
 number of segments, and with trained weights it does not: on the simulated corpus the DP without
-a prior cut the training sessions of a fold into 34-181 segments where the truth has 3-12 (nearly
-all of them the shortest allowed, 5 frames). A `LengthPrior` subtracts from each segment
+a prior cut the training sessions of a fold into many times the true number of segments, nearly
+all of them the shortest allowed. A `LengthPrior` subtracts from each segment
 cost + weight * z^2 / 2 with z = (log length - log_mean) / log_std, the log-normal fitted to the
 training segment lengths; `fit_segment_cost` finds the constant cost at which the DP matches the
 training segment count (the scale the prior's grid is built on, stages.segmentation.candidates).
-With the prior chosen on the training fold (candidates.choose_scorer_terms) the DP found 4-23
-segments on those sessions, and on the held-out ones of four simulated folds a segments ratio
-of 1.3 and frame-level sub-activity macro F1 0.42. On one of those folds a constant cost alone
-gave 0.25-0.32 (the count-matching one left some training sessions at 1-3 segments and others
-at 20-30; half of it, 14-180) against 0.53-0.55 with the prior.
+With the prior chosen on the training fold (candidates.choose_scorer_terms) the DP's segment
+counts came close to the truth's on held-out sessions; a constant cost alone did worse, because
+the count-matching cost over- and under-segments different sessions (bench/RESULTS.md, "Length
+prior").
 """
 
 from __future__ import annotations

@@ -112,8 +112,9 @@ def _png_chunk(tag: bytes, data: bytes) -> bytes:
 def png_bytes(depth: np.ndarray, compress_level: int) -> bytes:
     """A standard 16-bit greyscale PNG (unfiltered rows, zlib at `compress_level`).
 
-    Encoded here rather than by Pillow: for quantised depth images it is 3x faster at the same
-    size (1.6 ms against 5.2 ms per frame), and Pillow reads it back bit for bit (tested)."""
+    Encoded here rather than by Pillow: for quantised depth images it is several times faster at
+    the same size (bench/RESULTS.md, "bench/simulate.py"), and Pillow reads it back bit for bit
+    (tested)."""
     height, width = depth.shape
     rows = np.empty((height, 1 + 2 * width), dtype=np.uint8)
     rows[:, 0] = 0  # filter type None
