@@ -60,7 +60,7 @@ def run(ws: Workspace, options: RunOptions) -> Summary:
     store.sweep()
     jobs = options.jobs or (1 if options.executor == "serial" else default_jobs())
     record = Ledger(ws.runs_dir).start(options.command, options.executor, jobs, atcrf_version())
-    progress = Progress(graph, None if options.quiet else sys.stderr)
+    progress = Progress(graph.instances, None if options.quiet else sys.stderr)
     serial = options.executor == "serial"
     runner = Runner(
         graph,
@@ -73,7 +73,7 @@ def run(ws: Workspace, options: RunOptions) -> Summary:
     )
     status = "interrupted"
     try:
-        with open_executor(options.executor, jobs, options.scheduler) as executor:
+        with progress, open_executor(options.executor, jobs, options.scheduler) as executor:
             summary = runner.run(executor)
         status = "failed" if summary.count("failed") else "finished"
     except Exception:

@@ -85,6 +85,11 @@ class Session:
     def n_objects(self) -> int:
         return len(self.info.object_ids)
 
+    def unplaced_objects(self) -> list[str]:
+        """Ids of the objects without a 3D centroid in any frame (no depth image covered them)."""
+        placed = np.isfinite(self.object_centroids).all(axis=2).any(axis=0)
+        return [oid for oid, known in zip(self.info.object_ids, placed.tolist()) if not known]
+
     def validate(self) -> None:
         """Raise ValueError when array shapes disagree (a programming error, not bad input)."""
         n, k = self.n_frames, self.n_objects

@@ -96,7 +96,7 @@ class Toy:
                 self.store,
                 DigestCache(self.root / "digests.json"),
                 record,
-                Progress(graph, None),
+                Progress(graph.instances, None),
                 1 if executor == "serial" else 2 * jobs,
             ).run(ex)
         return {o.id: o.status for o in summary.outcomes}, summary

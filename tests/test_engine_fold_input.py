@@ -75,7 +75,7 @@ class World:
         graph = expand(step_list, self.sessions, {})
         record = self.ledger.start("test", "serial", 1, "test")
         with open_executor("serial", 1) as ex:
-            summary = Runner(graph, self.store, DigestCache(self.digests), record, Progress(graph, None)).run(ex)
+            summary = Runner(graph, self.store, DigestCache(self.digests), record, Progress(graph.instances, None)).run(ex)
         return {o.id: o.status for o in summary.outcomes}, summary
 
 

@@ -52,9 +52,8 @@ def run(args) -> int:
         command=" ".join(["atcrf", *sys.argv[1:]]),
     )
     summary = workflow.run(ws, options)
-    for outcome in summary.outcomes:
-        if outcome.status == "failed" and not (outcome.error or "").startswith("not run:"):
-            print(f"failed: {outcome.id[0]} {outcome.id[1]}: {outcome.error}", file=sys.stderr)
+    for line in summary.failure_lines():
+        print(line, file=sys.stderr)
     d = summary.as_dict()
     if args.json:
         print(json.dumps({k: d[k] for k in ("steps", "ran", "cached", "failed", "seconds", "run_id")}))

@@ -16,10 +16,13 @@ loses nothing: the next run finds the finished work in the cache.
 from __future__ import annotations
 
 import heapq
+import shutil
 import socket
+import threading
 import time
 import traceback
-from collections.abc import Callable
+from collections import Counter
+from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Executor, Future, wait
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,11 +32,12 @@ from pipeline.engine.digests import DigestCache
 from pipeline.engine.graph import Graph, Instance, InstanceId
 from pipeline.engine.keys import code_digest, instance_key
 from pipeline.engine.ledger import RunRecord, utc_now
-from pipeline.engine.step import Fold, SessionRef, StepContext
+from pipeline.engine.step import Fold, NotRunnable, Ready, SessionRef, Step, StepContext
 from pipeline.engine.store import Entry, Store
 from stages.errors import AtcrfError
 
 RAN, CACHED, FAILED = "ran", "cached", "failed"
+NOT_RUN = "not run:"  # the error of an instance skipped because something it needs failed
 
 
 @dataclass
@@ -135,46 +139,169 @@ class Summary:
         d = self.as_dict()
         return f"{d['steps']} steps: {d['ran']} ran, {d['cached']} cached, {d['failed']} failed"
 
+    def failure_lines(self) -> list[str]:
+        """One line per distinct failure (not the instances that did not run because of it): the
+        instances failing with the same message (a step's check refusing many) share a line."""
+        by_error: dict[str, list[InstanceId]] = {}
+        for o in self.outcomes:
+            if o.status == FAILED and not (o.error or "").startswith(NOT_RUN):
+                by_error.setdefault(o.error or "", []).append(o.id)
+        lines = []
+        for error, ids in by_error.items():
+            where = f"{ids[0][0]} {ids[0][1]}" if len(ids) == 1 else f"{ids[0][0]} ({len(ids)} instances)"
+            lines.append(f"failed: {where}: {error}")
+        return lines
+
+
+def clock_text(seconds: float) -> str:
+    """1:05 or 1:02:05."""
+    minutes, secs = divmod(int(round(seconds)), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}:{minutes:02d}:{secs:02d}" if hours else f"{minutes}:{secs:02d}"
+
 
 class Progress:
-    """Steps done of total, cache hits, failures and sessions/s on stderr.
+    """What a run is doing, on `stream` (stderr; None: silent): the step running, instances done
+    of total, cache hits, failures, the time elapsed and an estimate of the time left.
 
-    On a terminal the line is redrawn in place; otherwise a line is printed every few seconds.
+    On a terminal one line with a bar is redrawn in place (\\r); otherwise plain lines, at most
+    one every `interval_s` plus one when a step has finished all its instances and a last one, so
+    that a log stays readable. Inside `with progress:` a ticker thread keeps it current while a
+    long task runs (a serial task blocks the scheduler). The estimate scales the mean seconds of
+    each step's instances run so far (of all steps, for a step not run yet) by the wall time per
+    second of work, so parallel workers count; cache hits count as no work.
     """
 
-    def __init__(self, graph: Graph, stream: TextIO | None, interval_s: float = 5.0):
+    BAR_WIDTH = 20
+
+    def __init__(
+        self,
+        ids: Iterable[InstanceId],
+        stream: TextIO | None,
+        interval_s: float = 5.0,
+        clock: Callable[[], float] = time.monotonic,
+        width: int | None = None,
+    ):
+        ids = list(ids)
         self.stream = stream
-        self.total = len(graph.instances)
-        self.per_session: dict[str, int] = {}
-        for inst in graph.instances.values():
-            if inst.session is not None:
-                self.per_session[inst.target] = self.per_session.get(inst.target, 0) + 1
-        self.sessions_done = 0
+        self.total = len(ids)
+        self.left: Counter[str] = Counter(step for step, _ in ids)  # instances not settled, per step
+        self.running: dict[InstanceId, float] = {}  # in flight -> when it started
+        self.work: dict[str, list[float]] = {}  # step -> seconds of each instance that ran
         self.done = self.cached = self.failed = 0
-        self.started = time.perf_counter()
-        self.last = self.started
+        self.clock = clock
+        self.started = clock()
+        self.shown_at = float("-inf")
         self.tty = bool(stream is not None and stream.isatty())
-        self.interval_s = 0.2 if self.tty else interval_s
+        self.interval_s = 0.1 if self.tty else interval_s
+        self.width = width
+        self.lock = threading.Lock()
+        self.stopping = threading.Event()
+        self.ticker: threading.Thread | None = None
+        self.open_line = False  # a terminal line drawn without its newline yet
+        self.finished: list[str] = []  # steps whose instances all settled since the last line
 
     def elapsed(self) -> float:
-        return time.perf_counter() - self.started
+        return self.clock() - self.started
 
-    def update(self, inst: Instance, status: str) -> None:
-        self.done += 1
-        self.cached += status == CACHED
-        self.failed += status == FAILED
-        if inst.session is not None:
-            self.per_session[inst.target] -= 1
-            self.sessions_done += self.per_session[inst.target] == 0
-        now = time.perf_counter()
-        if self.stream is not None and (now - self.last >= self.interval_s or self.done == self.total):
-            self.last = now
-            rate = self.sessions_done / max(now - self.started, 1e-9)
-            text = f"{self.done}/{self.total} steps, {self.cached} cached, {self.failed} failed, {rate:.1f} sessions/s"
+    def __enter__(self) -> Progress:
+        if self.stream is not None:
+            period = 1.0 if self.tty else self.interval_s
+            self.ticker = threading.Thread(target=self.tick_every, args=(period,), daemon=True)
+            self.ticker.start()
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.stopping.set()
+        if self.ticker is not None:
+            self.ticker.join()
+        with self.lock:
+            if self.open_line and self.stream is not None:  # interrupted or failed: keep the last line
+                self.stream.write("\n")
+                self.stream.flush()
+                self.open_line = False
+
+    def tick_every(self, period: float) -> None:
+        while not self.stopping.wait(period):
+            self.show()
+
+    def start(self, iid: InstanceId) -> None:
+        """An instance was handed to the executor."""
+        with self.lock:
+            self.running[iid] = self.clock()
+        self.show()
+
+    def update(self, iid: InstanceId, status: str, seconds: float = 0.0) -> None:
+        """An instance settled: ran, cached or failed after `seconds` of work."""
+        with self.lock:
+            self.running.pop(iid, None)
+            self.done += 1
+            self.cached += status == CACHED
+            self.failed += status == FAILED
+            if status == RAN:
+                self.work.setdefault(iid[0], []).append(seconds)
+            self.left[iid[0]] -= 1
+            step_finished = self.left[iid[0]] == 0
+            if step_finished:
+                self.finished.append(iid[0])
+        self.show(force=self.done == self.total or (step_finished and not self.tty))
+
+    def estimate_left(self) -> float | None:
+        """Seconds of wall time still to go, or None before anything has run."""
+        ran = [s for times in self.work.values() for s in times]
+        work_done = sum(ran)
+        if not ran or work_done <= 0:
+            return None
+        overall = work_done / len(ran)
+        mean = {step: sum(times) / len(times) for step, times in self.work.items()}
+        now = self.clock()
+        work_left = sum(n * mean.get(step, overall) for step, n in self.left.items())
+        work_left -= sum(min(now - t, mean.get(iid[0], overall)) for iid, t in self.running.items())
+        return max(0.0, work_left) * (now - self.started) / work_done
+
+    def running_text(self) -> str:
+        if len(self.running) == 1:
+            step, target = next(iter(self.running))
+            return f"{step} {target}"
+        steps = Counter(step for step, _ in self.running)
+        return ", ".join(f"{step} x{n}" for step, n in steps.items())
+
+    def text(self) -> str:
+        elapsed = self.elapsed()
+        if self.done == self.total:
+            ran = self.done - self.cached - self.failed
+            return (
+                f"{self.done}/{self.total} steps in {clock_text(elapsed)}: "
+                f"{ran} ran, {self.cached} cached, {self.failed} failed"
+            )
+        counts = f"{self.done}/{self.total} steps, {self.cached} cached, {self.failed} failed"
+        running = f"running {self.running_text()}" if self.running else ""
+        finished = f"{', '.join(self.finished)} done" if self.finished else ""
+        left = self.estimate_left()
+        timing = f"{clock_text(elapsed)} elapsed" + ("" if left is None else f", about {clock_text(left)} left")
+        if self.tty:
+            filled = self.BAR_WIDTH * self.done // max(self.total, 1)
+            bar = "[" + "#" * filled + "-" * (self.BAR_WIDTH - filled) + "]"
+            return "  ".join(p for p in (bar, counts, timing, running) if p)
+        return "; ".join(p for p in (counts, finished, running, timing) if p)
+
+    def show(self, force: bool = False) -> None:
+        if self.stream is None:
+            return
+        with self.lock:
+            now = self.clock()
+            if not force and now - self.shown_at < self.interval_s:
+                return
+            self.shown_at = now
+            line = self.text()
+            self.finished = []
+            final = self.done == self.total
             if self.tty:
-                self.stream.write("\r" + text + ("\n" if self.done == self.total else ""))
+                width = self.width or shutil.get_terminal_size().columns
+                self.stream.write("\r" + line[: max(width - 1, 10)] + "\x1b[K" + ("\n" if final else ""))
+                self.open_line = not final
             else:
-                self.stream.write(text + "\n")
+                self.stream.write(line + "\n")
             self.stream.flush()
 
 
@@ -203,6 +330,34 @@ class Runner:
         self.failed: set[InstanceId] = set()
         self.retried: set[InstanceId] = set()
         self.suspects: list[Instance] = []  # tasks in flight when a worker died: retried alone
+        # steps with a check, and how many of their instances are still to be released to them
+        self.steps = {inst.step.name: inst.step for inst in graph.instances.values()}
+        self.unchecked = {s: n for s, n in Counter(iid[0] for iid in graph.instances).items() if self.steps[s].check}
+        self.held: dict[str, list[Instance]] = {}
+
+    def check(self, step: Step, held: list[Instance]) -> set[InstanceId]:
+        """Run the step's check over those of its instances whose inputs were committed, and
+        settle the instances it refuses (their ids are returned)."""
+        ready = [i for i in held if not any(d in self.failed for d in i.deps)]
+        assert step.check is not None
+        try:
+            step.check([self.ready_view(i) for i in ready])
+        except AtcrfError as exc:
+            names = exc.targets if isinstance(exc, NotRunnable) else {i.target for i in ready}
+            refused = [i for i in ready if i.target in names]
+            for inst in refused:
+                self.settle(inst, FAILED, None, 0.0, str(exc))
+            return {i.id for i in refused}
+        return set()
+
+    def ready_view(self, inst: Instance) -> Ready:
+        facts: dict[str, Any] = {}
+        for r in inst.inputs:
+            if r.many:
+                facts[r.input.name] = {iid[1]: self.entries[iid].manifest.get("facts", {}) for iid in r.instances}
+            elif r.instances:
+                facts[r.input.name] = self.entries[r.instances[0]].manifest.get("facts", {})
+        return Ready(inst.target, inst.session, facts)
 
     def settle(
         self,
@@ -219,13 +374,13 @@ class Runner:
             self.failed.add(inst.id)
         self.outcomes.append(Outcome(inst.id, status, key, seconds, error))
         self.run_record.record(inst.step.name, inst.target, key, status, seconds, error)
-        self.progress.update(inst, status)
+        self.progress.update(inst.id, status, seconds)
 
     def dispatch(self, inst: Instance, executor: Executor) -> tuple[Future, str] | None:
         """Settle the instance now (upstream failed, unreadable input, cache hit) or submit it."""
         bad = [d for d in inst.deps if d in self.failed]
         if bad:
-            self.settle(inst, FAILED, None, 0.0, f"not run: upstream {bad[0][0]} {bad[0][1]} failed")
+            self.settle(inst, FAILED, None, 0.0, f"{NOT_RUN} upstream {bad[0][0]} {bad[0][1]} failed")
             return None
         try:
             ingr, key, inputs = instance_key(inst, self.entries, self.digests)
@@ -252,6 +407,7 @@ class Runner:
             self.cpus_per_task,
             code_digest(inst.step.code),
         )
+        self.progress.start(inst.id)
         return executor.submit(execute, task), key
 
     def collect(self, inst: Instance, key: str, future: Future) -> bool:
@@ -277,15 +433,36 @@ class Runner:
         started = time.perf_counter()
         waiting = {iid: set(inst.deps) for iid, inst in self.graph.instances.items()}
         dependents = self.graph.dependents()
-        ready = [(self.order[i], i) for i, deps in waiting.items() if not deps]
-        heapq.heapify(ready)
+        ready: list[tuple[tuple[int, int], InstanceId]] = []
         running: dict[Future, tuple[Instance, str]] = {}
+
+        def make_ready(iid: InstanceId) -> None:
+            """Queue it, or hold it until the check of its step has seen all the step's instances."""
+            step = iid[0]
+            if step not in self.unchecked:
+                heapq.heappush(ready, (self.order[iid], iid))
+                return
+            self.held.setdefault(step, []).append(self.graph.instances[iid])
+            self.unchecked[step] -= 1
+            if self.unchecked[step] == 0:
+                del self.unchecked[step]
+                held = self.held.pop(step)
+                refused = self.check(self.steps[step], held)
+                for inst in held:
+                    if inst.id in refused:
+                        release(inst.id)
+                    else:
+                        heapq.heappush(ready, (self.order[inst.id], inst.id))
 
         def release(iid: InstanceId) -> None:
             for d in dependents[iid]:
                 waiting[d].discard(iid)
                 if not waiting[d]:
-                    heapq.heappush(ready, (self.order[d], d))
+                    make_ready(d)
+
+        for iid, deps in waiting.items():
+            if not deps:
+                make_ready(iid)
 
         def start(inst: Instance) -> None:
             submitted = self.dispatch(inst, executor)

@@ -14,10 +14,12 @@ executors, and it must be a module-level function (executors pickle it by refere
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
+
+from stages.errors import MissingInputError
 
 Expansion = Literal["session", "fold", "global"]
 
@@ -104,6 +106,27 @@ class StepContext:
 
 
 @dataclass(frozen=True)
+class Ready:
+    """One instance of a checked step, its inputs committed: what the step's `check` sees.
+
+    `facts` maps each input name to the facts its upstream entry recorded (the dict the upstream
+    step function returned), or for a many-session input to {session id: facts}; source files
+    have none."""
+
+    target: str
+    session: SessionRef | None
+    facts: dict[str, Any]
+
+
+class NotRunnable(MissingInputError):
+    """Raised by a step's check: the instances `targets` lack what the step needs, said once."""
+
+    def __init__(self, message: str, targets: Iterable[str]):
+        super().__init__(message)
+        self.targets = frozenset(targets)
+
+
+@dataclass(frozen=True)
 class Step:
     name: str
     version: int
@@ -120,6 +143,11 @@ class Step:
     # Modules whose source this step's output depends on (its own and the stages it calls). The
     # version decides the key; a source change under an unchanged version only makes status warn.
     code: tuple[str, ...] = ()
+    # A precondition over all the step's instances at once, from what their inputs recorded: the
+    # runner holds the instances until every one has its inputs, then calls check(ready) once;
+    # NotRunnable fails the instances it names with its one message (any other AtcrfError fails
+    # them all), and the others run. Checking all at once gives one message, not one per session.
+    check: Callable[[Sequence[Ready]], None] | None = None
     doc: str = ""
 
     def applies_to(self, session: SessionRef) -> bool:

@@ -16,6 +16,9 @@ from stages.errors import InputError
 
 SESSION_MCAP = "session.mcap"
 FINDINGS = "findings.txt"
+# the fact (in the manifest) naming the objects without a 3D position in any frame, which the
+# features step checks before it runs
+UNPLACED_OBJECTS = "unplaced_objects"
 
 
 def convert_cad120(ctx: StepContext, root: Path) -> dict[str, Any]:
@@ -33,7 +36,11 @@ def convert_cad120(ctx: StepContext, root: Path) -> dict[str, Any]:
     if result.problems:
         raise InputError(ref.skeleton_path, None, "; ".join(result.problems))
     ctx.output(FINDINGS).write_text("".join(f"{w}\n" for w in result.warnings))
-    return {"subject": ref.subject_name, "activity": ref.activity_folder}
+    return {
+        "subject": ref.subject_name,
+        "activity": ref.activity_folder,
+        UNPLACED_OBJECTS: list(result.unplaced_objects),
+    }
 
 
 def convert_mcap(ctx: StepContext, root: Path) -> dict[str, Any]:
@@ -44,7 +51,11 @@ def convert_mcap(ctx: StepContext, root: Path) -> dict[str, Any]:
     session = read_session_mcap(path)
     shutil.copyfile(path, ctx.output(SESSION_MCAP))
     ctx.output(FINDINGS).write_text("")
-    return {"subject": session.info.subject, "activity": session.info.activity}
+    return {
+        "subject": session.info.subject,
+        "activity": session.info.activity,
+        UNPLACED_OBJECTS: session.unplaced_objects(),
+    }
 
 
 def convert_rosbag(ctx: StepContext, root: Path) -> dict[str, Any]:
@@ -55,7 +66,11 @@ def convert_rosbag(ctx: StepContext, root: Path) -> dict[str, Any]:
     session, report = read_rosbag(ctx.session.locator)
     write_session_mcap(ctx.output(SESSION_MCAP), session)
     ctx.output(FINDINGS).write_text("".join(f"{line}\n" for line in report.summary_lines()))
-    return {"subject": session.info.subject, "activity": session.info.activity}
+    return {
+        "subject": session.info.subject,
+        "activity": session.info.activity,
+        UNPLACED_OBJECTS: session.unplaced_objects(),
+    }
 
 
 CONVERTERS = {"cad120": convert_cad120, "simulated": convert_cad120, "mcap": convert_mcap, "rosbag": convert_rosbag}

@@ -13,9 +13,11 @@ detected segments.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
-from pipeline.engine.step import Input, Step, StepContext
+from pipeline.engine.step import Input, NotRunnable, Ready, Step, StepContext
+from pipeline.steps.convert import UNPLACED_OBJECTS
 from pipeline.steps.frames import NOMINAL_RATE_HZ
 
 SEGMENTS_FILE = "segments.parquet"
@@ -45,6 +47,33 @@ def run(ctx: StepContext) -> dict[str, Any]:
     return {"subject": session.info.subject, "activity": session.info.activity, "labelled": has_ground_truth(session)}
 
 
+# what to do about sessions without object positions, by source kind
+REMEDIES = {
+    "simulated": "the simulated source has depth = false (atcrf init --no-depth): re-create the workspace "
+    "without --no-depth, or set depth = true in its atcrf.toml",
+    "cad120": "add the videos' depth images (Depth_<frame>.png, or <video_id>_rgbd.txt) to the CAD-120 folder",
+}
+OTHER_REMEDY = "convert recordings whose /objects carry 3D centroids"
+
+
+def needs_object_positions(ready: Sequence[Ready]) -> None:
+    """Refuse, in one message, the sessions whose conversion placed some object nowhere in 3D
+    (convert's `unplaced_objects` fact): their features cannot be computed."""
+    lacking = [r for r in ready if r.facts["session"].get(UNPLACED_OBJECTS)]
+    if not lacking:
+        return
+    ids = [r.target for r in lacking]
+    shown = ", ".join(ids[:3]) + (f" and {len(ids) - 3} more" if len(ids) > 3 else "")
+    kinds = dict.fromkeys(r.session.kind if r.session is not None else "" for r in lacking)
+    remedies = "; ".join(dict.fromkeys(REMEDIES.get(kind, OTHER_REMEDY) for kind in kinds))
+    raise NotRunnable(
+        f"features need every object's 3D position, which comes from depth images; {len(ids)} of {len(ready)} "
+        f"sessions have objects without one ({shown}): {remedies}; or stop before features with "
+        "`atcrf run --until frames`",
+        ids,
+    )
+
+
 def feature_files() -> tuple[str, ...]:
     from schemas.feature_tables import KINDS
 
@@ -67,5 +96,6 @@ STEP = Step(
     publish={
         f: f"features/{f.removesuffix('.parquet')}/subject={{subject}}/{{session_id}}.parquet" for f in feature_files()
     },
+    check=needs_object_positions,
     doc="segment node and edge features under the ground-truth segmentation (no rows for an unlabelled session)",
 )

@@ -128,6 +128,7 @@ class ConversionResult:
     warnings: tuple[str, ...]  # every finding, one line each (kept as the session's notes)
     problems: tuple[str, ...]  # the findings that mean the input is not valid (exit 1)
     seconds: float
+    unplaced_objects: tuple[str, ...] = ()  # objects without a 3D centroid in any frame (Session.unplaced_objects)
 
 
 @dataclass
@@ -794,6 +795,7 @@ def convert_video(
         warnings=tuple(warnings),
         problems=tuple(session.extra["problems"]),
         seconds=time.perf_counter() - started,
+        unplaced_objects=tuple(session.unplaced_objects()),
     )
 
 
