@@ -42,6 +42,14 @@ class DataFacts:
     def partly_simulated(self) -> bool:
         return 0 < self.simulated_sessions < self.sessions
 
+    def figure_note(self) -> str:
+        """The line every figure carries under its title about its data ("" for recorded data)."""
+        if self.simulated:
+            return "simulated data"
+        if self.partly_simulated:
+            return f"partly simulated data ({self.simulated_sessions} of {self.sessions} sessions)"
+        return ""
+
     def ours_label(self) -> str:
         """How rows of our figures are labelled in the tables."""
         if self.simulated:

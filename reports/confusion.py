@@ -23,6 +23,11 @@ DPI = 100
 PNG_METADATA = {"Software": None}  # no matplotlib version in the file: same figure, same bytes
 
 
+def titled(title: str, note: str) -> str:
+    """The title with the data note ("simulated data") on a line of its own."""
+    return f"{title}\n{note}" if note else title
+
+
 def confusion_counts(con, target: str, method: str = "full", segmentation: str = "ground_truth") -> np.ndarray:
     """(classes, classes) counts [truth, prediction] over the target's whole vocabulary."""
     from stages.evaluation.metrics import confusion_matrix
@@ -54,7 +59,8 @@ def row_normalised(counts: np.ndarray) -> np.ndarray:
 
 
 def plot_confusion(counts: np.ndarray, classes: tuple[str, ...], title: str, path: Path) -> None:
-    """Write the row-normalised matrix of the classes that occur, with each cell's share printed."""
+    """Write the row-normalised matrix of the classes that occur, with each cell's share printed;
+    the title is also the PNG's Title text."""
     from matplotlib.figure import Figure
 
     shown = np.flatnonzero((counts.sum(axis=0) + counts.sum(axis=1)) > 0)
@@ -75,13 +81,14 @@ def plot_confusion(counts: np.ndarray, classes: tuple[str, ...], title: str, pat
                 j, i, f"{share:.2f}", ha="center", va="center", fontsize=9, color="white" if share > 0.5 else "black"
             )
     fig.tight_layout()
-    fig.savefig(path, format="png", metadata=PNG_METADATA)
+    fig.savefig(path, format="png", metadata={**PNG_METADATA, "Title": title})
 
 
 def write_confusion_figures(
-    con, out_dir: Path, method: str = "full", segmentation: str = "ground_truth"
+    con, out_dir: Path, method: str = "full", segmentation: str = "ground_truth", note: str = ""
 ) -> dict[str, Path]:
-    """target -> PNG path, for the targets with labelled predictions of `method`."""
+    """target -> PNG path, for the targets with labelled predictions of `method`; `note` (e.g.
+    "simulated data") goes under each title."""
     figures = {}
     for target, vocabulary in VOCABULARIES.items():
         counts = confusion_counts(con, target, method, segmentation)
@@ -90,6 +97,6 @@ def write_confusion_figures(
         path = out_dir / f"confusion_{target}.png"
         items = int(counts.sum())
         title = f"{target.replace('_', '-')}: {METHOD_NAMES.get(method, method)}, {SEGMENTATION_NAMES.get(segmentation, segmentation)} ({items} items)"
-        plot_confusion(counts, vocabulary, title, path)
+        plot_confusion(counts, vocabulary, titled(title, note), path)
         figures[target] = path
     return figures

@@ -132,9 +132,9 @@ def build_report(con, out_dir: Path, workspace: Path, sessions_glob: str | None 
     facts = data_facts(con)
     figures = out_dir / FIGURES_DIR
     figures.mkdir()
-    confusion = write_confusion_figures(con, figures)
+    confusion = write_confusion_figures(con, figures, note=facts.figure_note())
     sessions = choose_sessions(con, sessions_glob)
-    timelines = write_timelines(con, figures, sessions)
+    timelines = write_timelines(con, figures, sessions, note=facts.figure_note())
     parts = [
         header(facts),
         "## Table 1: detection (mean ± standard error over folds, %)\n\n" + table1_markdown(summary, facts),

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from reports.catalog_data import ordered, query_rows
+from reports.confusion import titled
 from reports.table1 import METHOD_NAMES, METHODS, SEGMENTATION_NAMES, SEGMENTATIONS
 from schemas.vocab import SUB_ACTIVITIES
 
@@ -96,7 +97,7 @@ def plot_timeline(title: str, strips: list[Strip], path: Path) -> None:
         handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=8, title="sub-activity"
     )
     fig.tight_layout()
-    fig.savefig(path, format="png", metadata=PNG_METADATA)
+    fig.savefig(path, format="png", metadata={**PNG_METADATA, "Title": title})
 
 
 def labelled_sessions(con) -> list[dict]:
@@ -119,8 +120,8 @@ def choose_sessions(con, pattern: str | None = None) -> list[str]:
     return list(first.values())
 
 
-def write_timelines(con, out_dir: Path, session_ids: list[str]) -> dict[str, Path]:
-    """session id -> PNG path."""
+def write_timelines(con, out_dir: Path, session_ids: list[str], note: str = "") -> dict[str, Path]:
+    """session id -> PNG path; `note` (e.g. "simulated data") goes under each title."""
     activity = {r["session_id"]: r["activity"] for r in labelled_sessions(con)}
     figures = {}
     for session_id in session_ids:
@@ -128,8 +129,7 @@ def write_timelines(con, out_dir: Path, session_ids: list[str]) -> dict[str, Pat
         if not strips:
             continue
         path = out_dir / f"timeline_{session_id}.png"
-        plot_timeline(
-            f"session {session_id} ({activity.get(session_id, 'activity unknown').replace('_', ' ')})", strips, path
-        )
+        title = f"session {session_id} ({activity.get(session_id, 'activity unknown').replace('_', ' ')})"
+        plot_timeline(titled(title, note), strips, path)
         figures[session_id] = path
     return figures
