@@ -13,7 +13,12 @@ NAMED_QUERIES: dict[str, str] = {
         "from metrics where subject not in (select subject from sessions where source = 'rosbag') "
         "group by all order by task, target, segmentation, method, metric, horizon_s"
     ),
-    "failed_steps": "select run_id, step, target, error from steps where status = 'failed' order by run_id, step, target",
+    # the failures of the latest run (a failure is never cached, so each run tries it again);
+    # `steps` keeps every run's
+    "failed_steps": (
+        "select run_id, step, target, error from steps where status = 'failed' "
+        "and run_id = (select max(run_id) from runs) order by step, target"
+    ),
     "latest_steps": (
         "select * from steps qualify row_number() over (partition by step, target order by run_id desc, finished_at desc) = 1"
     ),
