@@ -1,5 +1,7 @@
 """Detection steps on the engine (features -> fit per fold -> label -> evaluate), through the CLI,
-on a tiny simulated corpus with depth: fold isolation, the tables the catalog must answer."""
+on a tiny simulated corpus with depth (one short video per subject, a few cutting-plane
+iterations, run until evaluate): fold isolation, the tables the catalog must answer. Accuracy is
+not asserted here, so the model need not be good."""
 
 from __future__ import annotations
 
@@ -15,13 +17,15 @@ SUBJECTS = ("1", "3", "4")
 @pytest.fixture(scope="module")
 def workspace(tmp_path_factory) -> Path:
     ws = tmp_path_factory.mktemp("detection") / "ws"
-    return simulated_workspace(ws, ",".join(SUBJECTS), "arranging_objects,picking_objects", seed=2, max_iterations=60)
+    return simulated_workspace(ws, ",".join(SUBJECTS), "arranging_objects", seed=2, max_iterations=5, until="evaluate")
 
 
 def test_each_fold_trains_without_its_test_subject(workspace: Path, capsys) -> None:
-    sessions = {
-        r["session_id"]: r["subject"] for r in sql(capsys, workspace, "select session_id, subject from sessions")
-    }
+    sessions = {}  # session id -> subject, as convert read it (frames, which fills the sessions table, did not run)
+    for manifest_json in workspace.glob(".atcrf/cache/convert/*/manifest.json"):
+        manifest = json.loads(manifest_json.read_text())
+        sessions[manifest["ingredients"]["target"]] = manifest["facts"]["subject"]
+    assert len(sessions) == len(SUBJECTS)
     for model_json in sorted(workspace.glob(".atcrf/cache/fit/*/model.json")):
         manifest = json.loads((model_json.parent / "manifest.json").read_text())
         held_out = manifest["ingredients"]["target"].removeprefix("fold-")
