@@ -44,7 +44,7 @@ NOT_RUN = "not run:"  # the error of an instance skipped because something it ne
 class Task:
     """Everything a worker needs: picklable, no open handles."""
 
-    func: Callable[[StepContext], None]
+    func: Callable[[StepContext], dict[str, Any] | None]
     step: str
     target: str
     key: str
