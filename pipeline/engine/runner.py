@@ -5,7 +5,9 @@ when every dependency is committed; its key is then computed from their output d
 looked up. A hit is settled at once; a miss becomes a task on the executor, which runs the step
 function into a temporary folder and commits it (store.py). At most `max_in_flight` tasks are
 submitted at a time and later steps go first, so sessions finish one by one (depth first)
-rather than every session's first step before any second step. A failure fails only the instances
+rather than every session's first step before any second step. A step with a `check` (step.py)
+waits until all its instances have their inputs, so that one check refuses what cannot run with
+one message before any of them starts. A failure fails only the instances
 that depend on it; everything independent still runs. A worker process that dies takes its
 pool's other tasks with it: the pool is replaced, and those tasks are retried one at a time so
 that only the culprit fails. Each settled instance is appended to the
