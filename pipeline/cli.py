@@ -1,9 +1,9 @@
 """The `atcrf` command line.
 
 Each command lives in pipeline/commands/<name>.py with `register(subparsers)`, which adds its
-parser and sets `func`; modules import their heavy dependencies inside `func`, so that
-`atcrf --help` starts fast. Exit codes: 0 success, 1 bad input or a failed step, 2 usage or
-configuration errors.
+parser and sets `func`, spelling the shared options through pipeline/commands/options.py; modules
+import their heavy dependencies inside `func`, so that `atcrf --help` starts fast. Exit codes: 0 success, 1 bad input or a failed step, 2 usage or
+configuration errors, 141 when the reader of stdout closed it early.
 """
 
 from __future__ import annotations
@@ -11,11 +11,15 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
+import signal
 import sys
 
+from pipeline.commands.options import finish
 from stages.errors import EXIT_USAGE, AtcrfError
 
-COMMANDS = ("simulate", "convert", "inspect", "replay", "init", "run", "status", "sql", "gc", "report")
+COMMANDS = ("simulate", "convert", "inspect", "replay", "init", "run", "status", "sessions", "sql", "gc", "report")
+EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE  # what a shell reports for a writer killed by SIGPIPE
 
 
 def version() -> str:
@@ -43,21 +47,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
-    )
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return EXIT_USAGE
     try:
-        return int(args.func(args) or 0)
+        args = parser.parse_args(argv)  # a data input that does not exist raises InputError here
+        finish(args)
+        logging.basicConfig(
+            level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
+        )
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return EXIT_USAGE
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+        return code
     except AtcrfError as exc:
         print(f"atcrf: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print("atcrf: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader closed stdout (`atcrf inspect --json | head`): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # the final flush then goes nowhere
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":

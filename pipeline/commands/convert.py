@@ -8,13 +8,15 @@ converted cleanly, 1 when some input was invalid (the valid sessions are still w
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from pipeline.commands.argtypes import positive
+from pipeline.commands import options
+from pipeline.commands.options import data_input, existing_file, positive
 from stages.errors import EXIT_INPUT, EXIT_OK, UsageError
 
 DEFAULT_RATE_HZ = 14.0  # stages.ingest.cad120.DEFAULT_RATE_HZ (not imported: keeps --help fast)
@@ -30,13 +32,28 @@ class Outcome:
     problems: tuple[str, ...]
 
 
-def report_outcomes(outcomes: list[Outcome], out_dir: Path, seconds: float, kind: str = "sessions") -> int:
-    """Print each problem on stderr and a summary on stdout; the exit code of the conversion."""
+def report_outcomes(
+    outcomes: list[Outcome],
+    out_dir: Path,
+    seconds: float,
+    kind: str = "sessions",
+    as_json: bool = False,
+    summary: list[str] | None = None,
+) -> int:
+    """Print each problem on stderr and a summary on stdout (with as_json, one JSON document
+    with the summary lines, the totals and each outcome); the exit code of the conversion."""
     problems = [p for o in outcomes for p in o.problems]
     for line in problems:
         print(line, file=sys.stderr)
     converted = [o for o in outcomes if o.frames is not None]
     frames = sum(o.frames for o in converted)
+    if as_json:
+        doc = {"out": str(out_dir), "kind": kind, "converted": len(converted), "total": len(outcomes)}
+        doc |= {"frames": frames, "seconds": round(seconds, 3), "problems": problems, "summary": summary or []}
+        print(json.dumps(doc | {"outcomes": [asdict(o) for o in outcomes]}, indent=1))
+        return EXIT_INPUT if problems else EXIT_OK
+    for line in summary or ():
+        print(line)
     rate = f", {frames / seconds:.0f} frames/s" if seconds > 0 else ""
     print(
         f"converted {len(converted)} of {len(outcomes)} {kind} ({frames} frames) into {out_dir} "
@@ -87,14 +104,12 @@ def register_cad120(sources) -> None:
     )
     p.add_argument(
         "root",
-        type=Path,
+        type=data_input("ROOT", "a CAD-120 root holding Subject<N>_annotations folders"),
         metavar="ROOT",
         help="folder holding Subject<N>_annotations (or up to two folders above them)",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument(
-        "--jobs", type=positive(int), default=1, metavar="N", help="videos converted in parallel (default 1)"
-    )
+    options.add_out(p, "a folder (created)")
+    options.add_jobs(p, "videos converted in parallel (default 1)")
     p.add_argument(
         "--rate",
         type=positive(float),
@@ -109,6 +124,7 @@ def register_cad120(sources) -> None:
         metavar="X",
         help="millimetres per unit of the depth PNGs (default 1; not settled for the real dataset, one public reader uses 1/12.5)",
     )
+    options.add_json(p)
     p.set_defaults(func=run_cad120)
 
 
@@ -146,7 +162,7 @@ def run_cad120(args: argparse.Namespace) -> int:
         )
     started = time.perf_counter()
     outcomes = run_parallel(Cad120Task(args.out, args.rate, args.depth_scale), refs, args.jobs, kind="videos")
-    return report_outcomes(outcomes, args.out, time.perf_counter() - started, kind="videos")
+    return report_outcomes(outcomes, args.out, time.perf_counter() - started, kind="videos", as_json=args.json)
 
 
 def register_rosbag(sources) -> None:
@@ -158,12 +174,15 @@ def register_rosbag(sources) -> None:
         "clock jumps) is handled and summarised; lost frames are marked, never interpolated.",
     )
     p.add_argument(
-        "path", type=Path, metavar="PATH", help="the log: a .bag file, a ROS 2 bag directory, or a .mcap/.db3 file"
+        "path",
+        type=data_input("PATH", "a .bag file, a ROS 2 bag folder or a .mcap/.db3 file"),
+        metavar="PATH",
+        help="the log: a .bag file, a ROS 2 bag directory, or a .mcap/.db3 file",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    options.add_out(p, "a folder (created)")
     p.add_argument(
         "--profile",
-        type=Path,
+        type=existing_file,
         metavar="FILE",
         help="TOML profile of topics, frame patterns and types (default: openni_tracker)",
     )
@@ -176,6 +195,7 @@ def register_rosbag(sources) -> None:
         metavar="HZ",
         help="nominal frame rate (default: the median frame step of the log)",
     )
+    options.add_json(p)
     p.set_defaults(func=run_rosbag)
 
 
@@ -194,8 +214,9 @@ def run_rosbag(args: argparse.Namespace) -> int:
     except InputError as exc:
         session_output_path(args.path, args.out).unlink(missing_ok=True)  # a stale file would pass for this input
         outcome = Outcome(str(args.path), None, (str(exc),))
+        summary = []
     else:
-        for line in report.summary_lines():
-            print(line)
+        summary = report.summary_lines()
         outcome = Outcome(str(args.path), session.n_frames, ())
-    return report_outcomes([outcome], args.out, time.perf_counter() - started, kind="logs")
+    seconds = time.perf_counter() - started
+    return report_outcomes([outcome], args.out, seconds, kind="logs", as_json=args.json, summary=summary)

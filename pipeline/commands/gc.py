@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
-from pipeline.commands.run import add_workspace_option
+import json
+
+from pipeline.commands import options
 from stages.errors import EXIT_OK
 
 
 def register(sub) -> None:
     p = sub.add_parser("gc", help="remove cache entries no current step key uses")
-    add_workspace_option(p)
+    options.add_workspace(p)
     p.add_argument("--dry-run", action="store_true", help="only list what would be removed")
+    options.add_json(p)
     p.set_defaults(func=run)
 
 
@@ -25,6 +28,10 @@ def run(args) -> int:
         size += sum(o["size"] for o in entry.manifest.get("outputs", {}).values())
         if not args.dry_run:
             store.remove(entry)
+    if args.json:
+        doc = {"dry_run": args.dry_run, "entries": len(unused), "bytes": size}
+        print(json.dumps(doc | {"removed": [str(e.path) for e in unused]}))
+        return EXIT_OK
     verb = "would remove" if args.dry_run else "removed"
     print(f"{verb} {len(unused)} cache entr{'y' if len(unused) == 1 else 'ies'} ({size / 1e6:.1f} MB)")
     return EXIT_OK

@@ -1,16 +1,28 @@
-"""`atcrf init DIR [--source KIND:PATH ...] [--simulate ...]`: create a workspace."""
+"""`atcrf init --workspace DIR [--source KIND:PATH ...] [--simulate ...]`: create a workspace."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
-from pipeline.commands.argtypes import at_least, int_list, name_list
+from pipeline.commands import options
+from pipeline.commands.options import at_least, int_list, name_list
 from stages.errors import EXIT_OK, UsageError
 
 
 def register(sub) -> None:
     p = sub.add_parser("init", help="create a workspace (atcrf.toml and .atcrf/) over some sources")
-    p.add_argument("dir", type=Path, help="the workspace folder (created if missing)")
+    options.add_workspace(p, create=True)
+    p.add_argument(
+        "deprecated_dir",
+        nargs="?",
+        type=options.folder_to_write,
+        action=options.Deprecated,
+        replaces="workspace",
+        spelling=f"the positional DIR of `{p.prog}`",
+        replacement="--workspace DIR",
+        metavar="DIR",
+    )
     p.add_argument(
         "--source",
         action="append",
@@ -26,6 +38,7 @@ def register(sub) -> None:
     )
     p.add_argument("--seed", type=at_least(int, 0), help="simulator seed (default 0)")
     p.add_argument("--no-depth", action="store_true", help="simulate without depth images (much faster)")
+    options.add_json(p)
     p.set_defaults(func=run)
 
 
@@ -43,7 +56,10 @@ def run(args) -> int:
                 {k: v for k, v in chosen.items() if v is not None} | ({"depth": False} if args.no_depth else {})
             )
         )
-    ws = workspace.init(args.dir, sources)
+    ws = workspace.init(args.workspace, sources)
+    if args.json:
+        print(json.dumps({"workspace": str(ws.root), "sources": [s.as_toml() for s in ws.sources]}))
+        return EXIT_OK
     print(
         f"workspace {ws.root}: {len(sources)} source{'s' if len(sources) != 1 else ''}; next: atcrf run --workspace {ws.root}"
     )

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
+
+from pipeline.commands import options
+from pipeline.commands.options import data_input
 
 
 def register(subparsers) -> None:
@@ -12,14 +14,16 @@ def register(subparsers) -> None:
         "inspect",
         help="summarise an MCAP file or a ROS 1/ROS 2 bag",
         description="Topics, schema names, encodings, message counts and time range of any MCAP file, ROS 1 bag or "
-        "ROS 2 bag folder; for a session MCAP also its session info. Exit 0 for a readable file, 1 otherwise.",
+        "ROS 2 bag folder; for a session MCAP also its session info. With --json, one object with the keys topics, "
+        "start_ns, end_ns, message_count, session, ... Exit 0 for a readable file, 1 otherwise.",
     )
-    p.add_argument("file", type=Path, metavar="FILE", help="an .mcap file, a .bag file or a ROS 2 bag folder")
     p.add_argument(
-        "--json",
-        action="store_true",
-        help="print one JSON object (keys topics, start_ns, end_ns, message_count, session, ...)",
+        "file",
+        type=data_input("FILE", "an .mcap file, a .bag file or a ROS 2 bag folder"),
+        metavar="FILE",
+        help="an .mcap file, a .bag file or a ROS 2 bag folder",
     )
+    options.add_json(p)
     p.set_defaults(func=run)
 
 

@@ -8,12 +8,14 @@ there is one, else its session MCAP (the convert step's) without detections, wit
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.commands.run import add_workspace_option
+from pipeline.commands import options
+from pipeline.commands.options import existing_folder, positive
 from stages.errors import InputError, MissingInputError, UsageError
 
 
@@ -27,26 +29,25 @@ def register(subparsers) -> None:
     p.add_argument(
         "target", metavar="TARGET", help="an MCAP file (session or annotated), or a session id of the workspace"
     )
-    add_workspace_option(p)
+    options.add_workspace(p)
     out = p.add_mutually_exclusive_group()
-    out.add_argument(
-        "--out", type=Path, metavar="FILE.rrd", help="where to write the recording (default: <TARGET stem>.rrd here)"
-    )
+    options.add_out(p, "a .rrd file (default: <TARGET stem>.rrd here)", folder=False, required=False, group=out)
     out.add_argument("--spawn", action="store_true", help="open a Rerun viewer and stream the recording into it")
     p.add_argument(
         "--depth",
-        type=Path,
+        type=existing_folder,
         metavar="DIR",
         help="a CAD-120 image folder with Depth_<frame>.png for the depth layer (default for a CAD-120 session "
         "of the workspace: its own image folder)",
     )
     p.add_argument(
         "--depth-scale",
-        type=float,
+        type=positive(float),
         default=None,
         metavar="MM",
         help="millimetres per depth PNG unit (default: the workspace's convert setting, else 1; the CAD-120 scale is not settled)",
     )
+    options.add_json(p)
     p.set_defaults(func=run)
 
 
@@ -79,7 +80,7 @@ def workspace_target(root: Path, session_id: str) -> Target:
     graph = workflow.build_graph(ws, until="annotate")
     convert = graph.instances.get(("convert", session_id))
     if convert is None:
-        raise UsageError(f"{ws.root} has no session {session_id!r} (`atcrf status --workspace {root}` lists them)")
+        raise UsageError(f"{ws.root} has no session {session_id!r} (`atcrf sessions --workspace {root}` lists them)")
     entries = workflow.current_entries(ws, graph)
     entry = entries.get(convert.id)
     if entry is None:
@@ -144,13 +145,11 @@ def read_mcap(path: Path):
 
 
 def depth_source(folder: Path | None, given: bool):
-    """The depth frames of `folder`; a folder the user gave must hold them."""
+    """The depth frames of `folder`; a folder the user gave (--depth checks it is one) must hold them."""
     from stages.export.rerun_replay import cad120_depth_frames
 
-    if folder is None or (not given and not folder.is_dir()):
+    if folder is None or not folder.is_dir():
         return None
-    if not folder.is_dir():
-        raise InputError(folder, None, "not a folder", "a CAD-120 image folder with Depth_<frame>.png files")
     frames = cad120_depth_frames(folder)
     if frames is None and given:
         raise InputError(folder, None, "holds no Depth_<frame>.png", "a CAD-120 image folder")
@@ -165,8 +164,6 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(
             "--spawn needs a display (DISPLAY and WAYLAND_DISPLAY are unset): write a file with --out FILE.rrd and open it with `rerun FILE.rrd`"
         )
-    if args.depth_scale is not None and not args.depth_scale > 0:
-        raise UsageError(f"--depth-scale {args.depth_scale}: expected a positive number of millimetres per unit")
     target = find_target(args)
     depth_frames = depth_source(args.depth or target.depth_dir, given=args.depth is not None)
     depth_scale = args.depth_scale or target.depth_scale or DEFAULT_DEPTH_SCALE
@@ -182,6 +179,10 @@ def run(args: argparse.Namespace) -> int:
         where = str(out)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
+    if args.json:
+        doc = {"session": session.info.session_id, "frames": session.n_frames, "detected_labelings": len(detections)}
+        print(json.dumps(doc | {"out": None if args.spawn else where, "spawned": args.spawn}))
+        return 0
     print(
         f"replayed session {session.info.session_id} ({session.n_frames} frames, {len(detections)} detected labelings) to {where}"
     )

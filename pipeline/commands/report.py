@@ -1,4 +1,4 @@
-"""`atcrf report [--workspace DIR] [--sessions GLOB]`: DIR/reports/report.md and its figures.
+"""`atcrf report [--workspace DIR] [--sessions GLOB] [--json]`: DIR/reports/report.md and its figures.
 
 Table 1 (detection) beside the published figures, confusion matrices (Fig. 8) and per-session
 timelines (Fig. 9), from the workspace catalog. Exit 1 when there are no metrics yet.
@@ -6,7 +6,9 @@ timelines (Fig. 9), from the workspace catalog. Exit 1 when there are no metrics
 
 from __future__ import annotations
 
-from pipeline.commands.run import add_workspace_option
+import json
+
+from pipeline.commands import options
 from stages.errors import EXIT_OK
 
 REPORTS_DIR = "reports"
@@ -14,12 +16,9 @@ REPORTS_DIR = "reports"
 
 def register(sub) -> None:
     p = sub.add_parser("report", help="write DIR/reports/report.md: Table 1, confusion matrices, timelines")
-    add_workspace_option(p)
-    p.add_argument(
-        "--sessions",
-        metavar="GLOB",
-        help="draw the timeline of every session whose id matches GLOB (default: the first session of each activity)",
-    )
+    options.add_workspace(p)
+    options.add_sessions(p, "draw their timelines (default: the first session of each activity)")
+    options.add_json(p)
     p.set_defaults(func=run)
 
 
@@ -30,5 +29,6 @@ def run(args) -> int:
     ws = workspace.load(args.workspace)
     if not ws.catalog_path.is_file():
         workflow.refresh(ws)
-    print(write_report(ws.catalog_path, ws.root / REPORTS_DIR, ws.root, args.sessions))
+    report = write_report(ws.catalog_path, ws.root / REPORTS_DIR, ws.root, args.sessions)
+    print(json.dumps({"report": str(report)}) if args.json else report)
     return EXIT_OK

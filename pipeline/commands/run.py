@@ -2,56 +2,68 @@
 
 Prints `N steps: R ran, C cached, F failed` (or, with --json, an object with steps, ran,
 cached, failed, seconds); exit 0 when nothing failed, 1 when a step failed (everything that did
-not depend on it still ran), 2 on usage or configuration errors.
+not depend on it still ran), 2 on usage or configuration errors. `--jobs N` with N > 1 and no
+`--executor` runs the process pool.
 """
 
 from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
-from pipeline.commands.argtypes import at_least
-from stages.errors import EXIT_INPUT, EXIT_OK
+from pipeline.commands import options
+from stages.errors import EXIT_INPUT, EXIT_OK, UsageError
 
-EXECUTORS = ("serial", "process", "dask")
-
-
-def add_workspace_option(p) -> None:
-    p.add_argument(
-        "--workspace", type=Path, default=Path("."), metavar="DIR", help="the workspace (default: the current folder)"
-    )
+EXECUTORS = ("serial", "process", "dask")  # pipeline.engine.executors.EXECUTORS (not imported: keeps --help fast)
 
 
 def register(sub) -> None:
     p = sub.add_parser("run", help="run the pipeline over the workspace, reusing every cached result")
-    add_workspace_option(p)
+    options.add_workspace(p)
     p.add_argument("--until", metavar="STEP", help="stop after STEP (and what it needs)")
-    p.add_argument("--sessions", metavar="GLOB", help="only sessions whose id matches GLOB")
-    p.add_argument("--executor", choices=EXECUTORS, default="serial", help="where step instances run (default serial)")
+    options.add_sessions(p)
     p.add_argument(
-        "--jobs", type=at_least(int, 1), metavar="N", help="worker processes (process and dask; default: the cores)"
+        "--executor",
+        choices=EXECUTORS,
+        help="where step instances run (default serial, or process when --jobs is more than 1)",
+    )
+    options.add_jobs(
+        p, "how many step instances run at once (default 1 with the serial executor, else the cores)", default=None
     )
     p.add_argument("--scheduler", metavar="ADDRESS", help="join this Dask scheduler instead of starting a LocalCluster")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    options.add_json(p)
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
+
+
+def choose_executor(executor: str | None, jobs: int | None) -> str:
+    """The executor --executor and --jobs ask for: more than one job means a process pool
+    unless another parallel executor is named; serial with more than one job is a contradiction."""
+    if executor is None:
+        return "process" if jobs is not None and jobs > 1 else "serial"
+    if executor == "serial" and jobs is not None and jobs > 1:
+        raise UsageError(
+            f"--executor serial runs one step at a time, --jobs {jobs} asks for {jobs}: "
+            "drop --executor serial (--jobs alone runs the process pool) or drop --jobs"
+        )
+    return executor
 
 
 def run(args) -> int:
     from pipeline import workflow, workspace
 
+    executor = choose_executor(args.executor, args.jobs)
     ws = workspace.load(args.workspace)
-    options = workflow.RunOptions(
+    run_options = workflow.RunOptions(
         until=args.until,
         sessions=args.sessions,
-        executor=args.executor,
+        executor=executor,
         jobs=args.jobs,
         scheduler=args.scheduler,
         quiet=args.quiet,
         command=" ".join(["atcrf", *sys.argv[1:]]),
     )
-    summary = workflow.run(ws, options)
+    summary = workflow.run(ws, run_options)
     for outcome in summary.outcomes:
         if outcome.status == "failed" and not (outcome.error or "").startswith("not run:"):
             print(f"failed: {outcome.id[0]} {outcome.id[1]}: {outcome.error}", file=sys.stderr)

@@ -1,4 +1,4 @@
-"""`atcrf simulate WORLD OUT ...`: write simulated recordings (the project's data without CAD-120).
+"""`atcrf simulate WORLD --out DIR ...`: write simulated recordings (the project's data without CAD-120).
 
 Each kind of output is a sub-command: `cad120` here (the CAD-120 layout); others add theirs
 beside it. Everything written is labelled as simulated.
@@ -7,14 +7,16 @@ beside it. Everything written is labelled as simulated.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
-from pathlib import Path
 
-from pipeline.commands.argtypes import at_least, int_list
+from pipeline.commands import options
+from pipeline.commands.options import at_least, in_range, int_list, name_list
 from stages.errors import EXIT_OK, UsageError
 
 DEFAULT_SUBJECTS = "1,3,4,5"
+BAG_FORMATS = ("ros1", "ros2")
 
 
 def register(subparsers) -> None:
@@ -32,9 +34,9 @@ def register_cad120(worlds) -> None:
         help="a simulated corpus in the exact CAD-120 layout",
         description="Simulate a scripted world (CAD-120's ten activities by subjects of different height, speed "
         "and handedness, with tracker noise calibrated to the ATCRF paper) and write it in the CAD-120 layout "
-        "under OUT, with OUT/SIMULATED.txt recording the configuration. Deterministic for --seed.",
+        "under --out, with SIMULATED.txt there recording the configuration. Deterministic for --seed.",
     )
-    p.add_argument("out", type=Path, metavar="OUT", help="output folder (created)")
+    options.add_out(p, "a folder (created)", deprecated_positional="OUT")
     p.add_argument(
         "--subjects",
         type=int_list,
@@ -44,7 +46,7 @@ def register_cad120(worlds) -> None:
     )
     p.add_argument(
         "--activities",
-        type=lambda t: tuple(a.strip() for a in t.split(",") if a.strip()),
+        type=name_list,
         metavar="LIST",
         help="comma-separated activity folder names or short names (default: all ten)",
     )
@@ -57,9 +59,8 @@ def register_cad120(worlds) -> None:
     )
     p.add_argument("--seed", type=at_least(int, 0), default=0, metavar="N", help="random seed (default 0)")
     p.add_argument("--no-depth", action="store_true", help="write no Depth_<f>.png images (much faster)")
-    p.add_argument(
-        "--jobs", type=at_least(int, 1), default=1, metavar="N", help="videos simulated in parallel (default 1)"
-    )
+    options.add_jobs(p, "videos simulated in parallel (default 1)")
+    options.add_json(p)
     p.set_defaults(func=run_cad120)
 
 
@@ -102,21 +103,15 @@ def run_cad120(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     seconds = time.perf_counter() - started
     frames = sum(w.n_frames for w in written)
+    if args.json:
+        doc = {"simulated": True, "out": str(args.out), "videos": len(written), "frames": frames}
+        print(json.dumps(doc | {"depth": config.depth, "seed": config.seed, "seconds": round(seconds, 3)}))
+        return EXIT_OK
     print(
         f"simulated {len(written)} videos ({frames} frames{', with depth' if config.depth else ''}) into {args.out} "
         f"in {seconds:.1f} s, {frames / max(seconds, 1e-9):.0f} frames/s; marked SIMULATED in {args.out / 'SIMULATED.txt'}"
     )
     return EXIT_OK
-
-
-def _rate(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0 <= value < 0.5:
-        raise argparse.ArgumentTypeError(f"{text} must be in [0, 0.5)")
-    return value
 
 
 def register_robot(worlds) -> None:
@@ -127,20 +122,23 @@ def register_robot(worlds) -> None:
         "(30 Hz), vision_msgs detections on /objects, /camera/depth/camera_info, and the segment labels on "
         "/atcrf/simulated_ground_truth (flagged as simulated ground truth). Logs include the untidiness of real "
         "ones (out-of-order, duplicate and dropped transforms, a tracker loss, a bystander, a user id change, a "
-        "clock jump). Writes OUT/robot_<n>_<activity>.bag (ros1) or OUT/robot_<n>_<activity>/ (ros2, MCAP "
-        "storage). Deterministic for --seed.",
+        "clock jump). Writes robot_<n>_<activity>.bag (ros1) or robot_<n>_<activity>/ (ros2, MCAP storage) "
+        "under --out. Deterministic for --seed.",
     )
-    p.add_argument("out", type=Path, metavar="OUT", help="output folder (created)")
-    p.add_argument("--format", choices=("ros1", "ros2"), default="ros1", help="bag format (default ros1)")
-    p.add_argument("--sessions", type=at_least(int, 1), default=1, metavar="N", help="logs to write (default 1)")
+    options.add_out(p, "a folder (created)", deprecated_positional="OUT")
+    p.add_argument("--bag-format", choices=BAG_FORMATS, default="ros1", help="bag format (default ros1)")
+    options.deprecated_option(p, "--format", "--bag-format", "bag_format", choices=BAG_FORMATS)
+    p.add_argument("--count", type=at_least(int, 1), default=1, metavar="N", help="logs to write (default 1)")
+    options.deprecated_option(p, "--sessions", "--count", "count", type=at_least(int, 1), metavar="N")
     p.add_argument("--seed", type=at_least(int, 0), default=0, metavar="N", help="random seed (default 0)")
     p.add_argument(
         "--untidiness",
-        type=_rate,
+        type=in_range(0, 0.5),
         default=0.01,
         metavar="RATE",
         help="share of /tf messages out of order and duplicated (default 0.01; 0: a tidy log)",
     )
+    options.add_json(p)
     p.set_defaults(func=run_robot)
 
 
@@ -148,13 +146,17 @@ def run_robot(args: argparse.Namespace) -> int:
     from stages.ingest.robot_simulation import simulate_robot_logs
 
     print(
-        f"SIMULATED data (not robot recordings): {args.sessions} {args.format} logs into {args.out}, seed {args.seed}",
+        f"SIMULATED data (not robot recordings): {args.count} {args.bag_format} logs into {args.out}, seed {args.seed}",
         file=sys.stderr,
     )
     started = time.perf_counter()
-    logs = simulate_robot_logs(args.out, args.format, args.sessions, args.seed, args.untidiness)
+    logs = simulate_robot_logs(args.out, args.bag_format, args.count, args.seed, args.untidiness)
     seconds = time.perf_counter() - started
     frames = sum(log.frames for log in logs)
+    if args.json:
+        doc = {"simulated": True, "out": str(args.out), "logs": len(logs), "frames": frames}
+        print(json.dumps(doc | {"format": args.bag_format, "seed": args.seed, "seconds": round(seconds, 3)}))
+        return EXIT_OK
     print(
         f"simulated {len(logs)} robot logs ({frames} frames at 30 Hz) into {args.out} in {seconds:.1f} s, "
         f"{frames / max(seconds, 1e-9):.0f} frames/s; ground truth on /atcrf/simulated_ground_truth"

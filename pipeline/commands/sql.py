@@ -6,17 +6,15 @@ catalog.queries (e.g. failed_steps, sessions_per_subject). `--list` names them a
 
 from __future__ import annotations
 
-from pipeline.commands.run import add_workspace_option
+from pipeline.commands import options
 from stages.errors import EXIT_OK, UsageError
-
-FORMATS = ("table", "csv", "json")
 
 
 def register(sub) -> None:
     p = sub.add_parser("sql", help="run SQL against the workspace catalog (DuckDB)")
-    add_workspace_option(p)
+    options.add_workspace(p)
     p.add_argument("query", nargs="?", help='e.g. "select subject, count(*) from sessions group by 1"')
-    p.add_argument("--format", choices=FORMATS, default="table", help="output format (default table)")
+    options.add_format(p)
     p.add_argument("--list", action="store_true", help="list the catalog's tables and views")
     p.set_defaults(func=run)
 
@@ -41,5 +39,5 @@ def run(args) -> int:
     except duckdb.Error as exc:
         raise UsageError(f"sql: {str(exc).splitlines()[0]}") from None
     if names:
-        print(format_rows(names, rows, args.format))
+        print(format_rows(names, rows, options.table_format(args)))
     return EXIT_OK

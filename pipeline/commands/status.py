@@ -6,15 +6,15 @@ from __future__ import annotations
 import json
 from collections import Counter
 
-from pipeline.commands.run import add_workspace_option
+from pipeline.commands import options
 from stages.errors import EXIT_OK
 
 
 def register(sub) -> None:
     p = sub.add_parser("status", help="what is cached and what a run would redo")
-    add_workspace_option(p)
+    options.add_workspace(p)
     p.add_argument("--explain", action="store_true", help="name the changed ingredient of each stale instance")
-    p.add_argument("--json", action="store_true", help="print the status as JSON")
+    options.add_json(p)
     p.add_argument("--until", metavar="STEP", help="only this step and the steps it needs, as `run --until`")
     p.set_defaults(func=run)
 
