@@ -2,8 +2,9 @@
 
 Each command lives in pipeline/commands/<name>.py with `register(subparsers)`, which adds its
 parser and sets `func`, spelling the shared options through pipeline/commands/options.py; modules
-import their heavy dependencies inside `func`, so that `atcrf --help` starts fast. Exit codes: 0 success, 1 bad input or a failed step, 2 usage or
-configuration errors, 141 when the reader of stdout closed it early.
+import their heavy dependencies inside `func`, so that `atcrf --help` starts fast. Exit codes: 0
+success, 1 bad input or a failed step, 2 usage or configuration errors, 141 when the reader of
+stdout closed it early.
 """
 
 from __future__ import annotations

@@ -122,7 +122,8 @@ def register_cad120(sources) -> None:
         type=positive(float),
         default=DEFAULT_DEPTH_SCALE,
         metavar="X",
-        help="millimetres per unit of the depth PNGs (default 1; not settled for the real dataset, one public reader uses 1/12.5)",
+        help="millimetres per unit of the depth PNGs (default 1; not settled for the real dataset, "
+        "one public reader uses 1/12.5)",
     )
     options.add_json(p)
     p.set_defaults(func=run_cad120)

@@ -28,7 +28,8 @@ def register(sub) -> None:
         action="append",
         default=[],
         metavar="KIND:PATH",
-        help="cad120:PATH (a CAD-120 root), rosbag:PATH (a bag or folder of bags) or mcap:PATH (session MCAPs); repeatable",
+        help="cad120:PATH (a CAD-120 root), rosbag:PATH (a bag or folder of bags) or mcap:PATH (session MCAPs); "
+        "repeatable",
     )
     p.add_argument("--simulate", action="store_true", help="add a simulated CAD-120 corpus as a source")
     p.add_argument("--subjects", type=int_list, help="simulated subjects, e.g. 1,3,4,5 (default: all four)")
@@ -60,7 +61,6 @@ def run(args) -> int:
     if args.json:
         print(json.dumps({"workspace": str(ws.root), "sources": [s.as_toml() for s in ws.sources]}))
         return EXIT_OK
-    print(
-        f"workspace {ws.root}: {len(sources)} source{'s' if len(sources) != 1 else ''}; next: atcrf run --workspace {ws.root}"
-    )
+    plural = "s" if len(sources) != 1 else ""
+    print(f"workspace {ws.root}: {len(sources)} source{plural}; next: atcrf run --workspace {ws.root}")
     return EXIT_OK

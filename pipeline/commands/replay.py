@@ -45,7 +45,8 @@ def register(subparsers) -> None:
         type=positive(float),
         default=None,
         metavar="MM",
-        help="millimetres per depth PNG unit (default: the workspace's convert setting, else 1; the CAD-120 scale is not settled)",
+        help="millimetres per depth PNG unit (default: the workspace's convert setting, else 1; "
+        "the CAD-120 scale is not settled)",
     )
     options.add_json(p)
     p.set_defaults(func=run)
@@ -85,7 +86,8 @@ def workspace_target(root: Path, session_id: str) -> Target:
     entry = entries.get(convert.id)
     if entry is None:
         raise MissingInputError(
-            f"session {session_id} of {ws.root} is not converted yet: run `atcrf run --workspace {root} --until convert` first"
+            f"session {session_id} of {ws.root} is not converted yet: "
+            f"run `atcrf run --workspace {root} --until convert` first"
         )
     depth_dir = cad120_depth_dir(convert, entries)
     annotated = entries.get(("annotate", session_id))
@@ -100,7 +102,8 @@ def workspace_target(root: Path, session_id: str) -> Target:
         mcap, notes = (
             entry.path / SESSION_MCAP,
             (
-                f"session {session_id} has no annotated MCAP yet ({why}): replaying its session MCAP, without detections",
+                f"session {session_id} has no annotated MCAP yet ({why}): "
+                "replaying its session MCAP, without detections",
             ),
         )
     return Target(mcap, Path(f"{session_id}.rrd"), depth_dir, convert.params.get("depth_scale"), notes)
@@ -162,7 +165,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.spawn and not has_display():
         raise UsageError(
-            "--spawn needs a display (DISPLAY and WAYLAND_DISPLAY are unset): write a file with --out FILE.rrd and open it with `rerun FILE.rrd`"
+            "--spawn needs a display (DISPLAY and WAYLAND_DISPLAY are unset): write a file with --out FILE.rrd "
+            "and open it with `rerun FILE.rrd`"
         )
     target = find_target(args)
     depth_frames = depth_source(args.depth or target.depth_dir, given=args.depth is not None)
@@ -184,6 +188,7 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(doc | {"out": None if args.spawn else where, "spawned": args.spawn}))
         return 0
     print(
-        f"replayed session {session.info.session_id} ({session.n_frames} frames, {len(detections)} detected labelings) to {where}"
+        f"replayed session {session.info.session_id} ({session.n_frames} frames, "
+        f"{len(detections)} detected labelings) to {where}"
     )
     return 0

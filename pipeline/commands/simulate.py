@@ -109,7 +109,8 @@ def run_cad120(args: argparse.Namespace) -> int:
         return EXIT_OK
     print(
         f"simulated {len(written)} videos ({frames} frames{', with depth' if config.depth else ''}) into {args.out} "
-        f"in {seconds:.1f} s, {frames / max(seconds, 1e-9):.0f} frames/s; marked SIMULATED in {args.out / 'SIMULATED.txt'}"
+        f"in {seconds:.1f} s, {frames / max(seconds, 1e-9):.0f} frames/s; "
+        f"marked SIMULATED in {args.out / 'SIMULATED.txt'}"
     )
     return EXIT_OK
 
