@@ -35,6 +35,7 @@ def main(argv: list[str] | None = None) -> int:
         code = atcrf(
             [
                 "init",
+                "--workspace",
                 str(ws),
                 "--simulate",
                 "--subjects",
