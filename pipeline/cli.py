@@ -49,8 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)  # a data input that does not exist raises InputError here
-        finish(args)
+        args = parser.parse_args(argv)
+        finish(args)  # usage errors first, then data inputs that do not exist
         logging.basicConfig(
             level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
         )

@@ -174,11 +174,16 @@ def test_bad_values_are_usage_errors_naming_the_flag(tmp_path, capsys, argv, mes
     ],
 )
 def test_a_missing_data_input_is_bad_input_naming_the_argument(tmp_path, capsys, argv, name) -> None:
+    """Exit 1, after the usage errors (a missing --out still exits 2)."""
     code, _, err = atcrf(capsys, *[a.format(tmp=tmp_path) for a in argv])
     missing = argv[1] if argv[0] == "inspect" else argv[2]
     assert code == 1
     assert err.startswith(f"atcrf: {missing.format(tmp=tmp_path)}: no such file or folder (given as {name})")
     assert not (tmp_path / "o").exists()
+    if "--out" in argv:
+        with pytest.raises(SystemExit) as exit_info:
+            main([a.format(tmp=tmp_path) for a in argv[: argv.index("--out")]])
+        assert exit_info.value.code == 2
 
 
 def test_jobs_choose_the_process_pool_and_contradict_serial() -> None:

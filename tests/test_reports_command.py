@@ -15,6 +15,7 @@ def init_workspace(path) -> None:
         main(
             [
                 "init",
+                "--workspace",
                 str(path),
                 "--simulate",
                 "--subjects",

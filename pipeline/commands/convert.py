@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from pipeline.commands import options
-from pipeline.commands.options import data_input, existing_file, positive
+from pipeline.commands.options import existing_file, positive
 from stages.errors import EXIT_INPUT, EXIT_OK, UsageError
 
 DEFAULT_RATE_HZ = 14.0  # stages.ingest.cad120.DEFAULT_RATE_HZ (not imported: keeps --help fast)
@@ -102,10 +102,10 @@ def register_cad120(sources) -> None:
         "held objects away from the hand is reported. Exit 0 when every video converted, 1 when some input was "
         "invalid (the valid videos are still written), 2 on usage errors.",
     )
-    p.add_argument(
-        "root",
-        type=data_input("ROOT", "a CAD-120 root holding Subject<N>_annotations folders"),
-        metavar="ROOT",
+    options.add_data_input(
+        p,
+        "ROOT",
+        "a CAD-120 root holding Subject<N>_annotations folders",
         help="folder holding Subject<N>_annotations (or up to two folders above them)",
     )
     options.add_out(p, "a folder (created)")
@@ -174,10 +174,10 @@ def register_rosbag(sources) -> None:
         "to DIR/<stem>.mcap. Untidiness (out-of-order and duplicate transforms, tracker losses, user id changes, "
         "clock jumps) is handled and summarised; lost frames are marked, never interpolated.",
     )
-    p.add_argument(
-        "path",
-        type=data_input("PATH", "a .bag file, a ROS 2 bag folder or a .mcap/.db3 file"),
-        metavar="PATH",
+    options.add_data_input(
+        p,
+        "PATH",
+        "a .bag file, a ROS 2 bag folder or a .mcap/.db3 file",
         help="the log: a .bag file, a ROS 2 bag directory, or a .mcap/.db3 file",
     )
     options.add_out(p, "a folder (created)")

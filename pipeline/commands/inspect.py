@@ -6,7 +6,6 @@ import argparse
 import json
 
 from pipeline.commands import options
-from pipeline.commands.options import data_input
 
 
 def register(subparsers) -> None:
@@ -17,10 +16,10 @@ def register(subparsers) -> None:
         "ROS 2 bag folder; for a session MCAP also its session info. With --json, one object with the keys topics, "
         "start_ns, end_ns, message_count, session, ... Exit 0 for a readable file, 1 otherwise.",
     )
-    p.add_argument(
-        "file",
-        type=data_input("FILE", "an .mcap file, a .bag file or a ROS 2 bag folder"),
-        metavar="FILE",
+    options.add_data_input(
+        p,
+        "FILE",
+        "an .mcap file, a .bag file or a ROS 2 bag folder",
         help="an .mcap file, a .bag file or a ROS 2 bag folder",
     )
     options.add_json(p)

@@ -6,10 +6,10 @@ printed, `--format table|csv|json` where a table is, `--sessions GLOB` wherever 
 chosen, `--jobs N` wherever work runs in parallel. A command may add a clause after the shared
 help (what its output is, its default), never change the shared part.
 
-Values are checked at parse time, naming the flag: numbers by their argparse type (exit 2),
-output paths and the workspace as usage errors (exit 2), a data input that does not exist as bad
-input (exit 1, as a file that exists but cannot be read is). Old spellings stay for one release
-as hidden aliases that print "deprecated: ..." on stderr.
+Values are checked at parse time, naming the flag: numbers by their argparse type, output paths
+and the workspace as usage errors (exit 2); then (`finish`, once argparse is content) a data
+input that does not exist as bad input (exit 1, as a file that cannot be read is). Old spellings
+stay for one release as hidden aliases that print "deprecated: ..." on stderr.
 """
 
 from __future__ import annotations
@@ -134,20 +134,6 @@ def existing_file(text: str) -> Path:
     return path
 
 
-def data_input(name: str, expected: str) -> Callable[[str], Path]:
-    """A recording or dataset to read: one that does not exist is bad input (exit 1), like one
-    that cannot be read. Raised from argparse's type call, which lets errors other than
-    ArgumentTypeError and ValueError through; cli.main reports it."""
-
-    def parse(text: str) -> Path:
-        path = Path(text)
-        if not path.exists():
-            raise InputError(path, None, f"no such file or folder (given as {name})", expected)
-        return path
-
-    return parse
-
-
 # --------------------------------------------------------------------------------------------
 # Shared options
 
@@ -194,6 +180,14 @@ def add_out(
         )
         if required:
             require(p, "out", "--out")
+
+
+def add_data_input(p: argparse.ArgumentParser, name: str, expected: str, help: str) -> None:
+    """The positional NAME: a recording or dataset to read. One that does not exist is bad input
+    (exit 1, like one that cannot be read), checked by `finish` once usage errors had their say."""
+    dest = name.lower()
+    p.add_argument(dest, type=Path, metavar=name, help=help)
+    p.set_defaults(data_inputs=(*(p.get_default("data_inputs") or ()), (dest, name, expected)))
 
 
 def add_json(p: argparse.ArgumentParser) -> None:
@@ -263,7 +257,12 @@ def require(p: argparse.ArgumentParser, dest: str, flag: str) -> None:
 
 
 def finish(args: argparse.Namespace) -> None:
-    """After parsing: the options that a deprecated spelling may stand in for must be there."""
+    """After parsing: the options that a deprecated spelling may stand in for must be there (a
+    usage error), then the data inputs must exist (bad input)."""
     for dest, flag, prog in getattr(args, "required_options", None) or ():
         if getattr(args, dest) is None:
             raise UsageError(f"{prog}: the following arguments are required: {flag}")
+    for dest, name, expected in getattr(args, "data_inputs", None) or ():
+        path = getattr(args, dest)
+        if not path.exists():
+            raise InputError(path, None, f"no such file or folder (given as {name})", expected)
