@@ -150,10 +150,14 @@ def test_readme_grammar_rules(tmp_path) -> None:
     assert lines[3].tokens == ("atcrf", "sql", "--workspace", "ws", "select 'a|b' from t")
 
 
-def test_every_readme_command_parses(tmp_path) -> None:
-    """Fast: each command that the slow test runs is accepted by the command line's parser."""
+def test_every_readme_command_parses(tmp_path, monkeypatch) -> None:
+    """Fast: each command that the slow test runs is accepted by the command line's parser (in a
+    folder where the workspaces it names exist, as they do when the blocks run in order)."""
     parser = build_parser()
-    corpus = Corpus(tmp_path / "ws")
+    corpus = Corpus(tmp_path / "dir-ws")
+    for folder in ("ws", "dir-ws"):
+        (tmp_path / folder).mkdir()
+    monkeypatch.chdir(tmp_path)
     for line in to_run():
         try:
             parser.parse_args(argv_of(line, corpus))

@@ -8,12 +8,14 @@ there is one, else its session MCAP (the convert step's) without detections, wit
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.commands.run import add_workspace_option
+from pipeline.commands import options
+from pipeline.commands.options import existing_folder, positive
 from stages.errors import InputError, MissingInputError, UsageError
 
 
@@ -27,26 +29,26 @@ def register(subparsers) -> None:
     p.add_argument(
         "target", metavar="TARGET", help="an MCAP file (session or annotated), or a session id of the workspace"
     )
-    add_workspace_option(p)
+    options.add_workspace(p)
     out = p.add_mutually_exclusive_group()
-    out.add_argument(
-        "--out", type=Path, metavar="FILE.rrd", help="where to write the recording (default: <TARGET stem>.rrd here)"
-    )
+    options.add_out(p, "a .rrd file (default: <TARGET stem>.rrd here)", folder=False, required=False, group=out)
     out.add_argument("--spawn", action="store_true", help="open a Rerun viewer and stream the recording into it")
     p.add_argument(
         "--depth",
-        type=Path,
+        type=existing_folder,
         metavar="DIR",
         help="a CAD-120 image folder with Depth_<frame>.png for the depth layer (default for a CAD-120 session "
         "of the workspace: its own image folder)",
     )
     p.add_argument(
         "--depth-scale",
-        type=float,
+        type=positive(float),
         default=None,
         metavar="MM",
-        help="millimetres per depth PNG unit (default: the workspace's convert setting, else 1; the CAD-120 scale is not settled)",
+        help="millimetres per depth PNG unit (default: the workspace's convert setting, else 1; "
+        "the CAD-120 scale is not settled)",
     )
+    options.add_json(p)
     p.set_defaults(func=run)
 
 
@@ -79,12 +81,13 @@ def workspace_target(root: Path, session_id: str) -> Target:
     graph = workflow.build_graph(ws, until="annotate")
     convert = graph.instances.get(("convert", session_id))
     if convert is None:
-        raise UsageError(f"{ws.root} has no session {session_id!r} (`atcrf status --workspace {root}` lists them)")
+        raise UsageError(f"{ws.root} has no session {session_id!r} (`atcrf sessions --workspace {root}` lists them)")
     entries = workflow.current_entries(ws, graph)
     entry = entries.get(convert.id)
     if entry is None:
         raise MissingInputError(
-            f"session {session_id} of {ws.root} is not converted yet: run `atcrf run --workspace {root} --until convert` first"
+            f"session {session_id} of {ws.root} is not converted yet: "
+            f"run `atcrf run --workspace {root} --until convert` first"
         )
     depth_dir = cad120_depth_dir(convert, entries)
     annotated = entries.get(("annotate", session_id))
@@ -99,7 +102,8 @@ def workspace_target(root: Path, session_id: str) -> Target:
         mcap, notes = (
             entry.path / SESSION_MCAP,
             (
-                f"session {session_id} has no annotated MCAP yet ({why}): replaying its session MCAP, without detections",
+                f"session {session_id} has no annotated MCAP yet ({why}): "
+                "replaying its session MCAP, without detections",
             ),
         )
     return Target(mcap, Path(f"{session_id}.rrd"), depth_dir, convert.params.get("depth_scale"), notes)
@@ -144,13 +148,11 @@ def read_mcap(path: Path):
 
 
 def depth_source(folder: Path | None, given: bool):
-    """The depth frames of `folder`; a folder the user gave must hold them."""
+    """The depth frames of `folder`; a folder the user gave (--depth checks it is one) must hold them."""
     from stages.export.rerun_replay import cad120_depth_frames
 
-    if folder is None or (not given and not folder.is_dir()):
+    if folder is None or not folder.is_dir():
         return None
-    if not folder.is_dir():
-        raise InputError(folder, None, "not a folder", "a CAD-120 image folder with Depth_<frame>.png files")
     frames = cad120_depth_frames(folder)
     if frames is None and given:
         raise InputError(folder, None, "holds no Depth_<frame>.png", "a CAD-120 image folder")
@@ -163,10 +165,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.spawn and not has_display():
         raise UsageError(
-            "--spawn needs a display (DISPLAY and WAYLAND_DISPLAY are unset): write a file with --out FILE.rrd and open it with `rerun FILE.rrd`"
+            "--spawn needs a display (DISPLAY and WAYLAND_DISPLAY are unset): write a file with --out FILE.rrd "
+            "and open it with `rerun FILE.rrd`"
         )
-    if args.depth_scale is not None and not args.depth_scale > 0:
-        raise UsageError(f"--depth-scale {args.depth_scale}: expected a positive number of millimetres per unit")
     target = find_target(args)
     depth_frames = depth_source(args.depth or target.depth_dir, given=args.depth is not None)
     depth_scale = args.depth_scale or target.depth_scale or DEFAULT_DEPTH_SCALE
@@ -182,7 +183,12 @@ def run(args: argparse.Namespace) -> int:
         where = str(out)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
+    if args.json:
+        doc = {"session": session.info.session_id, "frames": session.n_frames, "detected_labelings": len(detections)}
+        print(json.dumps(doc | {"out": None if args.spawn else where, "spawned": args.spawn}))
+        return 0
     print(
-        f"replayed session {session.info.session_id} ({session.n_frames} frames, {len(detections)} detected labelings) to {where}"
+        f"replayed session {session.info.session_id} ({session.n_frames} frames, "
+        f"{len(detections)} detected labelings) to {where}"
     )
     return 0
