@@ -15,6 +15,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from rosbags.interfaces import Nodetype
 
 from schemas import messages as m
 
@@ -34,8 +35,6 @@ _DTYPES = {
     "float32": "<f4",
     "float64": "<f8",
 }
-# rosbags' Nodetype values
-_BASE, _NAME, _ARRAY, _SEQUENCE = 1, 2, 3, 4
 
 
 class _Layout:
@@ -80,23 +79,23 @@ class _Layout:
             self.payload += np.asarray(value, dtype=dtype).tobytes()
 
     def message(self, typename: str, prefix: str = "") -> None:
-        for field_name, (node, desc) in m.typestore().fielddefs[typename][1]:
+        for field_name, desc in m.typestore().fielddefs[typename][1]:
             name = prefix + field_name
-            if node == _NAME:
-                self.message(desc, name + ".")
-            elif node == _BASE and desc[0] == "string":
+            if desc[0] == Nodetype.NAME:
+                self.message(desc[1], name + ".")
+            elif desc[0] == Nodetype.BASE and desc[1][0] == "string":
                 self._string(self._value(name)[1])
-            elif node == _BASE:
-                self._numbers(name, np.dtype(_DTYPES[desc[0]]), None)
-            elif node == _SEQUENCE and desc[0][0] == _BASE and desc[0][1][0] == "string":
+            elif desc[0] == Nodetype.BASE:
+                self._numbers(name, np.dtype(_DTYPES[desc[1][0]]), None)
+            elif desc[0] == Nodetype.SEQUENCE and desc[1][0][0] == Nodetype.BASE and desc[1][0][1][0] == "string":
                 strings = self._value(name)[1]
                 self._uint32(len(strings))
                 for text in strings:
                     self._string(text)
-            elif node == _SEQUENCE and desc[0][0] == _BASE:
+            elif desc[0] == Nodetype.SEQUENCE and desc[1][0][0] == Nodetype.BASE:
                 varies, value = self._value(name)
                 count = np.shape(value)[1] if varies else len(value)
-                self._numbers(name, np.dtype(_DTYPES[desc[0][1][0]]), count)
+                self._numbers(name, np.dtype(_DTYPES[desc[1][0][1][0]]), count)
             else:
                 raise NotImplementedError(
                     f"{typename}.{field_name}: only primitives, strings, nested messages and their sequences"

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import struct
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import IO
 
 from mcap.data_stream import RecordBuilder
@@ -37,6 +37,7 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
+    McapRecord,
     Metadata,
     MetadataIndex,
     Schema,
@@ -68,7 +69,7 @@ def compressor(compression: CompressionType) -> tuple[Callable[[bytes | bytearra
     return None, ""
 
 
-def records_bytes(*records) -> bytes:
+def records_bytes(*records: McapRecord) -> bytes:
     """mcap's serialization of `records`, one after the other."""
     builder = RecordBuilder()
     for record in records:
@@ -226,7 +227,7 @@ class ChunkedMcapWriter:
             metadata_count=len(self._metadata_indexes),
             schema_count=len(self._schemas),
         )
-        groups = [
+        groups: list[tuple[Opcode, Sequence[McapRecord]]] = [
             (Opcode.SCHEMA, self._schemas),
             (Opcode.CHANNEL, self._channels),
             (Opcode.STATISTICS, [statistics]),

@@ -206,6 +206,10 @@ def resolve_input(
     fold: Fold | None,
 ) -> ResolvedInput | None:
     if inp.sessions == "fold":  # a per-session step reading what the fold testing it found
+        if session is None:
+            raise ValueError(
+                f"step {step.name}: input {inp.name} reads sessions='fold', which needs a per-session step"
+            )
         testing = next((f for f in folds if session.session_id in f.test), None)
         if testing is None:  # a session in no fold
             return None

@@ -40,7 +40,7 @@ RAN, CACHED, FAILED = "ran", "cached", "failed"
 class Task:
     """Everything a worker needs: picklable, no open handles."""
 
-    func: Callable[[StepContext], None]
+    func: Callable[[StepContext], dict[str, Any] | None]
     step: str
     target: str
     key: str

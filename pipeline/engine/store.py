@@ -78,7 +78,7 @@ class Store:
 
     def commit(self, temp: Path, step: str, key: str, manifest: dict[str, Any]) -> Entry:
         """Digest the outputs in `temp`, write the manifest last, rename into place."""
-        outputs = {
+        outputs: dict[str, dict[str, Any]] = {
             p.relative_to(temp).as_posix(): {"sha256": sha256_file(p), "size": p.stat().st_size}
             for p in tree_files(temp)
         }

@@ -55,39 +55,39 @@ def infer_mip(
     p = potentials
     n_segments, n_objects = p.n_segments, p.n_objects
     model = cp_model.CpModel()
-    variables: list = []
+    variables: list[cp_model.IntVar] = []
     coefficients: list[int] = []
 
-    def objective_term(value: float, var) -> None:
+    def objective_term(value: float, var: cp_model.IntVar) -> None:
         rounded = int(round(float(value) * scale))
         if rounded:
             variables.append(var)
             coefficients.append(rounded)
 
-    def node(mask: np.ndarray, unary: np.ndarray) -> dict[int, object]:
-        indicators = {int(k): model.NewBoolVar("") for k in np.flatnonzero(mask)}
-        model.AddExactlyOne(indicators.values())
+    def node(mask: np.ndarray, unary: np.ndarray) -> dict[int, cp_model.IntVar]:
+        indicators = {int(k): model.new_bool_var("") for k in np.flatnonzero(mask)}
+        model.add_exactly_one(indicators.values())
         for k, var in indicators.items():
             objective_term(unary[k], var)
         return indicators
 
-    def edge(first: dict[int, object], second: dict[int, object], table: np.ndarray) -> None:
-        pair: dict[tuple[int, int], object] = {}
+    def edge(first: dict[int, cp_model.IntVar], second: dict[int, cp_model.IntVar], table: np.ndarray) -> None:
+        pair: dict[tuple[int, int], cp_model.IntVar] = {}
         for a, ya in first.items():
             for b, yb in second.items():
                 if not marginal_constraints and round(float(table[a, b]) * scale) == 0:
                     continue  # without marginal constraints an edge indicator matters only through its score
-                z = model.NewBoolVar("")
-                model.Add(z <= ya)
-                model.Add(z <= yb)
-                model.Add(ya + yb - z <= 1)
+                z = model.new_bool_var("")
+                model.add(z <= ya)
+                model.add(z <= yb)
+                model.add(ya + yb - z <= 1)
                 objective_term(table[a, b], z)
                 pair[a, b] = z
         if marginal_constraints:
             for a, ya in first.items():
-                model.Add(sum(pair[a, b] for b in second) == ya)
+                model.add(sum(pair[a, b] for b in second) == ya)
             for b, yb in second.items():
-                model.Add(sum(pair[a, b] for a in first) == yb)
+                model.add(sum(pair[a, b] for a in first) == yb)
 
     sub = [node(allowed.sub_activity[t], p.node_s[t]) for t in range(n_segments)]
     aff = [[node(allowed.affordance[t, i], p.node_o[t, i]) for i in range(n_objects)] for t in range(n_segments)]
@@ -102,7 +102,7 @@ def infer_mip(
                 edge(aff[t][i], aff[t + 1][i], p.temp_o[t, i])
     if coefficients and max(abs(c) for c in coefficients) * len(coefficients) >= _INT64_HEADROOM:
         raise ValueError(f"infer_mip: potentials x scale {scale:g} overflow CP-SAT's 64-bit objective; lower the scale")
-    model.Maximize(cp_model.LinearExpr.WeightedSum(variables, coefficients))
+    model.maximize(cp_model.LinearExpr.weighted_sum(variables, coefficients))
     solver = cp_model.CpSolver()
     solver.parameters.num_workers = 1
     solver.parameters.random_seed = 0
@@ -110,13 +110,13 @@ def infer_mip(
     if time_limit_s is not None:
         solver.parameters.max_time_in_seconds = float(time_limit_s)
     built = time.perf_counter()
-    status = solver.Solve(model)
+    status = solver.solve(model)
     solved = time.perf_counter()
     if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        raise RuntimeError(f"infer_mip: CP-SAT found no labeling (status {solver.StatusName(status)})")
+        raise RuntimeError(f"infer_mip: CP-SAT found no labeling (status {solver.status_name(status)})")
 
-    def chosen(indicators: dict[int, object]) -> int:
-        return next(k for k, var in indicators.items() if solver.BooleanValue(var))
+    def chosen(indicators: dict[int, cp_model.IntVar]) -> int:
+        return next(k for k, var in indicators.items() if solver.boolean_value(var))
 
     labels = Labels(
         np.array([chosen(sub[t]) for t in range(n_segments)], dtype=np.int64),
@@ -130,5 +130,5 @@ def infer_mip(
         optimal=status == cp_model.OPTIMAL,
         build_seconds=built - started,
         solve_seconds=solved - built,
-        n_variables=len(model.Proto().variables),
+        n_variables=len(model.proto.variables),
     )

@@ -254,7 +254,7 @@ class FeatureSet:
 
         s, k = self.n_segments, self.n_objects
         values = self.array(kind)
-        segment = np.arange(s - 1 if kind in TEMPORAL_KINDS else s, dtype=np.int32)
+        segment: np.ndarray = np.arange(s - 1 if kind in TEMPORAL_KINDS else s, dtype=np.int32)
         imputed = self.centroid_imputed_fraction
         if kind == "object_object":
             seg_i, obj_i, obj_j = np.nonzero(np.broadcast_to(~np.eye(k, dtype=bool), (s, k, k)))

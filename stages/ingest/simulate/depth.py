@@ -195,12 +195,12 @@ class DepthRenderer:
                 windows.append(self._draw_box(t, box))
         if self.microwave_index is not None:
             windows.append(self._draw_box(t, Box(self.door_centres[f], self.door_rotations[f], self.door_half)))
-        windows = [w for w in windows if w is not None]
-        if not windows:
+        drawn = [w for w in windows if w is not None]
+        if not drawn:
             return t, None
         rect = (
-            slice(min(w[0].start for w in windows), max(w[0].stop for w in windows)),
-            slice(min(w[1].start for w in windows), max(w[1].stop for w in windows)),
+            slice(min(w[0].start for w in drawn), max(w[0].stop for w in drawn)),
+            slice(min(w[1].start for w in drawn), max(w[1].stop for w in drawn)),
         )
         return t, rect
 

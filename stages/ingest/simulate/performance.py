@@ -17,7 +17,7 @@ import numpy as np
 
 from . import scripts as S
 from .motion import bezier_path, timed_progress
-from .scene import OBJECT_SIZES_MM, Scene
+from .scene import OBJECT_SIZES_MM, Microwave, Scene
 from .subjects import LEFT, RIGHT, BodyDims, SubjectStyle
 
 GRASP_OFFSET_MM = 12.0  # spread of the centroid-minus-hand offset of a grasp, per axis (|offset| <= 25 mm)
@@ -63,7 +63,7 @@ class _Performer:
         scale = STACKED_BOX_SCALE if script.activity in ("stacking_objects", "unstacking_objects") else 1.0
         self.sizes = np.array(
             [
-                scene.microwave.size
+                self._microwave.size
                 if t == "microwave"
                 else np.array(OBJECT_SIZES_MM[t]) * rng.uniform(0.88, 1.12, 3) * (scale if t == "box" else 1.0)
                 for t in script.object_types
@@ -92,6 +92,14 @@ class _Performer:
         self._place_initial_objects()
         self.chunks: list[dict] = []
 
+    @property
+    def _microwave(self) -> Microwave:
+        """The scene's microwave, for the steps that use it."""
+        mw = self.scene.microwave
+        if mw is None:
+            raise ValueError(f"a {self.script.activity} script uses a microwave, but its scene has none")
+        return mw
+
     # --- geometry helpers -------------------------------------------------------------------
     def _rest_point(self, hand: int) -> np.ndarray:
         b, base = self.body, self.base
@@ -116,7 +124,8 @@ class _Performer:
             if j != i and self.script.object_types[j] != "microwave" and not np.isnan(self.pos[j, 0])
         ]
         mw = self.scene.microwave
-        best, best_gap = None, -np.inf
+        best: np.ndarray | None = None
+        best_gap = -np.inf
         for _ in range(40):
             if near is not None:
                 xz = near[[0, 2]] + self.rng.normal(0.0, 70.0, 2)
@@ -135,6 +144,10 @@ class _Performer:
                 return self.scene.resting_centroid(xz, self.sizes[i])
             if gap > best_gap:
                 best, best_gap = xz, gap
+        if best is None:  # every gap was NaN
+            raise ValueError(
+                f"no table spot for the {self.script.object_types[i]} (object {i}) of a {self.script.activity} script"
+            )
         return self.scene.resting_centroid(best, self.sizes[i])
 
     def _stack_top(self) -> float:
@@ -145,14 +158,14 @@ class _Performer:
         return top
 
     def _place_initial_objects(self) -> None:
-        script, mw = self.script, self.scene.microwave
+        script = self.script
         for i, t in enumerate(script.object_types):
             self.pos[i] = np.nan
         for i, t in enumerate(script.object_types):
             if t == "microwave":
-                self.pos[i] = mw.centre
+                self.pos[i] = self._microwave.centre
             elif i in script.in_microwave:
-                self.pos[i] = mw.inside_spot(self.sizes[i, 1])
+                self.pos[i] = self._microwave.inside_spot(self.sizes[i, 1])
         if script.stacked:
             bottom = script.stacked[0]
             self.pos[bottom] = self._free_spot(bottom)
@@ -194,7 +207,7 @@ class _Performer:
 
     def _doorway(self, point: np.ndarray) -> np.ndarray:
         """A point just outside the open microwave, in front of `point` inside it."""
-        mw = self.scene.microwave
+        mw = self._microwave
         return np.array([mw.door_x - mw.side * 130.0, point[1] + 40.0, point[2]])
 
     def _inside_microwave(self, p: np.ndarray) -> bool:
@@ -314,7 +327,7 @@ class _Performer:
             c["active"][:] = np.where((t > 0.2) & (t < 0.9), h, self.active)
 
     def _do_reach(self, c: dict, step: S.Step) -> None:
-        i = step.obj
+        i = step.object_index
         self.active = self._choose_hand(i)
         c["active"][:] = self.active
         self.offset[i] = self._grasp_offset()
@@ -336,7 +349,7 @@ class _Performer:
     def _do_reach_door(self, c: dict, step: S.Step) -> None:
         self.active = self.style.dominant_hand
         c["active"][:] = self.active
-        goal = self.scene.microwave.handle(np.array([self.door]))[0]
+        goal = self._microwave.handle(np.array([self.door]))[0]
         self._move_hand(
             c,
             self.active,
@@ -358,7 +371,7 @@ class _Performer:
         return hand
 
     def _do_move(self, c: dict, step: S.Step) -> None:
-        i = step.obj
+        i = step.object_index
         hand = self._grab(c, i)
         types = self.script.object_types
         dest = step.dest
@@ -369,7 +382,7 @@ class _Performer:
             bottom = self.pos[self.stack[0]]
             final = self._stack_position(i, bottom)
         elif dest == S.DEST_MICROWAVE:
-            final = self.scene.microwave.inside_spot(self.sizes[i, 1])
+            final = self._microwave.inside_spot(self.sizes[i, 1])
         elif dest == S.DEST_POUR:
             bowl = types.index("bowl")
             target = self.pos[bowl]
@@ -401,7 +414,7 @@ class _Performer:
         self._idle_other_hands(c, hand)
 
     def _do_place(self, c: dict, step: S.Step) -> None:
-        i = step.obj
+        i = step.object_index
         hand = self._grab(c, i)
         final = self.pending.pop(i, None)
         if final is None:
@@ -419,7 +432,7 @@ class _Performer:
         self._idle_other_hands(c, hand)
 
     def _do_pour(self, c: dict, step: S.Step) -> None:
-        i = step.obj
+        i = step.object_index
         hand = self._grab(c, i)
         n = len(c["active"])
         t = np.arange(n) / self.rate
@@ -434,7 +447,7 @@ class _Performer:
         self._idle_other_hands(c, hand)
 
     def _do_drink(self, c: dict, step: S.Step) -> None:
-        i = step.obj
+        i = step.object_index
         hand = self._grab(c, i)
         n = len(c["active"])
         at_mouth = self.mouth + np.array([0.0, -20.0, -(self.sizes[i, 2] / 2 + 15.0)]) - self.offset[i]
@@ -472,8 +485,8 @@ class _Performer:
     def _door_motion(self, c: dict, step: S.Step, opening: bool) -> None:
         n = len(c["active"])
         hand = self.active
-        if self.script.object_types[step.obj] == "microwave":
-            mw = self.scene.microwave
+        if self.script.object_types[step.object_index] == "microwave":
+            mw = self._microwave
             s = timed_progress(n, 0.05, float(self.rng.uniform(0.75, 0.95)))
             angle = mw.open_angle * (s if opening else 1 - s)
             c["door"][:] = angle
@@ -495,12 +508,12 @@ class _Performer:
         self._door_motion(c, step, False)
 
     def _do_clean(self, c: dict, step: S.Step) -> None:
-        i = step.obj
+        i = step.object_index
         hand = self._grab(c, i)
         n = len(c["active"])
         t = np.arange(n) / self.rate
         inside = self.pending.pop(i, None)
-        centre = (inside if inside is not None else self.scene.microwave.inside_spot(self.sizes[i, 1])) - self.offset[i]
+        centre = (inside if inside is not None else self._microwave.inside_spot(self.sizes[i, 1])) - self.offset[i]
         radius = self.rng.uniform(35.0, 55.0)
         w = 2 * np.pi * self.rng.uniform(0.9, 1.4)
         drift = np.stack([40.0 * np.sin(0.31 * t), np.zeros(n), 60.0 * np.sin(0.23 * t + 1.0)], -1)

@@ -104,24 +104,38 @@ class Step:
     dest: str | None = None
     containable: int | None = None  # the microwave, when the step puts into or takes out of it
 
+    @property
+    def object_index(self) -> int:
+        """`obj`, for the actions that act on an object."""
+        if self.obj is None:
+            raise ValueError(f"step {self.sub_activity!r} ({self.action}) names no object")
+        return self.obj
+
+    @property
+    def other_index(self) -> int:
+        """`other`, for pouring and cleaning."""
+        if self.other is None:
+            raise ValueError(f"step {self.sub_activity!r} ({self.action}) names no second object")
+        return self.other
+
     def affordances(self, n_objects: int) -> tuple[str, ...]:
         labels = ["stationary"] * n_objects
         if self.action in (A_REACH, A_REACH_DOOR):
-            labels[self.obj] = "reachable"
+            labels[self.object_index] = "reachable"
         elif self.action == A_MOVE:
-            labels[self.obj] = "movable"
+            labels[self.object_index] = "movable"
         elif self.action == A_PLACE:
-            labels[self.obj] = "placeable"
+            labels[self.object_index] = "placeable"
         elif self.action == A_POUR:
-            labels[self.obj], labels[self.other] = "pourable", "pourto"
+            labels[self.object_index], labels[self.other_index] = "pourable", "pourto"
         elif self.action == A_DRINK:
-            labels[self.obj] = "drinkable"
+            labels[self.object_index] = "drinkable"
         elif self.action == A_OPEN:
-            labels[self.obj] = "openable"
+            labels[self.object_index] = "openable"
         elif self.action == A_CLOSE:
-            labels[self.obj] = "closeable"
+            labels[self.object_index] = "closeable"
         elif self.action == A_CLEAN:
-            labels[self.obj], labels[self.other] = "cleaner", "cleanable"
+            labels[self.object_index], labels[self.other_index] = "cleaner", "cleanable"
         if self.containable is not None:
             labels[self.containable] = "containable"
         return tuple(labels)

@@ -9,6 +9,7 @@ where the idle hand goes).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -94,7 +95,7 @@ _MEAN_STYLE = dict(
 def subject_style(subject: int, spread: float = 1.0) -> SubjectStyle:
     """The style of a subject; `spread` scales its differences from the mean style (0 = all alike)."""
     if subject in _BASE_STYLES:
-        base = dict(_BASE_STYLES[subject])
+        base: dict[str, Any] = dict(_BASE_STYLES[subject])  # SubjectStyle's fields but the two set below
     else:
         rng = np.random.default_rng([7919, subject])
         base = dict(
