@@ -7,6 +7,7 @@ OpenNI / CAD-120 millimetres: x right, y up, z away from the camera.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 # CAD-120's depth-to-point projection (dataset authors' code), in OpenNI axes and millimetres.
 IMAGE_WIDTH = 640
@@ -29,7 +30,7 @@ def canonical_to_openni_mm(q: np.ndarray) -> np.ndarray:
     return np.stack([-q[..., 1], q[..., 2], q[..., 0]], axis=-1) * 1000.0
 
 
-def pixel_to_openni_mm(u: np.ndarray, v: np.ndarray, depth_mm: np.ndarray) -> np.ndarray:
+def pixel_to_openni_mm(u: ArrayLike, v: ArrayLike, depth_mm: ArrayLike) -> np.ndarray:
     """CAD-120's back-projection: X = (u-320) d 1.1147/640, Y = (240-v) d 0.8336/480, Z = d."""
     d = np.asarray(depth_mm, dtype=np.float64)
     x = (np.asarray(u, dtype=np.float64) - CX) * d / FX

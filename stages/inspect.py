@@ -152,7 +152,9 @@ def inspect_file(path: Path) -> Inspection:
     path = Path(path)
     tally = _Tally()
     notes: list[str] = []
-    session, metadata = None, {}
+    session: dict | None = None
+    metadata: dict[str, dict[str, str]] = {}
+    claimed: int | None
     try:
         if path.is_dir():
             kind = "ros2 bag"
@@ -197,7 +199,7 @@ def inspect_file(path: Path) -> Inspection:
 def format_inspection(inspection: Inspection) -> str:
     """Human-readable text of an inspection."""
     lines = [f"{inspection.path}: {inspection.kind}, {inspection.message_count} messages"]
-    if inspection.start_ns is not None:
+    if inspection.start_ns is not None and inspection.end_ns is not None:  # both set by the first message
         span = (inspection.end_ns - inspection.start_ns) / 1e9
         lines.append(f"time: {inspection.start_ns} .. {inspection.end_ns} ns ({span:.3f} s)")
     width = max((len(t.topic) for t in inspection.topics), default=5)

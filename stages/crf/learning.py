@@ -71,7 +71,8 @@ def node_loss_weights(n_segments: int, n_objects: int, loss: LossKind) -> tuple[
 
 def labeling_loss(truth: Labels, predicted: Labels, loss: LossKind = "hamming") -> float:
     """Delta(truth, predicted)."""
-    sub_cost, aff_cost = node_loss_weights(*truth.affordance.shape, loss)
+    n_segments, n_objects = truth.affordance.shape
+    sub_cost, aff_cost = node_loss_weights(n_segments, n_objects, loss)
     return float(
         sub_cost * np.count_nonzero(truth.sub_activity != predicted.sub_activity)
         + aff_cost * np.count_nonzero(truth.affordance != predicted.affordance)
@@ -246,5 +247,12 @@ def fit_ssvm(
 
 def _float_graph(graph: SegmentGraph) -> SegmentGraph:
     """The graph with float64 features, converted once instead of at every oracle call."""
-    names = ("phi_o", "phi_s", "phi_oo", "phi_so", "phi_to", "phi_ts")
-    return replace(graph, **{name: np.asarray(getattr(graph, name), dtype=np.float64) for name in names})
+    return replace(
+        graph,
+        phi_o=np.asarray(graph.phi_o, dtype=np.float64),
+        phi_s=np.asarray(graph.phi_s, dtype=np.float64),
+        phi_oo=np.asarray(graph.phi_oo, dtype=np.float64),
+        phi_so=np.asarray(graph.phi_so, dtype=np.float64),
+        phi_to=np.asarray(graph.phi_to, dtype=np.float64),
+        phi_ts=np.asarray(graph.phi_ts, dtype=np.float64),
+    )

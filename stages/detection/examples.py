@@ -27,6 +27,13 @@ class SessionFeatures:
     activity: str
     truth: Labels | None  # ground-truth labels of the segments, None when unlabelled
 
+    @property
+    def known_truth(self) -> Labels:
+        """`truth`, where the session must be labelled (training)."""
+        if self.truth is None:
+            raise ValueError(f"session {self.features.session_id} has no ground-truth labels")
+        return self.truth
+
 
 def labels_of(labeling: Labeling, n_objects: int) -> Labels:
     """Vocabulary indices of a labeling's segments."""

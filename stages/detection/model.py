@@ -21,7 +21,7 @@ from stages.activity.classifier import ActivityClassifier, fit_activity_classifi
 from stages.baselines.simple import class_frequencies
 from stages.crf.energy import Weights
 from stages.crf.graph import AllowedLabels, FeatureSizes, Labels, allowed_from_types
-from stages.crf.learning import SsvmResult, TrainingExample, fit_ssvm
+from stages.crf.learning import LossKind, SsvmResult, TrainingExample, fit_ssvm
 from stages.detection.examples import SessionFeatures, labeling_of, session_graph
 from stages.features.binning import BinThresholds, fit_bins
 
@@ -89,7 +89,7 @@ def fit_detection_model(
     train: list[SessionFeatures],
     C: float = 0.1,
     epsilon: float = 0.01,
-    loss: str = "hamming",
+    loss: LossKind = "hamming",
     max_iterations: int = 200,
 ) -> tuple[DetectionModel, dict[str, SsvmResult]]:
     """Fit every learnable part on `train` (ground-truth labelled sessions of the training fold)."""
@@ -102,13 +102,14 @@ def fit_detection_model(
         examples = []
         for s in train:
             graph = session_graph(s.features, thresholds, additive)
-            examples.append(TrainingExample(graph, s.truth, allowing_truth(allowed_from_types(graph), s.truth)))
+            truth = s.known_truth
+            examples.append(TrainingExample(graph, truth, allowing_truth(allowed_from_types(graph), truth)))
         results[name] = fit_ssvm(examples, C=C, epsilon=epsilon, loss=loss, max_iterations=max_iterations)
         weights[name] = results[name].weights
         log.info("%s model: %d iterations, converged %s", name, results[name].iterations, results[name].converged)
     descriptors = np.array(
         [
-            session_descriptor(labeling_of(s.truth, s.features, "truth", "ground_truth"), s.features.object_types)
+            session_descriptor(labeling_of(s.known_truth, s.features, "truth", "ground_truth"), s.features.object_types)
             for s in train
         ]
     )
@@ -118,10 +119,10 @@ def fit_detection_model(
         weights=weights,
         activity=fit_activity_classifier(descriptors, activities),
         sub_activity_frequency=class_frequencies(
-            np.concatenate([s.truth.sub_activity for s in train]), len(SUB_ACTIVITIES)
+            np.concatenate([s.known_truth.sub_activity for s in train]), len(SUB_ACTIVITIES)
         ),
         affordance_frequency=class_frequencies(
-            np.concatenate([s.truth.affordance.ravel() for s in train]), len(AFFORDANCES)
+            np.concatenate([s.known_truth.affordance.ravel() for s in train]), len(AFFORDANCES)
         ),
         activity_frequency=class_frequencies(activities, len(ACTIVITIES)),
         training_sessions=tuple(s.features.session_id for s in train),

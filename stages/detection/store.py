@@ -30,7 +30,8 @@ def segments_table(session: Session):
     (no rows for an unlabelled session)."""
     import pyarrow as pa
 
-    segs = session.ground_truth.segments if has_ground_truth(session) else ()
+    truth = session.ground_truth
+    segs = truth.segments if truth is not None else ()
     return pa.table(
         {
             "session_id": pa.array([session.info.session_id] * len(segs), pa.string()),

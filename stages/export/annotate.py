@@ -104,7 +104,7 @@ def visual_arrays(session: Session, detections: list[Labeling]) -> VisualArrays:
     truth = [frame_labels(session.ground_truth, session.frames, k)] if session.ground_truth is not None else []
     found = [frame_labels(d, session.frames, k) for d in detections]
     labels = truth + found
-    shown = (found or truth or [None])[0]  # objects show the first detection's affordances
+    shown = found[0] if found else truth[0] if truth else None  # objects show the first detection's affordances
     affordance = shown.affordances if shown is not None else np.full((n, k), -1)
 
     head = pos[:, JOINTS.index("HEAD")]

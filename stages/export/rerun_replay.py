@@ -238,6 +238,7 @@ class _Replay:
                 self.rec.set_time("time", timestamp=np.datetime64(stamp, "ns"))
             else:
                 self.rec.set_time("time", duration=np.timedelta64(stamp, "ns"))
+            layer: rr.EncodedDepthImage | rr.DepthImage
             if isinstance(image, bytes):
                 layer = self.rr.EncodedDepthImage(image, media_type="image/png", meter=meter)
             else:

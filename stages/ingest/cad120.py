@@ -157,10 +157,10 @@ def _levels(root: Path) -> Iterator[list[Path]]:
         yield level
 
 
-def _annotation_dirs(root: Path) -> list[Path]:
-    """The Subject<N>_annotations folders of the shallowest level that has any."""
+def _annotation_dirs(root: Path) -> list[tuple[Path, int]]:
+    """The Subject<N>_annotations folders of the shallowest level that has any, with their N."""
     for level in _levels(root):
-        found = [p for p in level if _ANNOTATIONS.match(p.name)]
+        found = [(p, int(match.group(1))) for p in level if (match := _ANNOTATIONS.match(p.name))]
         if found:
             return found
     return []
@@ -192,8 +192,7 @@ def find_videos(root: Path) -> list[VideoRef]:
             "a CAD-120 root holding e.g. Subject1_annotations/<activity>/activityLabel.txt",
         )
     refs: list[VideoRef] = []
-    for annotations in annotation_dirs:
-        subject = int(_ANNOTATIONS.match(annotations.name).group(1))
+    for annotations, subject in annotation_dirs:
         images = _sibling_dir(root, annotations, f"Subject{subject}_rgbd_images")
         rawtext = _sibling_dir(root, annotations, f"Subject{subject}_rgbd_rawtext")
         for activity_dir in sorted(p for p in annotations.iterdir() if p.is_dir()):
@@ -365,6 +364,7 @@ def _parse_complete_files(paths: list[Path], n_values: int, read: dict[Path, byt
     way, file by file, to name the file and line of the first problem. The files' bytes are
     kept in `read` (for the source digest).
     """
+    contents: list[bytes] = []
     parts: list[memoryview] = []
     rows: list[int] = []
     for path in paths:
@@ -376,6 +376,7 @@ def _parse_complete_files(paths: list[Path], n_values: int, read: dict[Path, byt
         stop = _stripped_stop(data, last_start, b"\r\n")
         if data[last_start:end].rstrip() != b"END" or stop == 0:
             return None
+        contents.append(data)
         parts.append(memoryview(data)[:stop])
         rows.append(data.count(b"\n", 0, stop) + 1)
     if not parts:
@@ -384,7 +385,7 @@ def _parse_complete_files(paths: list[Path], n_values: int, read: dict[Path, byt
     values = _parse_fast(joined, len(joined), n_values)
     if values is None:
         return None
-    read.update(zip(paths, (part.obj for part in parts)))
+    read.update(zip(paths, contents))
     return np.split(values, np.cumsum(rows)[:-1])
 
 
@@ -501,14 +502,16 @@ def _activity(ref: VideoRef, token: str, path: Path, number: int, findings: Find
     """The activity folder name; the folder decides when the file's (short) token disagrees."""
     from_folder = normalise_activity(ref.activity_folder)
     from_file = normalise_activity(token)
-    if from_folder is None and from_file is None:
+    if from_folder is not None:
+        if from_file not in (None, from_folder):
+            findings.note(f"{path}:{number}: activity {token!r} in folder {ref.activity_folder}; using the folder")
+        return from_folder
+    if from_file is None:
         findings.note(
             f"{path}:{number}: unknown activity {token!r} in folder {ref.activity_folder}; kept as {ref.activity_folder!r}"
         )
         return ref.activity_folder
-    if from_folder is not None and from_file not in (None, from_folder):
-        findings.note(f"{path}:{number}: activity {token!r} in folder {ref.activity_folder}; using the folder")
-    return from_folder or from_file
+    return from_file
 
 
 def read_labeling(ref: VideoRef, label: VideoLabel, frames: np.ndarray, findings: Findings) -> Labeling | None:

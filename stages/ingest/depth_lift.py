@@ -251,7 +251,7 @@ def lift_frame(
     extents = np.full((k, 3), np.nan)
     for j in np.flatnonzero(usable):
         bounds = clip_box(boxes[j], raw.shape)
-        footprint = footprints[j] if j < len(footprints) else None
+        footprint = footprints[int(j)] if j < len(footprints) else None
         lifted = lift_box(raw, bounds, scale, bool(flat[j]), footprint) if bounds is not None else None
         if lifted is not None:
             centroids[j] = lifted.centroid_mm

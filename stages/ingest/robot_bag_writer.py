@@ -24,7 +24,7 @@ import shutil
 import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 
@@ -44,6 +44,7 @@ from stages.ingest.rosbag_profile import SIMULATED_GROUND_TRUTH_TOPIC
 from stages.session import Labeling
 
 BagFormat = Literal["ros1", "ros2"]
+T = TypeVar("T")
 
 TF_TOPIC = "/tf"
 OBJECTS_TOPIC = "/objects"
@@ -243,6 +244,13 @@ def _take(plan: _TfPlan, index: np.ndarray) -> None:
         setattr(plan, name, getattr(plan, name)[index])
 
 
+def _given(value: T | None, name: str, recording: RobotRecording) -> T:
+    """`value`, a field of `recording` that the messages being written need."""
+    if value is None:
+        raise ValueError(f"recording {recording.session_id}: {name} is None, but its bag needs it")
+    return value
+
+
 def _write_directory_atomically(path: Path, write) -> None:
     """Write a bag directory beside `path` and rename it into place only when complete; an
     earlier bag directory there is replaced, anything else refused."""
@@ -406,7 +414,7 @@ def _write(
     build = _Messages(fmt, layout.frame_prefix)
     objects_as_tf = layout.objects_as_tf
     if build.ros1:
-        writer = Ros1Writer(path)
+        writer: Ros1Writer | Ros2Writer = Ros1Writer(path)
     else:
         storage = StoragePlugin.MCAP if layout.ros2_storage == "mcap" else StoragePlugin.SQLITE3
         writer = Ros2Writer(path, version=9, storage_plugin=storage)
@@ -456,11 +464,12 @@ def _write(
             elif rank == 1:
                 message = build.camera_info(int(header_stamps[row]))
             elif rank == 2 and objects_as_tf:
-                known = np.isfinite(recording.object_centroids[row]).all(axis=1)
+                centroids = _given(recording.object_centroids, "object_centroids", recording)[row]
+                known = np.isfinite(centroids).all(axis=1)
                 message = build.tf(
                     int(header_stamps[row]),
                     [f for f, ok in zip(object_frames, known) if ok],
-                    recording.object_centroids[row][known],
+                    centroids[known],
                     no_rotation[known],
                 )
             elif rank == 2:
@@ -468,11 +477,13 @@ def _write(
                     int(header_stamps[row]),
                     recording.object_ids,
                     recording.object_types,
-                    recording.object_centroids[row],
-                    recording.object_extents[row],
+                    _given(recording.object_centroids, "object_centroids", recording)[row],
+                    _given(recording.object_extents, "object_extents", recording)[row],
                 )
             else:
-                message = build.segment_labels(int(header_stamps[0]), recording.ground_truth)
+                message = build.segment_labels(
+                    int(header_stamps[0]), _given(recording.ground_truth, "ground_truth", recording)
+                )
             writer.write(connections[topic], log_ns, build.serialize(message, typenames[topic]))
     finally:
         writer.close()

@@ -559,8 +559,8 @@ def _assemble_objects(
         )
     slot = {k: i for i, k in enumerate(valid_keys)}
     object_types: list[str] = [""] * len(valid_keys)
-    for k, t, ok in zip(keys, types, known):
-        if ok and not object_types[slot[k]]:
+    for k, t in zip(keys, types):
+        if t is not None and not object_types[slot[k]]:  # t is None where not known
             object_types[slot[k]] = t
     arrays = empty_object_arrays(n, len(ids))
     arrays["object_flags"][:] = FLAG_LOST
