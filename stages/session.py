@@ -85,7 +85,7 @@ class Session:
     def n_objects(self) -> int:
         return len(self.info.object_ids)
 
-    def unplaced_objects(self) -> list[str]:
+    def unplaced_objects(self) -> list[int]:
         """Ids of the objects without a 3D centroid in any frame (no depth image covered them)."""
         placed = np.isfinite(self.object_centroids).all(axis=2).any(axis=0)
         return [oid for oid, known in zip(self.info.object_ids, placed.tolist()) if not known]

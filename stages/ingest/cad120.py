@@ -129,7 +129,7 @@ class ConversionResult:
     warnings: tuple[str, ...]  # every finding, one line each (kept as the session's notes)
     problems: tuple[str, ...]  # the findings that mean the input is not valid (exit 1)
     seconds: float
-    unplaced_objects: tuple[str, ...] = ()  # objects without a 3D centroid in any frame (Session.unplaced_objects)
+    unplaced_objects: tuple[int, ...] = ()  # objects without a 3D centroid in any frame (Session.unplaced_objects)
 
 
 @dataclass
