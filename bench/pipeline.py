@@ -26,7 +26,7 @@ sys.path.insert(0, str(REPO))
 
 def main() -> int:
     from pipeline import workflow, workspace
-    from pipeline.steps.simulate import simulation_source
+    from pipeline.sources import simulation_source
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dir", type=Path, help="workspace folder (default: a temporary one)")

@@ -16,7 +16,8 @@ from pipeline.engine.publish import publish
 from pipeline.engine.runner import Progress, Runner, Summary
 from pipeline.engine.step import Step
 from pipeline.engine.store import Entry, Store
-from pipeline.workspace import Workspace, discover_sessions
+from pipeline.sources import discover_sessions
+from pipeline.workspace import Workspace
 
 
 @dataclass
@@ -39,9 +40,11 @@ def pipeline_steps() -> Sequence[Step]:
 def build_graph(ws: Workspace, until: str | None = None, sessions: str | None = None) -> Graph:
     from pipeline.steps import check_sources
 
-    found = discover_sessions(ws)
+    steps = pipeline_steps()
+    ws.check_step_params(steps)
+    found = discover_sessions(ws.sources)
     check_sources(found)
-    return expand(pipeline_steps(), found, ws.step_params(), until=until, session_glob=sessions)
+    return expand(steps, found, ws.step_params(), until=until, session_glob=sessions)
 
 
 def run(ws: Workspace, options: RunOptions) -> Summary:

@@ -21,49 +21,26 @@ atcrf.toml:
     [folds]
     scheme = "leave-one-subject-out"
 
-Sessions are discovered from the sources on every command: a CAD-120 video's id, a bag's or
-MCAP's file stem, or the simulator's video id.
+Sessions are discovered from the sources (pipeline.sources) on every command; init, status and
+run also check the [steps.*] parameters against the steps' declarations.
 """
 
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pipeline.engine.step import SessionRef
+from pipeline.engine.step import Step
+from pipeline.sources import SOURCE_KINDS, SourceSpec, discover_sessions, simulate_step_params
+from pipeline.steps import PIPELINE, simulate
 from stages.errors import UsageError
 
 CONFIG_FILE = "atcrf.toml"
 STATE_DIR = ".atcrf"
-SOURCE_KINDS = ("cad120", "rosbag", "mcap", "simulated")
 FOLD_SCHEMES = ("leave-one-subject-out",)
-
-
-@dataclass
-class SourceSpec:
-    kind: str
-    path: Path | None = None
-    params: dict[str, Any] = field(default_factory=dict)  # simulated: the simulator's parameters
-
-    def as_toml(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"kind": self.kind}
-        if self.path is not None:
-            out["path"] = str(self.path)
-        out.update(self.params)
-        return out
-
-
-def parse_source(text: str, base: Path) -> SourceSpec:
-    """`cad120:PATH`, `rosbag:PATH` or `mcap:PATH` (relative paths against base)."""
-    kind, sep, path = text.partition(":")
-    if not sep or kind not in ("cad120", "rosbag", "mcap") or not path:
-        raise UsageError(f"--source {text}: expected cad120:PATH, rosbag:PATH or mcap:PATH")
-    resolved = (base / path).resolve()
-    if not resolved.exists():
-        raise UsageError(f"--source {text}: {resolved} does not exist")
-    return SourceSpec(kind, resolved)
 
 
 @dataclass
@@ -109,10 +86,34 @@ class Workspace:
         """[steps.*] tables; the simulate step's parameters are the simulated source's."""
         params = {name: dict(values) for name, values in self.steps.items()}
         if self.simulated is not None:
-            from pipeline.steps.simulate import step_params_of_source
-
-            params["simulate"] = step_params_of_source(self.simulated.params)
+            params["simulate"] = simulate_step_params(self.simulated.params)
         return params
+
+    def check_step_params(self, steps: Sequence[Step] = PIPELINE) -> None:
+        """Refuse an unknown step or parameter in [steps.*], or a value whose type is not its
+        default's (an integer may stand for a number), naming atcrf.toml and the key."""
+        path = self.root / CONFIG_FILE
+        declared = {s.name: s for s in steps}
+        for name, values in self.steps.items():
+            if name == simulate.STEP.name:
+                raise UsageError(
+                    f"{path}: [steps.{name}]: the simulate step's parameters are those of the simulated "
+                    "[[source]]: set them there"
+                )
+            if name not in declared:
+                raise UsageError(f"{path}: [steps.{name}]: unknown step (expected one of {', '.join(declared)})")
+            params = declared[name].params
+            for key, value in values.items():
+                if key not in params:
+                    raise UsageError(
+                        f"{path}: [steps.{name}] {key}: unknown parameter "
+                        f"(expected one of {', '.join(sorted(params)) or 'none'})"
+                    )
+                expected = type_mismatch(value, params[key])
+                if expected is not None:
+                    raise UsageError(
+                        f"{path}: [steps.{name}] {key} = {value!r}: expected {expected} (default {params[key]!r})"
+                    )
 
     def config_text(self) -> str:
         import tomli_w
@@ -162,10 +163,30 @@ def load(root: Path | str) -> Workspace:
     return Workspace(root, sources, steps, scheme)
 
 
+def type_mismatch(value: Any, default: Any) -> str | None:
+    """What `value` should have been to stand where `default` does, or None when it may."""
+    if default is None:
+        return None
+    if isinstance(default, bool):
+        return None if isinstance(value, bool) else "true or false"
+    if isinstance(default, int):
+        return None if isinstance(value, int) and not isinstance(value, bool) else "an integer"
+    if isinstance(default, float):
+        return None if isinstance(value, int | float) and not isinstance(value, bool) else "a number"
+    if isinstance(default, str):
+        return None if isinstance(value, str) else "a string"
+    if isinstance(default, list | tuple):
+        if not isinstance(value, list):
+            return "a list"
+        wrong = [type_mismatch(v, default[0]) for v in value] if default else []
+        return next((f"a list ({w} each)" for w in wrong if w is not None), None)
+    if isinstance(default, dict):
+        return None if isinstance(value, dict) else "a table"
+    return None
+
+
 def default_step_params() -> dict[str, dict[str, Any]]:
     """Each step's parameters at their defaults, spelled out in a new atcrf.toml to edit."""
-    from pipeline.steps import PIPELINE, simulate
-
     return {s.name: dict(s.params) for s in PIPELINE if s.params and s is not simulate.STEP}  # simulate's: the source's
 
 
@@ -175,106 +196,8 @@ def init(root: Path, sources: list[SourceSpec]) -> Workspace:
         raise UsageError(f"{root / CONFIG_FILE} exists already (edit it, or choose another folder)")
     if not sources:
         raise UsageError("a workspace needs at least one --source or --simulate")
+    discover_sessions(sources)  # refuse a source without recordings now rather than at the first run
     root.mkdir(parents=True, exist_ok=True)
     ws = Workspace(root, sources, default_step_params())
     ws.save()
     return ws
-
-
-def discover_sessions(ws: Workspace) -> list[SessionRef]:
-    """Every session of every source, in source order; duplicate ids are a configuration error."""
-    found: list[SessionRef] = []
-    for source in ws.sources:
-        found.extend(DISCOVER[source.kind](source))
-    seen: dict[str, SessionRef] = {}
-    for s in found:
-        if s.session_id in seen:
-            raise UsageError(
-                f"session id {s.session_id} appears in two sources ({seen[s.session_id].kind} and {s.kind})"
-            )
-        seen[s.session_id] = s
-    return found
-
-
-def discover_cad120(source: SourceSpec) -> list[SessionRef]:
-    from stages.errors import InputError
-    from stages.ingest.cad120 import find_videos, source_files
-
-    try:
-        refs = find_videos(source.path)
-    except InputError as exc:
-        raise UsageError(f"source cad120:{source.path}: {exc}") from None
-    return [
-        SessionRef(
-            session_id=ref.video_id,
-            kind="cad120",
-            subject=ref.subject_name,
-            activity=ref.activity_folder,
-            root=source.path,
-            files=tuple(source_files(ref)),
-            locator=ref,
-        )
-        for ref in refs
-    ]
-
-
-def files_of(source: SourceSpec, pattern: str) -> list[Path]:
-    path = source.path
-    return [path] if path.is_file() else sorted(path.rglob(pattern))
-
-
-def discover_mcap(source: SourceSpec) -> list[SessionRef]:
-    return [
-        SessionRef(session_id=p.stem, kind="mcap", root=p.parent, files=(p,), locator=p)
-        for p in files_of(source, "*.mcap")
-    ]
-
-
-def discover_rosbag(source: SourceSpec) -> list[SessionRef]:
-    """A robot log (.bag, .mcap, .db3 or a ROS 2 bag folder), or a folder of them. Robot logs are
-    evaluation-only sessions of the profile's subject ("robot"): the model of every training
-    subject labels them, in a fold of their own (pipeline.engine.graph.leave_one_subject_out)."""
-    from stages.errors import InputError
-    from stages.ingest.rosbag import BAG_SUFFIXES, bag_files
-    from stages.ingest.rosbag_profile import SessionSection
-
-    path = source.path
-    if path.is_file() or (path / "metadata.yaml").is_file():
-        logs = [path]
-    else:
-        folders = sorted(p.parent for p in path.rglob("metadata.yaml"))
-        logs = folders + sorted(
-            p for p in path.rglob("*") if p.suffix in BAG_SUFFIXES and not any(f in p.parents for f in folders)
-        )
-    refs = []
-    for log in logs:
-        try:
-            files = tuple(bag_files(log))
-        except InputError as exc:
-            raise UsageError(f"source rosbag:{source.path}: {exc}") from None
-        refs.append(
-            SessionRef(
-                session_id=log.stem if log.is_file() else log.name,
-                kind="rosbag",
-                subject=SessionSection().subject,
-                root=log.parent,
-                files=files,
-                locator=log,
-                evaluation_only=True,
-            )
-        )
-    return refs
-
-
-def discover_simulated(source: SourceSpec) -> list[SessionRef]:
-    from pipeline.steps.simulate import simulated_sessions
-
-    return simulated_sessions(source.params)
-
-
-DISCOVER = {
-    "cad120": discover_cad120,
-    "mcap": discover_mcap,
-    "rosbag": discover_rosbag,
-    "simulated": discover_simulated,
-}

@@ -7,6 +7,10 @@ segment and object for the affordance node, and one for the session's high-level
 metrics: one row per (method, task, target, segmentation, fold, subject, horizon_s, metric) with
 value and n (how many items it was computed over); horizon_s is null for detection. The catalog's
 `metrics` view adds run_id.
+
+truth: the ground-truth segments of a fold's labelled test sessions (the segment step's
+truth.parquet), labels holding the sub-activity index then each object's affordance index, so
+that evaluating a segmentation reads no session file.
 """
 
 from __future__ import annotations
@@ -48,5 +52,17 @@ METRICS_SCHEMA = pa.schema(
         ("metric", pa.string()),
         ("value", pa.float64()),
         ("n", pa.int64()),
+    ]
+)
+
+TRUTH_SCHEMA = pa.schema(
+    [
+        ("session_id", pa.string()),
+        ("activity", pa.string()),
+        ("segment", pa.int32()),
+        ("start_frame", pa.int64()),
+        ("end_frame", pa.int64()),
+        ("labels", pa.list_(pa.int64())),
+        ("object_ids", pa.list_(pa.int64())),
     ]
 )

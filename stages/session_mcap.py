@@ -257,6 +257,23 @@ def labeling_from_message(msg) -> Labeling:
     )
 
 
+def message_count(path: Path) -> int:
+    """How many messages an MCAP file holds, from its summary when it has one (InputError when it
+    does not open as MCAP)."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as stream:
+            summary = make_reader(stream).get_summary()
+            if summary is not None and summary.statistics is not None:
+                return summary.statistics.message_count
+            stream.seek(0)
+            return sum(1 for _ in make_reader(stream).iter_messages())
+    except (McapError, OSError, ValueError, KeyError, EOFError, struct.error) as exc:
+        raise InputError(path, None, f"not a readable MCAP file: {exc}") from None
+
+
 def read_session_mcap(path: Path) -> Session:
     """Read a canonical session MCAP back into a Session (InputError when it is not one)."""
     from mcap.exceptions import McapError

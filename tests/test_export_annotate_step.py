@@ -152,11 +152,11 @@ def test_the_step_takes_the_model_methods_of_its_session(tmp_path: Path) -> None
 def test_without_an_annotated_mcap_replay_uses_the_session_mcap_with_a_note(tmp_path: Path, capsys) -> None:
     from export_data import synthetic_session
 
-    from pipeline import workflow, workspace
+    from pipeline import sources, workflow, workspace
     from stages.session_mcap import write_session_mcap
 
     write_session_mcap(tmp_path / "logs" / "0510175411.mcap", synthetic_session(n=12, k=1))
-    ws = workspace.init(tmp_path / "ws", [workspace.SourceSpec("mcap", tmp_path / "logs")])
+    ws = workspace.init(tmp_path / "ws", [sources.SourceSpec("mcap", tmp_path / "logs")])
     workflow.run(ws, workflow.RunOptions(until="convert", quiet=True))
     code, out, err = atcrf(capsys, "replay", "0510175411", "--workspace", ws.root, "--out", tmp_path / "r.rrd")
     assert code == 0, err

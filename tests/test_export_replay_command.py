@@ -66,11 +66,11 @@ def test_spawn_without_a_display_says_so(monkeypatch) -> None:
 
 
 def test_a_session_id_is_found_through_the_workspace(tmp_path: Path) -> None:
-    from pipeline import workflow, workspace
+    from pipeline import sources, workflow, workspace
 
     logs = tmp_path / "logs"
     write_session_mcap(logs / "0510175411.mcap", synthetic_session(n=12, k=1))
-    ws = workspace.init(tmp_path / "ws", [workspace.SourceSpec("mcap", logs)])
+    ws = workspace.init(tmp_path / "ws", [sources.SourceSpec("mcap", logs)])
     args = parse("0510175411", "--workspace", str(ws.root), "--out", str(tmp_path / "r.rrd"))
     with pytest.raises(MissingInputError, match="not converted yet"):
         replay.run(args)
@@ -83,9 +83,9 @@ def test_a_session_id_is_found_through_the_workspace(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_a_simulated_session_of_a_workspace_replays_with_its_depth(tmp_path: Path) -> None:
-    from pipeline import workflow, workspace
+    from pipeline import sources, workflow, workspace
 
-    spec = workspace.SourceSpec(
+    spec = sources.SourceSpec(
         "simulated", None, {"subjects": [1], "activities": ["picking_objects"], "videos_per_activity": 1}
     )
     ws = workspace.init(tmp_path / "ws", [spec])

@@ -13,7 +13,7 @@ from robot_sessions import session_at
 
 from pipeline.engine.step import Fold, StepContext
 from pipeline.steps import features, fit, label
-from pipeline.steps.convert import SESSION_MCAP
+from schemas.files import FEATURE_FILES, SEGMENTS_FILE, SESSION_FILE, SESSION_MCAP
 from stages.detection.store import is_labelled, load_session_features
 from stages.errors import MissingInputError
 from stages.session import Session
@@ -52,16 +52,13 @@ def folders(tmp_path_factory) -> dict[str, Path]:
 
 def test_features_of_an_unlabelled_session_are_an_explicit_empty_output(folders: dict[str, Path]) -> None:
     out = folders["unlabelled"]
-    meta = json.loads((out / features.SESSION_FILE).read_text())
+    meta = json.loads((out / SESSION_FILE).read_text())
     assert meta["labelled"] is False and meta["session_id"] == "unlabelled" and meta["object_ids"] == [1]
-    for name in (*features.feature_files(), features.SEGMENTS_FILE):
+    for name in (*FEATURE_FILES, SEGMENTS_FILE):
         table = pq.read_table(out / name)
         assert table.num_rows == 0
         assert table.schema.names == pq.read_table(folders["labelled_a"] / name).schema.names
-    assert (
-        is_labelled(folders["labelled_a"])
-        and pq.read_table(folders["labelled_a"] / features.SEGMENTS_FILE).num_rows == 4
-    )
+    assert is_labelled(folders["labelled_a"]) and pq.read_table(folders["labelled_a"] / SEGMENTS_FILE).num_rows == 4
     with pytest.raises(MissingInputError, match="unlabelled.*no ground-truth segments"):
         load_session_features(out)
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline import workspace
+from pipeline import sources, workspace
 from pipeline.cli import main
 from pipeline.engine.graph import leave_one_subject_out
 from pipeline.engine.step import SessionRef
@@ -69,20 +69,24 @@ def test_a_subject_both_training_and_evaluation_only_is_refused() -> None:
 
 
 def test_workspace_rosbag_sources_are_evaluation_only_robot_sessions(tmp_path: Path) -> None:
+    from rosbag_data import recording
+
+    from stages.ingest.robot_bag_writer import write_robot_bag
+
     logs = tmp_path / "logs"
-    (logs / "ros2_log").mkdir(parents=True)
-    (logs / "ros2_log" / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
-    (logs / "a.bag").write_bytes(b"")
+    logs.mkdir()
+    write_robot_bag(logs / "ros2_log", recording(10), "ros2")
+    write_robot_bag(logs / "a.bag", recording(10), "ros1")
     ws = workspace.init(
         tmp_path / "ws",
         [
-            workspace.SourceSpec(
+            sources.SourceSpec(
                 "simulated", None, {"subjects": [1, 3], "activities": ["arranging_objects"], "videos_per_activity": 1}
             ),
-            workspace.parse_source(f"rosbag:{logs}", tmp_path),
+            sources.parse_source(f"rosbag:{logs}", tmp_path),
         ],
     )
-    found = {s.session_id: s for s in workspace.discover_sessions(ws)}
+    found = {s.session_id: s for s in sources.discover_sessions(ws.sources)}
     assert {(s.subject, s.evaluation_only) for sid, s in found.items() if s.kind == "rosbag"} == {("robot", True)}
     graph = build_graph(ws)
     fit = graph.instances[("fit", "fold-robot")]

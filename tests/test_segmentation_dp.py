@@ -16,7 +16,7 @@ from stages.segmentation.dp import (
     table_scorer,
     top_k_segmentations,
 )
-from stages.segmentation.segments import validate_segmentation
+from stages.segments import validate_segmentation
 
 
 def compositions(n: int, max_part: int):

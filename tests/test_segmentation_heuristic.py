@@ -16,7 +16,7 @@ from stages.segmentation.heuristic import (
     merge_short_segments,
     uniform_segmentation,
 )
-from stages.segmentation.segments import segments_from_starts, validate_segmentation
+from stages.segments import segments_from_starts, validate_segmentation
 
 REST = np.array([[0, 0, -0.2], [0, 0, -0.5], [0, 0.2, -0.25], [0, -0.2, -0.25], [0.3, 0.2, -0.5], [0.3, -0.2, -0.5]])
 

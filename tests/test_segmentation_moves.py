@@ -10,7 +10,7 @@ import pytest
 
 from stages.segmentation.dp import table_scorer, top_k_segmentations
 from stages.segmentation.moves import ChainState, sampled_moves
-from stages.segmentation.segments import boundaries_of, segments_from_starts, starts_of, validate_segmentation
+from stages.segments import boundaries_of, segments_from_starts, starts_of, validate_segmentation
 
 
 def random_table(rng: np.random.Generator, n_positions: int, max_length: int, n_labels: int = 3) -> np.ndarray:

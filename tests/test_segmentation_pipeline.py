@@ -35,8 +35,7 @@ from stages.segmentation.candidates import (
 )
 from stages.segmentation.dp import segmentation_score, top_k_segmentations
 from stages.segmentation.scorer import LengthPrior, additive_scorer, fit_segment_cost
-from stages.segmentation.segments import expand_sampled_segments, validate_segmentation
-from stages.segmentation.vote import labels_from_segments
+from stages.segments import expand_sampled_segments, labels_from_segments, validate_segmentation
 
 N_FRAMES = 120
 TRUE_SEGMENTS = ((1, 30), (31, 55), (56, 90), (91, 120))

@@ -5,14 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.segmentation.segments import expand_sampled_segments
-from stages.segmentation.vote import (
-    labeling_arrays,
-    labels_from_segments,
-    majority_vote,
-    segments_from_labels,
-    vote_labelings,
-)
+from stages.segmentation.vote import labeling_arrays, majority_vote, segments_from_labels, vote_labelings
+from stages.segments import expand_sampled_segments, labels_from_segments
 from stages.session import Labeling, SegmentLabel
 
 

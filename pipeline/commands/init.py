@@ -31,12 +31,12 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from pipeline import workspace
-    from pipeline.steps.simulate import simulation_source
+    from pipeline.sources import parse_source, simulation_source
 
     chosen = {k: getattr(args, k) for k in ("subjects", "activities", "videos_per_activity", "seed")}
     if not args.simulate and (any(v is not None for v in chosen.values()) or args.no_depth):
         raise UsageError("--subjects, --activities, --videos-per-activity, --seed and --no-depth need --simulate")
-    sources = [workspace.parse_source(text, Path.cwd()) for text in args.source]
+    sources = [parse_source(text, Path.cwd()) for text in args.source]
     if args.simulate:
         sources.append(
             simulation_source(

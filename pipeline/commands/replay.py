@@ -73,7 +73,7 @@ def workspace_target(root: Path, session_id: str) -> Target:
     setting and (CAD-120 sources) the video's image folder."""
     from pipeline import workflow, workspace
     from pipeline.steps.annotate import ANNOTATED_MCAP
-    from pipeline.steps.convert import SESSION_MCAP
+    from schemas.files import SESSION_MCAP
 
     ws = workspace.load(root)
     graph = workflow.build_graph(ws, until="annotate")

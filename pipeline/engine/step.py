@@ -82,6 +82,11 @@ class Fold:
     train: tuple[str, ...]
     test: tuple[str, ...]
 
+    @property
+    def number(self) -> str:
+        """The metrics' and predictions' fold value: the held-out subject's number ('Subject3' -> '3')."""
+        return self.test_subject.removeprefix("Subject")
+
 
 @dataclass
 class StepContext:

@@ -33,7 +33,7 @@ PREDICTION_SOURCES: dict[str, tuple[str, str]] = {
 def run(ctx: StepContext) -> dict[str, Any]:
     import pyarrow.parquet as pq
 
-    from pipeline.steps.convert import SESSION_MCAP
+    from schemas.files import SESSION_MCAP
     from stages.detection.predictions import labelings_from_predictions
     from stages.errors import InputError
     from stages.export.annotate import write_annotated_mcap
@@ -86,11 +86,29 @@ STEP = Step(
     publish={ANNOTATED_MCAP: "annotated/{session_id}.mcap"},
     code=(
         "pipeline.steps.annotate",
-        "stages.resample",
+        "stages.activity",
+        "stages.baselines",
+        "stages.crf.energy",
+        "stages.crf.graph",
+        "stages.crf.inference",
+        "stages.crf.inference_chain",
+        "stages.crf.inference_mip",
+        "stages.crf.learning",
+        "stages.detection.examples",
+        "stages.detection.label",
+        "stages.detection.model",
         "stages.detection.predictions",
         "stages.export.annotate",
         "stages.export.frame_labels",
         "stages.export.palette",
+        "stages.features.binning",
+        "stages.features.frame",
+        "stages.features.segment",
+        "stages.features.stride",
+        "stages.fileio",
+        "stages.mcap_chunk_writer",
+        "stages.resample",
+        "stages.session",
         "stages.session_mcap",
         "schemas.messages",
     ),

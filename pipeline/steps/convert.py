@@ -12,9 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.engine.step import SOURCE, Input, Step, StepContext
+from schemas.files import SESSION_MCAP
 from stages.errors import InputError
 
-SESSION_MCAP = "session.mcap"
 FINDINGS = "findings.txt"
 
 
@@ -77,14 +77,16 @@ STEP = Step(
     publish={SESSION_MCAP: "mcap/{session_id}.mcap"},
     code=(
         "pipeline.steps.convert",
+        "stages.fileio",
+        "stages.geometry",
         "stages.ingest.cad120",
         "stages.ingest.depth_lift",
-        "stages.ingest.rosbag",
-        "stages.ingest.ros_types",
         "stages.ingest.openni_tf",
+        "stages.ingest.ros_types",
+        "stages.ingest.rosbag",
         "stages.ingest.rosbag_profile",
         "stages.ingest.tf_decode",
-        "stages.geometry",
+        "stages.mcap_chunk_writer",
         "stages.session",
         "stages.session_mcap",
     ),

@@ -13,13 +13,12 @@ def run(ctx: StepContext) -> dict[str, Any]:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from pipeline.steps.label import PREDICTIONS_FILE, fold_number
+    from pipeline.steps.label import PREDICTIONS_FILE
     from schemas.detection_tables import METRICS_SCHEMA
     from stages.detection.evaluate import detection_metrics
 
     predictions = pq.read_table(ctx.inputs["predictions"] / PREDICTIONS_FILE)
-    subject = ctx.fold.test_subject
-    columns = detection_metrics(predictions, fold_number(subject), subject)
+    columns = detection_metrics(predictions, ctx.fold.number, ctx.fold.test_subject)
     pq.write_table(pa.table(columns, schema=METRICS_SCHEMA), ctx.output(METRICS_FILE), compression="zstd")
     return {"rows": len(columns["metric"])}
 
@@ -32,5 +31,11 @@ STEP = Step(
     inputs=(Input("predictions", "label"),),
     outputs=(METRICS_FILE,),
     publish={METRICS_FILE: "metrics/{target}.parquet"},
+    code=(
+        "pipeline.steps.evaluate",
+        "stages.detection.evaluate",
+        "stages.evaluation",
+        "stages.segments",
+    ),
     doc="micro P/R, macro precision, recall and F1 per method and target",
 )

@@ -19,7 +19,6 @@ def run(ctx: StepContext) -> dict[str, Any]:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from pipeline.steps.label import fold_number
     from pipeline.steps.segment import PREDICTIONS_FILE, TRUTH_FILE
     from schemas.detection_tables import METRICS_SCHEMA
     from stages.segmentation.results import FoldAccumulator, fold_metric_rows, predicted_segmentations, truths_from_rows
@@ -35,8 +34,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
             by_session, session_id, object_ids
         ).items():
             accumulators.setdefault(segmentation, FoldAccumulator.empty()).add(segments, labels, activity, truth)
-    subject = ctx.fold.test_subject
-    columns = fold_metric_rows(accumulators, fold_number(subject), subject)
+    columns = fold_metric_rows(accumulators, ctx.fold.number, ctx.fold.test_subject)
     pq.write_table(pa.table(columns, schema=METRICS_SCHEMA), ctx.output(METRICS_FILE), compression="zstd")
     return {"rows": len(columns["metric"])}
 
@@ -49,6 +47,13 @@ STEP = Step(
     inputs=(Input("predictions", "segment"),),
     outputs=(METRICS_FILE,),
     publish={METRICS_FILE: "metrics/segmented-{target}.parquet"},
-    code=("pipeline.steps.evaluate_segmentation", "stages.segmentation.results", "stages.evaluation"),
+    code=(
+        "pipeline.steps.evaluate_segmentation",
+        "stages.evaluation",
+        "stages.segmentation.results",
+        "stages.segmentation.vote",
+        "stages.segments",
+        "stages.session",
+    ),
     doc="frame-level P/R/F1 of the DP, DP + moves, heuristic and combined segmentations; boundary F1, segments ratio",
 )

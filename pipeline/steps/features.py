@@ -17,15 +17,12 @@ from typing import Any
 
 from pipeline.engine.step import Input, Step, StepContext
 from pipeline.steps.frames import NOMINAL_RATE_HZ
-
-SEGMENTS_FILE = "segments.parquet"
-SESSION_FILE = "session.json"
+from schemas.files import FEATURE_FILES, SEGMENTS_FILE, SESSION_FILE, SESSION_MCAP, feature_file
 
 
 def run(ctx: StepContext) -> dict[str, Any]:
     import pyarrow.parquet as pq
 
-    from pipeline.steps.convert import SESSION_MCAP
     from schemas.feature_tables import KINDS, feature_table_schema
     from stages.detection.store import has_ground_truth, segments_table, session_json
     from stages.features.segment import raw_features
@@ -39,16 +36,10 @@ def run(ctx: StepContext) -> dict[str, Any]:
     else:
         tables = {kind: feature_table_schema(kind).empty_table() for kind in KINDS}
     for kind, table in tables.items():
-        pq.write_table(table, ctx.output(f"{kind}.parquet"), compression="zstd")
+        pq.write_table(table, ctx.output(feature_file(kind)), compression="zstd")
     pq.write_table(segments_table(session), ctx.output(SEGMENTS_FILE), compression="zstd")
     ctx.output(SESSION_FILE).write_text(session_json(session))
     return {"subject": session.info.subject, "activity": session.info.activity, "labelled": has_ground_truth(session)}
-
-
-def feature_files() -> tuple[str, ...]:
-    from schemas.feature_tables import KINDS
-
-    return tuple(f"{kind}.parquet" for kind in KINDS)
 
 
 # Frame stride of the strided features: 2, chosen on 40 simulated sessions (4 leave-one-subject-out folds,
@@ -63,9 +54,24 @@ STEP = Step(
     func=run,
     params={"stride": 2, "rate_hz": NOMINAL_RATE_HZ},
     inputs=(Input("session", "convert"),),
-    outputs=(*feature_files(), SEGMENTS_FILE, SESSION_FILE),
+    outputs=(*FEATURE_FILES, SEGMENTS_FILE, SESSION_FILE),
     publish={
-        f: f"features/{f.removesuffix('.parquet')}/subject={{subject}}/{{session_id}}.parquet" for f in feature_files()
+        f: f"features/{f.removesuffix('.parquet')}/subject={{subject}}/{{session_id}}.parquet" for f in FEATURE_FILES
     },
+    code=(
+        "pipeline.steps.features",
+        "stages.crf.graph",
+        "stages.detection.examples",
+        "stages.detection.store",
+        "stages.features.binning",
+        "stages.features.frame",
+        "stages.features.segment",
+        "stages.features.stride",
+        "stages.fileio",
+        "stages.mcap_chunk_writer",
+        "stages.resample",
+        "stages.session",
+        "stages.session_mcap",
+    ),
     doc="segment node and edge features under the ground-truth segmentation (no rows for an unlabelled session)",
 )

@@ -19,7 +19,7 @@ NOMINAL_RATE_HZ = 14.0
 def run(ctx: StepContext) -> dict[str, Any]:
     import pyarrow.parquet as pq
 
-    from pipeline.steps.convert import SESSION_MCAP
+    from schemas.files import SESSION_MCAP
     from stages.frames import frames_table, object_frames_table, session_row, write_partition_file
     from stages.resample import resample_session
     from stages.session_mcap import read_session_mcap
@@ -44,6 +44,14 @@ STEP = Step(
         OBJECT_FRAMES_FILE: "object_frames/subject={subject}/{session_id}.parquet",
         SESSION_FILE: "sessions/{session_id}.parquet",
     },
-    code=("pipeline.steps.frames", "stages.frames", "stages.resample", "stages.session_mcap"),
+    code=(
+        "pipeline.steps.frames",
+        "stages.fileio",
+        "stages.frames",
+        "stages.mcap_chunk_writer",
+        "stages.resample",
+        "stages.session",
+        "stages.session_mcap",
+    ),
     doc="per-frame skeleton and object tables at the nominal rate, hive-partitioned by subject",
 )

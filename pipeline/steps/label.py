@@ -11,11 +11,6 @@ from pipeline.engine.step import Input, Step, StepContext
 PREDICTIONS_FILE = "predictions.parquet"
 
 
-def fold_number(subject: str) -> str:
-    """The metrics table's fold value: the held-out subject's number ('Subject3' -> '3')."""
-    return subject.removeprefix("Subject")
-
-
 def run(ctx: StepContext) -> dict[str, Any]:
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -26,7 +21,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
     from stages.detection.store import is_labelled, load_session_features
 
     model = DetectionModel.load(ctx.inputs["model"])
-    fold = fold_number(ctx.fold.test_subject)
+    fold = ctx.fold.number
     columns: dict[str, list] = {f.name: [] for f in PREDICTIONS_SCHEMA}
     labelled = [path for _, path in sorted(ctx.inputs["test"].items()) if is_labelled(path)]
     for path in labelled:
@@ -47,5 +42,25 @@ STEP = Step(
     inputs=(Input("model", "fit"), Input("test", "features", sessions="test")),
     outputs=(PREDICTIONS_FILE,),
     publish={PREDICTIONS_FILE: "predictions/{target}.parquet"},
+    code=(
+        "pipeline.steps.label",
+        "stages.activity",
+        "stages.baselines",
+        "stages.crf.energy",
+        "stages.crf.graph",
+        "stages.crf.inference",
+        "stages.crf.inference_chain",
+        "stages.crf.inference_mip",
+        "stages.crf.learning",
+        "stages.detection.examples",
+        "stages.detection.label",
+        "stages.detection.model",
+        "stages.detection.store",
+        "stages.features.binning",
+        "stages.features.frame",
+        "stages.features.segment",
+        "stages.features.stride",
+        "stages.session",
+    ),
     doc="chance, max class, full and additive labels of the fold's test sessions",
 )

@@ -2,73 +2,18 @@
 
 Simulating per video (the simulator is deterministic per video) keeps chains independent: one
 video's parameters or code changing reruns only that session's chain, and sessions simulate in
-parallel. The session list comes from the configuration alone (subjects x activities x videos),
-so nothing has to run to know it. The step's parameters are the simulated source's parameters
-(atcrf.toml [[source]] kind = "simulated"), less the three that choose the set of videos.
+parallel. The session list comes from the configuration alone (subjects x activities x videos,
+pipeline.sources.discover_simulated), so nothing has to run to know it. The step's parameters
+are the simulated source's parameters (atcrf.toml [[source]] kind = "simulated"), less the three
+that choose the set of videos.
 """
 
 from __future__ import annotations
 
-from dataclasses import fields
 from typing import Any
 
-from pipeline.engine.step import SessionRef, Step, StepContext
-from stages.ingest.simulate.config import SimulationConfig
-
-# Which videos exist, not what a video looks like: kept out of each video's key.
-CORPUS_FIELDS = ("subjects", "activities", "videos_per_activity")
-SHOWN_IN_TOML = (*CORPUS_FIELDS, "seed", "depth")
-
-
-def defaults() -> dict[str, Any]:
-    config = SimulationConfig()
-    return {f.name: getattr(config, f.name) for f in fields(SimulationConfig)}
-
-
-def simulation_source(chosen: dict[str, Any]):
-    """The [[source]] table of a simulated corpus: its main parameters spelled out."""
-    from pipeline.workspace import SourceSpec
-
-    params = {name: defaults()[name] for name in SHOWN_IN_TOML} | chosen
-    config(params)  # refuse bad values now rather than at the first run
-    return SourceSpec("simulated", None, {k: list(v) if isinstance(v, tuple) else v for k, v in params.items()})
-
-
-def config(params: dict[str, Any]) -> SimulationConfig:
-    from stages.errors import UsageError
-
-    unknown = sorted(set(params) - set(defaults()))
-    if unknown:
-        raise UsageError(
-            f"simulated source: unknown parameter {', '.join(unknown)} (expected some of {', '.join(defaults())})"
-        )
-    try:
-        return SimulationConfig(**params)
-    except (TypeError, ValueError) as exc:
-        raise UsageError(f"simulated source: {exc}") from None
-
-
-def step_params_of_source(params: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in params.items() if k not in CORPUS_FIELDS}
-
-
-def simulated_sessions(params: dict[str, Any]) -> list[SessionRef]:
-    from stages.ingest.simulate.video import video_id_for
-
-    cfg = config(params)
-    return [
-        SessionRef(
-            session_id=video_id_for(cfg.seed, subject, activity, index),
-            kind="simulated",
-            subject=f"Subject{subject}",
-            activity=activity,
-            producer="simulate",
-            locator=(subject, activity, index),
-        )
-        for subject in cfg.subjects
-        for activity in cfg.activities
-        for index in range(cfg.videos_per_activity)
-    ]
+from pipeline.engine.step import Step, StepContext
+from pipeline.sources import simulate_step_params, simulation_config, simulation_defaults
 
 
 def run(ctx: StepContext) -> dict[str, Any]:
@@ -77,7 +22,9 @@ def run(ctx: StepContext) -> dict[str, Any]:
     from stages.ingest.simulate.cad120_writer import marker_text
 
     subject, activity, index = ctx.session.locator
-    cfg = config({**ctx.params, "subjects": [subject], "activities": [activity], "videos_per_activity": index + 1})
+    cfg = simulation_config(
+        {**ctx.params, "subjects": [subject], "activities": [activity], "videos_per_activity": index + 1}
+    )
     written = write_video(ctx.out_dir, simulate_video(cfg, subject, activity, index), cfg)
     (written.annotation_dir / "activityLabel.txt").write_text(written.activity_label_line + "\n")
     (written.annotation_dir / "labeling.txt").write_text("".join(line + "\n" for line in written.labeling_lines))
@@ -90,8 +37,14 @@ STEP = Step(
     version=1,
     expand="session",
     func=run,
-    params={k: v for k, v in defaults().items() if k not in CORPUS_FIELDS},
+    params=simulate_step_params(simulation_defaults()),
     source_kinds=frozenset({"simulated"}),
-    code=("pipeline.steps.simulate", "stages.ingest.simulate"),
+    code=(
+        "pipeline.steps.simulate",
+        "stages.fileio",
+        "stages.geometry",
+        "stages.ingest.simulate",
+        "stages.session",
+    ),
     doc="one simulated video as a CAD-120 folder",
 )

@@ -1,4 +1,4 @@
-"""The files of the features step, written and read back as a SessionFeatures.
+"""The files of the features step (named in schemas.files), written and read back as a SessionFeatures.
 
 A session without ground-truth segments (an unlabelled robot log) gets the same files with no
 rows and `"labelled": false` in session.json: it has no features under a ground-truth
@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from schemas.feature_tables import KINDS
+from schemas.files import SEGMENTS_FILE, SESSION_FILE, feature_file
 from schemas.vocab import AFFORDANCE_INDEX, SUB_ACTIVITY_INDEX
 from stages.crf.graph import Labels
 from stages.detection.examples import SessionFeatures
@@ -66,21 +67,21 @@ def session_json(session: Session) -> str:
 def is_labelled(folder: Path) -> bool:
     """Whether a features step folder holds features under a ground-truth segmentation (folders
     written before the flag existed always did: the step refused unlabelled sessions then)."""
-    return bool(json.loads((folder / "session.json").read_text()).get("labelled", True))
+    return bool(json.loads((folder / SESSION_FILE).read_text()).get("labelled", True))
 
 
 def load_session_features(folder: Path) -> SessionFeatures:
     """The features and ground truth of a labelled session's folder (see `is_labelled`)."""
     import pyarrow.parquet as pq
 
-    meta = json.loads((folder / "session.json").read_text())
+    meta = json.loads((folder / SESSION_FILE).read_text())
     if not is_labelled(folder):
         raise MissingInputError(
             f"session {meta['session_id']} ({folder}) has no ground-truth segments, hence no features to train or label on"
         )
-    tables = {kind: pq.read_table(folder / f"{kind}.parquet") for kind in KINDS}
+    tables = {kind: pq.read_table(folder / feature_file(kind)) for kind in KINDS}
     features = FeatureSet.from_tables(tables, meta["object_ids"], meta["object_types"])
-    segs = pq.read_table(folder / "segments.parquet").sort_by("segment").to_pydict()
+    segs = pq.read_table(folder / SEGMENTS_FILE).sort_by("segment").to_pydict()
     truth = Labels(
         np.array([SUB_ACTIVITY_INDEX[s] for s in segs["sub_activity"]], dtype=np.int64),
         np.array([[AFFORDANCE_INDEX[a] for a in affs] for affs in segs["affordances"]], dtype=np.int64).reshape(

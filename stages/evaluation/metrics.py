@@ -27,8 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stages.segmentation.segments import Segment, boundaries_of
-from stages.segmentation.vote import labels_from_segments
+from stages.segments import Segment, boundaries_of, labels_from_segments
 
 BOUNDARY_TOLERANCE_FRAMES = 5
 

@@ -176,6 +176,15 @@ def _open_reader(path: Path):
     return reader
 
 
+def message_count(path: Path) -> int:
+    """How many messages a log holds (InputError when it does not open as a ROS bag)."""
+    reader = _open_reader(path)
+    try:
+        return reader.message_count
+    finally:
+        reader.close()
+
+
 def _stamp_ns(header: Any) -> int:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 

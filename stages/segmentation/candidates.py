@@ -116,8 +116,8 @@ from stages.segmentation.scorer import (
     fit_segment_cost,
     log_normal_lengths,
 )
-from stages.segmentation.segments import Segment, expand_sampled_segments
-from stages.segmentation.vote import labeling_arrays, labels_from_segments, vote_labelings
+from stages.segmentation.vote import labeling_arrays, vote_labelings
+from stages.segments import Segment, expand_sampled_segments, labels_from_segments
 from stages.session import Labeling, SegmentLabel
 
 SEGMENTATIONS = ("dp", "dp_moves", "heuristic", "combined")

@@ -42,7 +42,7 @@ from typing import Protocol
 
 import numpy as np
 
-from stages.segmentation.segments import Segment, validate_segmentation
+from stages.segments import Segment, validate_segmentation
 
 DEFAULT_MAX_SEGMENT_FRAMES = 200
 DEFAULT_TOP_K = 2

@@ -29,7 +29,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from stages.segmentation.segments import Segment, segments_from_starts
+from stages.segments import Segment, segments_from_starts
 
 EDGE_METHODS: tuple[str, ...] = ("distance", "rate")
 # Unit-free FH thresholds (mean steps x frames). On the simulated corpus (40 videos, one per

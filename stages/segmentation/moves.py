@@ -32,7 +32,7 @@ from stages.segmentation.dp import (
     node_row,
     segment_node_rows,
 )
-from stages.segmentation.segments import Segment, segments_from_starts, starts_of, validate_segmentation
+from stages.segments import Segment, segments_from_starts, starts_of, validate_segmentation
 
 DEFAULT_N_CANDIDATES = 10
 DEFAULT_TEMPERATURE = 1.0

@@ -22,8 +22,8 @@ import numpy as np
 
 from schemas.vocab import ACTIVITIES, AFFORDANCE_INDEX, AFFORDANCES, SUB_ACTIVITIES, SUB_ACTIVITY_INDEX
 from stages.evaluation.metrics import BoundaryScores, boundary_scores, classification_scores, segments_ratio
-from stages.segmentation.segments import Segment
-from stages.segmentation.vote import UNLABELLED, labeling_arrays, labels_from_segments
+from stages.segmentation.vote import labeling_arrays
+from stages.segments import UNLABELLED, Segment, labels_from_segments
 from stages.session import Labeling
 
 PREDICTION_COLUMNS = (
@@ -234,12 +234,9 @@ def fold_metric_rows(accumulators: dict[str, FoldAccumulator], fold: str, subjec
     return cols
 
 
-TRUTH_COLUMNS = ("session_id", "activity", "segment", "start_frame", "end_frame", "labels", "object_ids")
-
-
 def truth_rows(session_id: str, object_ids: Sequence[int], truth: TruthFrames) -> dict[str, list]:
-    """One row per ground-truth segment (labels: the sub-activity index, then each object's
-    affordance index), so that the evaluation needs no session file."""
+    """The columns of schemas.detection_tables.TRUTH_SCHEMA: one row per ground-truth segment
+    (labels: the sub-activity index, then each object's affordance index)."""
     n = len(truth.segments)
     return {
         "session_id": [session_id] * n,

@@ -1,5 +1,5 @@
-"""Combining candidate labelings by a per-frame majority vote, and the conversions between
-segment lists and per-frame label arrays that the vote and the frame-level evaluation need.
+"""Combining candidate labelings by a per-frame majority vote (segments become per-frame labels
+with stages.segments.labels_from_segments).
 
 Each candidate segmentation (DP, moves, heuristics) is labelled by the full model; the labels
 are spread over frames, and every frame takes the label most candidates gave it (or, with
@@ -16,35 +16,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from schemas.vocab import AFFORDANCE_INDEX, SUB_ACTIVITY_INDEX
-from stages.segmentation.segments import Segment, segments_from_starts
+from stages.segments import Segment, labels_from_segments, segments_from_starts
 from stages.session import Labeling
-
-UNLABELLED = -1
-
-
-def labels_from_segments(
-    segments: Sequence[Segment], labels: Sequence[int] | np.ndarray, n_frames: int, fill: int = UNLABELLED
-) -> np.ndarray:
-    """Per-frame labels (n_frames,) or (n_frames, C) from labelled segments.
-
-    Segments are 1-based inclusive, sorted and non-overlapping; they need not cover every frame
-    (a ground truth may start after frame 1): uncovered frames get `fill`."""
-    labels = np.asarray(labels, dtype=np.int64)
-    bounds = np.asarray(segments, dtype=np.int64).reshape(-1, 2)
-    if len(labels) != len(bounds):
-        raise ValueError(f"{len(bounds)} segments but {len(labels)} labels")
-    starts, ends = bounds[:, 0], bounds[:, 1]
-    if len(bounds) and (
-        np.any(ends < starts) or np.any(starts[1:] <= ends[:-1]) or starts[0] < 1 or ends[-1] > n_frames
-    ):
-        raise ValueError(f"segments must be non-empty, sorted, non-overlapping and within 1..{n_frames}")
-    frames = np.arange(1, n_frames + 1)
-    index = np.searchsorted(starts, frames, side="right") - 1
-    inside = index >= 0
-    inside[inside] = frames[inside] <= ends[index[inside]]
-    out = np.full((n_frames,) + labels.shape[1:], fill, dtype=np.int64)
-    out[inside] = labels[index[inside]]
-    return out
 
 
 def labeling_arrays(labeling: Labeling) -> tuple[list[Segment], np.ndarray]:

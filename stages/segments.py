@@ -1,8 +1,10 @@
-"""The one representation of a temporal segmentation shared by the DP, moves, heuristics and voting.
+"""The one representation of a temporal segmentation, shared by features, detection, segmentation
+and evaluation (so it sits below all of them).
 
 A segmentation of n frames is a list of (start_frame, end_frame) pairs, 1-based and inclusive,
 contiguous and covering 1..n. Internally it is often easier to hold only the start frames, so
-the two conversions live here together with the validity check every producer is tested with.
+the two conversions live here together with the validity check every producer is tested with,
+and the spreading of segment labels over frames.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 
 Segment = tuple[int, int]
+UNLABELLED = -1
 
 
 def validate_segmentation(segments: Sequence[Segment], n_frames: int) -> None:
@@ -68,3 +71,28 @@ def expand_sampled_segments(segments: Sequence[Segment], sampled_frames: np.ndar
     if sampled_frames[0] != 1 or np.any(np.diff(sampled_frames) <= 0) or sampled_frames[-1] > n_frames:
         raise ValueError(f"sampled frames must increase from 1 to at most {n_frames}")
     return segments_from_starts(sampled_frames[starts_of(segments) - 1], n_frames)
+
+
+def labels_from_segments(
+    segments: Sequence[Segment], labels: Sequence[int] | np.ndarray, n_frames: int, fill: int = UNLABELLED
+) -> np.ndarray:
+    """Per-frame labels (n_frames,) or (n_frames, C) from labelled segments.
+
+    Segments are 1-based inclusive, sorted and non-overlapping; they need not cover every frame
+    (a ground truth may start after frame 1): uncovered frames get `fill`."""
+    labels = np.asarray(labels, dtype=np.int64)
+    bounds = np.asarray(segments, dtype=np.int64).reshape(-1, 2)
+    if len(labels) != len(bounds):
+        raise ValueError(f"{len(bounds)} segments but {len(labels)} labels")
+    starts, ends = bounds[:, 0], bounds[:, 1]
+    if len(bounds) and (
+        np.any(ends < starts) or np.any(starts[1:] <= ends[:-1]) or starts[0] < 1 or ends[-1] > n_frames
+    ):
+        raise ValueError(f"segments must be non-empty, sorted, non-overlapping and within 1..{n_frames}")
+    frames = np.arange(1, n_frames + 1)
+    index = np.searchsorted(starts, frames, side="right") - 1
+    inside = index >= 0
+    inside[inside] = frames[inside] <= ends[index[inside]]
+    out = np.full((n_frames,) + labels.shape[1:], fill, dtype=np.int64)
+    out[inside] = labels[index[inside]]
+    return out
