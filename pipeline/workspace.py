@@ -112,7 +112,8 @@ class Workspace:
                 expected = type_mismatch(value, params[key])
                 if expected is not None:
                     raise UsageError(
-                        f"{path}: [steps.{name}] {key} = {value!r}: expected {expected} (default {params[key]!r})"
+                        f"{path}: [steps.{name}] {key} = {shown(value)}: expected {expected} "
+                        f"(default {shown(params[key])})"
                     )
 
     def config_text(self) -> str:
@@ -161,6 +162,11 @@ def load(root: Path | str) -> Workspace:
     if scheme not in FOLD_SCHEMES:
         raise UsageError(f"{path}: [folds] scheme {scheme!r} (expected {', '.join(FOLD_SCHEMES)})")
     return Workspace(root, sources, steps, scheme)
+
+
+def shown(value: Any) -> str:
+    """A parameter's value as atcrf.toml spells it (near enough: strings quoted, booleans lower case)."""
+    return str(value).lower() if isinstance(value, bool) else repr(value)
 
 
 def type_mismatch(value: Any, default: Any) -> str | None:

@@ -1,0 +1,106 @@
+"""Sources and parameters are checked at init, status and run: a source without recordings of its
+kind, or an [steps.*] entry that no step declares or of another type than its default, is a usage
+error (exit 2) naming the source, or atcrf.toml and the key, before anything runs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from pipeline import workspace
+from pipeline.cli import main
+from pipeline.sources import SourceSpec
+
+TINY = {"subjects": [1], "activities": ["picking_objects"], "videos_per_activity": 1, "depth": False}
+
+
+def init_fails(capsys, *argv: str) -> str:
+    assert main(["init", *argv]) == 2
+    return capsys.readouterr().err
+
+
+def test_an_empty_file_named_bag_is_refused_at_init(tmp_path: Path, capsys) -> None:
+    (tmp_path / "empty.bag").write_bytes(b"")
+    err = init_fails(capsys, str(tmp_path / "ws"), "--source", f"rosbag:{tmp_path / 'empty.bag'}")
+    assert f"source rosbag:{tmp_path / 'empty.bag'}" in err and "not a readable ROS bag" in err
+    assert not (tmp_path / "ws" / workspace.CONFIG_FILE).exists()
+
+
+def test_a_bag_without_messages_is_refused_at_init(tmp_path: Path, capsys) -> None:
+    from rosbags.rosbag1 import Writer
+
+    with Writer(tmp_path / "empty.bag"):
+        pass
+    err = init_fails(capsys, str(tmp_path / "ws"), "--source", f"rosbag:{tmp_path / 'empty.bag'}")
+    assert f"{tmp_path / 'empty.bag'} has no messages" in err
+
+
+def test_an_mcap_without_messages_and_a_folder_without_mcaps_are_refused(tmp_path: Path, capsys) -> None:
+    from mcap.writer import Writer
+
+    (tmp_path / "logs").mkdir()
+    with open(tmp_path / "logs" / "s.mcap", "wb") as stream:
+        writer = Writer(stream)
+        writer.start()
+        writer.finish()
+    assert "s.mcap has no messages" in init_fails(capsys, str(tmp_path / "ws"), "--source", f"mcap:{tmp_path / 'logs'}")
+    (tmp_path / "logs" / "s.mcap").unlink()
+    err = init_fails(capsys, str(tmp_path / "ws"), "--source", f"mcap:{tmp_path / 'logs'}")
+    assert f"source mcap:{tmp_path / 'logs'}: no session MCAP (*.mcap) found" in err
+
+
+def test_a_cad120_root_without_videos_is_refused(tmp_path: Path, capsys) -> None:
+    (tmp_path / "cad" / "Subject1_annotations" / "making_cereal").mkdir(parents=True)
+    err = init_fails(capsys, str(tmp_path / "ws"), "--source", f"cad120:{tmp_path / 'cad'}")
+    assert f"source cad120:{tmp_path / 'cad'}: no CAD-120 video found" in err
+    (tmp_path / "other").mkdir()
+    err = init_fails(capsys, str(tmp_path / "ws"), "--source", f"cad120:{tmp_path / 'other'}")
+    assert f"source cad120:{tmp_path / 'other'}: " in err and "no Subject<N>_annotations folder" in err
+
+
+def test_a_source_emptied_after_init_fails_status_and_run(tmp_path: Path, capsys) -> None:
+    from rosbag_data import recording
+
+    from stages.ingest.robot_bag_writer import write_robot_bag
+
+    bag = tmp_path / "log.bag"
+    write_robot_bag(bag, recording(10), "ros1")
+    ws = workspace.init(tmp_path / "ws", [SourceSpec("rosbag", bag)])
+    bag.write_bytes(b"")
+    for command in ("status", "run"):
+        assert main([command, "--workspace", str(ws.root)]) == 2
+        assert f"source rosbag:{bag}: {bag}: not a readable ROS bag" in capsys.readouterr().err
+
+
+def with_steps(tmp_path: Path, step: str, values: dict) -> Path:
+    ws = workspace.init(tmp_path / "ws", [SourceSpec("simulated", None, TINY)])
+    ws.steps[step] = {**ws.steps.get(step, {}), **values}
+    ws.save()
+    return ws.root
+
+
+@pytest.mark.parametrize(
+    ("step", "values", "message"),
+    [
+        ("fit", {"C": "x"}, "[steps.fit] C = 'x': expected a number (default 0.1)"),
+        ("segment", {"top_k": 2.5}, "[steps.segment] top_k = 2.5: expected an integer (default 2)"),
+        ("segment", {"top_k": True}, "[steps.segment] top_k = true: expected an integer (default 2)"),
+        ("annotate", {"methods": "full"}, "[steps.annotate] methods = 'full': expected a list"),
+        ("annotate", {"methods": [1]}, "[steps.annotate] methods = [1]: expected a list (a string each)"),
+        ("fitt", {"C": 1.0}, "[steps.fitt]: unknown step (expected one of simulate, convert,"),
+        ("fit", {"CC": 1.0}, "[steps.fit] CC: unknown parameter (expected one of C, epsilon, loss,"),
+        ("simulate", {"seed": 1}, "[steps.simulate]: the simulate step's parameters are those of the simulated"),
+    ],
+)
+def test_a_wrong_parameter_fails_status_and_run_naming_the_key(tmp_path: Path, capsys, step, values, message) -> None:
+    root = with_steps(tmp_path, step, values)
+    for command in ("status", "run"):
+        assert main([command, "--workspace", str(root)]) == 2
+        assert f"atcrf: {root / workspace.CONFIG_FILE}: {message}" in capsys.readouterr().err
+
+
+def test_an_integer_stands_for_a_number(tmp_path: Path, capsys) -> None:
+    root = with_steps(tmp_path, "fit", {"C": 1})
+    assert main(["status", "--workspace", str(root)]) == 0
+    assert "atcrf:" not in capsys.readouterr().err
