@@ -2,8 +2,9 @@
 the sessions discovered from them, before anything runs.
 
 Discovery also validates: a source that holds no recording of its kind (a CAD-120 root without
-videos, a bag or MCAP that does not open or has no messages) is a configuration error (UsageError,
-exit 2) at init, status and run, not a failed step later. Sessions are: a CAD-120 video's id, a
+videos; a bag, MCAP or folder of them of which none opens with messages) is a configuration error
+(UsageError, exit 2) at init, status and run, not a failed step later. One bad recording among good
+ones is not: its convert step fails, and the others run. Sessions are: a CAD-120 video's id, a
 bag's or MCAP's file stem, or the simulator's video id.
 """
 
@@ -89,6 +90,8 @@ def discover_sessions(sources: list[SourceSpec]) -> list[SessionRef]:
         refs = DISCOVER[source.kind](source)
         if not refs:
             raise UsageError(f"source {source.label()}: no {EXPECTED[source.kind]} found")
+        if source.kind in ("mcap", "rosbag"):
+            check_readable(source, [ref.locator for ref in refs])
         found.extend(refs)
     seen: dict[str, SessionRef] = {}
     for s in found:
@@ -127,20 +130,17 @@ def files_of(source: SourceSpec, pattern: str) -> list[Path]:
 
 
 def discover_mcap(source: SourceSpec) -> list[SessionRef]:
-    from stages.session_mcap import message_count
-
-    refs = []
-    for p in files_of(source, "*.mcap"):
-        check_messages(source, p, message_count)
-        refs.append(SessionRef(session_id=p.stem, kind="mcap", root=p.parent, files=(p,), locator=p))
-    return refs
+    return [
+        SessionRef(session_id=p.stem, kind="mcap", root=p.parent, files=(p,), locator=p)
+        for p in files_of(source, "*.mcap")
+    ]
 
 
 def discover_rosbag(source: SourceSpec) -> list[SessionRef]:
     """A robot log (.bag, .mcap, .db3 or a ROS 2 bag folder), or a folder of them. Robot logs are
     evaluation-only sessions of the profile's subject ("robot"): the model of every training
     subject labels them, in a fold of their own (pipeline.engine.graph.leave_one_subject_out)."""
-    from stages.ingest.rosbag import BAG_SUFFIXES, bag_files, message_count
+    from stages.ingest.rosbag import BAG_SUFFIXES, bag_files
     from stages.ingest.rosbag_profile import SessionSection
 
     path = source.path
@@ -157,7 +157,6 @@ def discover_rosbag(source: SourceSpec) -> list[SessionRef]:
             files = tuple(bag_files(log))
         except InputError as exc:
             raise UsageError(f"source {source.label()}: {exc}") from None
-        check_messages(source, log, message_count)
         refs.append(
             SessionRef(
                 session_id=log.stem if log.is_file() else log.name,
@@ -172,14 +171,26 @@ def discover_rosbag(source: SourceSpec) -> list[SessionRef]:
     return refs
 
 
-def check_messages(source: SourceSpec, log: Path, count) -> None:
-    """A recording that does not open, or opens with no messages, makes its source invalid."""
-    try:
-        n = count(log)
-    except InputError as exc:
-        raise UsageError(f"source {source.label()}: {exc}") from None
-    if n == 0:
-        raise UsageError(f"source {source.label()}: {log} has no messages (expected a recording)")
+def check_readable(source: SourceSpec, logs: list[Path]) -> None:
+    """At least one of a source's logs must open and hold messages (the first that does ends the
+    check, so a large folder costs one open)."""
+    from stages.ingest.rosbag import message_count as bag_messages
+    from stages.session_mcap import message_count as mcap_messages
+
+    count = mcap_messages if source.kind == "mcap" else bag_messages
+    problems = []
+    for log in logs:
+        try:
+            if count(log) > 0:
+                return
+            problems.append(f"{log} has no messages")
+        except InputError as exc:
+            problems.append(str(exc))
+    if len(problems) == 1:
+        raise UsageError(f"source {source.label()}: {problems[0]} (expected a recording)")
+    raise UsageError(
+        f"source {source.label()}: none of its {len(problems)} logs opens with messages ({'; '.join(problems[:3])})"
+    )
 
 
 def discover_simulated(source: SourceSpec) -> list[SessionRef]:

@@ -106,7 +106,7 @@ class Workspace:
             for key, value in values.items():
                 if key not in params:
                     raise UsageError(
-                        f"{path}: [steps.{name}] {key}: unknown parameter "
+                        f"{path}: [steps.{name}]: unknown parameter {key} "
                         f"(expected one of {', '.join(sorted(params)) or 'none'})"
                     )
                 expected = type_mismatch(value, params[key])

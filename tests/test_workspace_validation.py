@@ -89,7 +89,7 @@ def with_steps(tmp_path: Path, step: str, values: dict) -> Path:
         ("annotate", {"methods": "full"}, "[steps.annotate] methods = 'full': expected a list"),
         ("annotate", {"methods": [1]}, "[steps.annotate] methods = [1]: expected a list (a string each)"),
         ("fitt", {"C": 1.0}, "[steps.fitt]: unknown step (expected one of simulate, convert,"),
-        ("fit", {"CC": 1.0}, "[steps.fit] CC: unknown parameter (expected one of C, epsilon, loss,"),
+        ("fit", {"CC": 1.0}, "[steps.fit]: unknown parameter CC (expected one of C, epsilon, loss,"),
         ("simulate", {"seed": 1}, "[steps.simulate]: the simulate step's parameters are those of the simulated"),
     ],
 )
@@ -104,3 +104,18 @@ def test_an_integer_stands_for_a_number(tmp_path: Path, capsys) -> None:
     root = with_steps(tmp_path, "fit", {"C": 1})
     assert main(["status", "--workspace", str(root)]) == 0
     assert "atcrf:" not in capsys.readouterr().err
+
+
+def test_a_folder_of_logs_of_which_none_opens_is_refused_but_one_good_log_will_do(tmp_path: Path, capsys) -> None:
+    from rosbag_data import recording
+
+    from stages.ingest.robot_bag_writer import write_robot_bag
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    (logs / "a.bag").write_bytes(b"")
+    (logs / "b.bag").write_bytes(b"not a bag")
+    err = init_fails(capsys, str(tmp_path / "ws"), "--source", f"rosbag:{logs}")
+    assert f"source rosbag:{logs}: none of its 2 logs opens with messages ({logs / 'a.bag'}: not a readable" in err
+    write_robot_bag(logs / "c.bag", recording(10), "ros1")
+    assert main(["init", str(tmp_path / "ws"), "--source", f"rosbag:{logs}"]) == 0
