@@ -106,7 +106,8 @@ def test_simulator_parameter_reruns_every_chain_and_is_named(tmp_path, capsys):
     ws = simulated_workspace(tmp_path / "ws", capsys)
     atcrf(capsys, "run", "--until", "frames", "--workspace", ws, "--quiet")
     toml = ws / "atcrf.toml"
-    toml.write_text(toml.read_text().replace("seed = 0", "seed = 0\nhand_noise_m = 0.05"))
+    # only the [[source]] table's seed (it comes first): label's and segment's have one too
+    toml.write_text(toml.read_text().replace("seed = 0", "seed = 0\nhand_noise_m = 0.05", 1))
     code, out, _ = atcrf(capsys, "status", "--until", "frames", "--workspace", ws, "--explain")
     assert "parameter hand_noise_m: 0.026 -> 0.05" in out
 
