@@ -34,8 +34,9 @@ def labelled_sessions(mcaps: Sequence[Path], rate_hz: float) -> list[tuple[Frame
     out = []
     for path in mcaps:
         session = resample_session(read_session_mcap(path), rate_hz)
-        if has_ground_truth(session):
-            out.append((frame_quantities(session), session.ground_truth))
+        truth = session.ground_truth
+        if truth is not None and has_ground_truth(session):
+            out.append((frame_quantities(session), truth))
     return out
 
 
