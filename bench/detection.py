@@ -40,14 +40,14 @@ from stages.crf.energy import compute_potentials  # noqa: E402
 from stages.crf.graph import allowed_from_types  # noqa: E402
 from stages.crf.inference import infer  # noqa: E402
 from stages.crf.learning import SsvmResult, TrainingExample, fit_ssvm  # noqa: E402
-from stages.crf.synthetic import (
+from stages.crf.synthetic import (  # noqa: E402
     CAD120_SIZES,
     label_revealing_dataset,
     random_graph,
     random_object_count,
     random_object_types,
     random_weights,
-)  # noqa: E402
+)
 
 DEFAULT_FEATURES = REPO / "demo-workspace" / ".atcrf" / "cache" / "features"  # the workspace `make demo` leaves
 

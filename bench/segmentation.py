@@ -49,7 +49,7 @@ from stages.features.frame import frame_quantities  # noqa: E402
 from stages.features.segment import features_for_segments  # noqa: E402
 from stages.features.stride import DEFAULT_STRIDE  # noqa: E402
 from stages.segmentation.boundary import fit_boundary_model_on  # noqa: E402
-from stages.segmentation.candidates import (
+from stages.segmentation.candidates import (  # noqa: E402
     Candidate,
     LabelCache,
     SegmentationParams,
@@ -57,7 +57,7 @@ from stages.segmentation.candidates import (
     combine,
     label_candidate,
     session_scorer,
-)  # noqa: E402
+)
 from stages.segmentation.dp import DEFAULT_MAX_SEGMENT_FRAMES, table_scorer, top_k_segmentations  # noqa: E402
 from stages.segmentation.heuristic import heuristic_segmentations  # noqa: E402
 from stages.segmentation.scorer import DEFAULT_BOUNDARY_STRIDE, LengthPrior, fit_segment_cost  # noqa: E402

@@ -80,7 +80,7 @@ def test_check_sees_every_instance_once_and_refuses_with_one_message(tmp_path, r
 
 def test_no_instance_of_a_checked_step_runs_before_the_check(tmp_path) -> None:
     outcomes, _ = run(tmp_path, {"a": "x", "b": "", "c": "y"})
-    order = [iid for iid in outcomes]
+    order = list(outcomes)
     first_count = min(order.index(("count", t)) for t in "ac")
     assert all(order.index(("read", t)) < first_count for t in "abc")
 

@@ -75,7 +75,9 @@ class World:
         graph = expand(step_list, self.sessions, {})
         record = self.ledger.start("test", "serial", 1, "test")
         with open_executor("serial", 1) as ex:
-            summary = Runner(graph, self.store, DigestCache(self.digests), record, Progress(graph.instances, None)).run(ex)
+            summary = Runner(graph, self.store, DigestCache(self.digests), record, Progress(graph.instances, None)).run(
+                ex
+            )
         return {o.id: o.status for o in summary.outcomes}, summary
 
 
@@ -90,7 +92,7 @@ def test_each_session_reads_the_fold_that_tests_it(world: World) -> None:
     assert graph.instances[("mine", "b")].deps == (("tally", "fold-1"),)
     assert graph.instances[("mine", "c")].deps == (("tally", "fold-3"),)
     assert ("mine", "d") not in graph.instances  # subject unknown: in no fold
-    assert {iid for iid in expand(steps(), world.sessions, {}, until="mine").instances} == set(graph.instances)
+    assert set(expand(steps(), world.sessions, {}, until="mine").instances) == set(graph.instances)
 
 
 def test_the_step_gets_the_fold_entry_and_keys_follow_its_bytes(world: World) -> None:

@@ -68,7 +68,7 @@ def test_published_figures_beside_their_row_with_the_source(catalog):
     assert "IJRR" in note and "2013" in note and "abstract" in note
     unavailable = lines[heuristic - 1][2].removeprefix("published")
     assert lines[heuristic - 1][3] == "—" and "not available here" in next(
-        l for l in markdown.splitlines() if l.startswith(unavailable + ":")
+        row for row in markdown.splitlines() if row.startswith(unavailable + ":")
     )
 
 

@@ -20,7 +20,7 @@ from stages.ingest.simulate import (
 )
 from stages.ingest.simulate.cad120_writer import png_bytes, write_png_depth
 
-TINY = dict(subjects=(1, 3), activities=("picking_objects", "taking_food"), videos_per_activity=1, depth=False)
+TINY = {"subjects": (1, 3), "activities": ("picking_objects", "taking_food"), "videos_per_activity": 1, "depth": False}
 
 
 @pytest.fixture(scope="module")

@@ -115,14 +115,14 @@ class _WorkingSet:
     def size(self) -> int:
         return self.l.shape[0]
 
-    def add(self, g: np.ndarray, l: float) -> None:
+    def add(self, g: np.ndarray, mean_loss: float) -> None:
         m = self.size
         if m == self.g.shape[0]:
             self.g = np.concatenate([self.g, np.zeros_like(self.g)])
         products = self.g[:m] @ g
         self.gram = np.block([[self.gram, products[:, None]], [products[None, :], np.array([[g @ g]])]])
         self.g[m] = g
-        self.l = np.append(self.l, l)
+        self.l = np.append(self.l, mean_loss)
         self.alpha = np.append(self.alpha, 0.0)
 
     def weights(self) -> np.ndarray:
@@ -213,9 +213,9 @@ def fit_ssvm(
             stacked_rows, tuple(np.concatenate(block) for block in zip(*violator_classes))
         )
         g = psi_true - psi_violator / n
-        l = violator_loss / n
+        mean_loss = violator_loss / n
         result.oracle_seconds += time.perf_counter() - tick
-        hinge = max(0.0, l - float(w @ g))
+        hinge = max(0.0, mean_loss - float(w @ g))
         slack = max(0.0, working.slack())
         result.primal_history.append(0.5 * float(w @ w) + C * hinge)
         result.iterations = iteration
@@ -232,7 +232,7 @@ def fit_ssvm(
             result.converged = True
             break
         tick = time.perf_counter()
-        working.add(g, l)
+        working.add(g, mean_loss)
         working.alpha = solve_simplex_qp(working.gram, working.l, working.alpha, tolerance=1e-3 * epsilon)
         w = working.weights()
         result.dual_history.append(working.dual())

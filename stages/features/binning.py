@@ -22,7 +22,7 @@ from __future__ import annotations
 import json
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Union
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -145,7 +145,7 @@ def quantile_thresholds(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return theta, counts.astype(np.int64)
 
 
-TrainingItem = Union[FeatureSet, Mapping[str, "pa.Table"]]
+TrainingItem = FeatureSet | Mapping[str, "pa.Table"]
 """A session's features: a FeatureSet, or its six Arrow tables (`FeatureSet.tables()`, e.g. read
 back from Parquet)."""
 

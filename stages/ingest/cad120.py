@@ -194,16 +194,16 @@ def find_videos(root: Path) -> list[VideoRef]:
             "a CAD-120 root holding e.g. Subject1_annotations/<activity>/activityLabel.txt",
         )
     refs: list[VideoRef] = []
-    for annotations, subject in annotation_dirs:
-        images = _sibling_dir(root, annotations, f"Subject{subject}_rgbd_images")
-        rawtext = _sibling_dir(root, annotations, f"Subject{subject}_rgbd_rawtext")
-        for activity_dir in sorted(p for p in annotations.iterdir() if p.is_dir()):
+    for annotations_dir, subject in annotation_dirs:
+        images = _sibling_dir(root, annotations_dir, f"Subject{subject}_rgbd_images")
+        rawtext = _sibling_dir(root, annotations_dir, f"Subject{subject}_rgbd_rawtext")
+        for activity_dir in sorted(p for p in annotations_dir.iterdir() if p.is_dir()):
             for video_id in _video_ids(activity_dir):
                 depth = images / activity_dir.name / video_id if images is not None else None
                 text = rawtext / activity_dir.name / f"{video_id}_rgbd.txt" if rawtext is not None else None
                 refs.append(
                     VideoRef(
-                        root=annotations.parent,
+                        root=annotations_dir.parent,
                         subject=subject,
                         activity_folder=activity_dir.name,
                         video_id=video_id,
@@ -726,7 +726,7 @@ def read_video(
     skeleton = read_numeric_file(ref.skeleton_path, SKELETON_VALUES, SKELETON_LAYOUT, findings, read)
     frames = _frame_numbers(ref.skeleton_path, skeleton[:, 0])
     label = read_activity_label(ref, findings)
-    n, k = len(frames), len(label.object_ids)
+    n = len(frames)
     objects = read_objects(ref, label, frames, findings, read)
     labeling = read_labeling(ref, label, frames, findings)
 

@@ -690,7 +690,7 @@ def read_rosbag(
         rate_hz=report.rate_hz,
         simulated=rows.simulated,
         has_depth=False,
-        notes=tuple([ORIENTATION_NOTE, *report.summary_lines()]),
+        notes=(ORIENTATION_NOTE, *report.summary_lines()),
     )
     session = Session(
         info=info,

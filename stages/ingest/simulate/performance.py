@@ -159,7 +159,7 @@ class _Performer:
 
     def _place_initial_objects(self) -> None:
         script = self.script
-        for i, t in enumerate(script.object_types):
+        for i in range(len(script.object_types)):
             self.pos[i] = np.nan
         for i, t in enumerate(script.object_types):
             if t == "microwave":

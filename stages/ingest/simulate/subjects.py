@@ -35,61 +35,61 @@ class SubjectStyle:
 
 # Fixed styles of the dataset's subjects; any other subject id gets a style drawn from its id.
 _BASE_STYLES = {
-    1: dict(
-        height_mm=1750.0,
-        speed=1.0,
-        reach_scale=1.0,
-        other_hand_probability=0.15,
-        null_between_probability=0.05,
-        pour_scale=1.0,
-        rest_on_table=False,
-        check_time_probability=0.1,
-        sway_mm=8.0,
-    ),
-    3: dict(
-        height_mm=1650.0,
-        speed=0.85,
-        reach_scale=0.92,
-        other_hand_probability=0.1,
-        null_between_probability=0.2,
-        pour_scale=1.0,
-        rest_on_table=True,
-        check_time_probability=0.25,
-        sway_mm=12.0,
-    ),
-    4: dict(
-        height_mm=1880.0,
-        speed=1.22,
-        reach_scale=1.12,
-        other_hand_probability=0.25,
-        null_between_probability=0.04,
-        pour_scale=1.35,
-        rest_on_table=False,
-        check_time_probability=0.05,
-        sway_mm=6.0,
-    ),
-    5: dict(
-        height_mm=1600.0,
-        speed=0.95,
-        reach_scale=0.95,
-        other_hand_probability=0.12,
-        null_between_probability=0.08,
-        pour_scale=0.85,
-        rest_on_table=True,
-        check_time_probability=0.1,
-        sway_mm=10.0,
-    ),
+    1: {
+        "height_mm": 1750.0,
+        "speed": 1.0,
+        "reach_scale": 1.0,
+        "other_hand_probability": 0.15,
+        "null_between_probability": 0.05,
+        "pour_scale": 1.0,
+        "rest_on_table": False,
+        "check_time_probability": 0.1,
+        "sway_mm": 8.0,
+    },
+    3: {
+        "height_mm": 1650.0,
+        "speed": 0.85,
+        "reach_scale": 0.92,
+        "other_hand_probability": 0.1,
+        "null_between_probability": 0.2,
+        "pour_scale": 1.0,
+        "rest_on_table": True,
+        "check_time_probability": 0.25,
+        "sway_mm": 12.0,
+    },
+    4: {
+        "height_mm": 1880.0,
+        "speed": 1.22,
+        "reach_scale": 1.12,
+        "other_hand_probability": 0.25,
+        "null_between_probability": 0.04,
+        "pour_scale": 1.35,
+        "rest_on_table": False,
+        "check_time_probability": 0.05,
+        "sway_mm": 6.0,
+    },
+    5: {
+        "height_mm": 1600.0,
+        "speed": 0.95,
+        "reach_scale": 0.95,
+        "other_hand_probability": 0.12,
+        "null_between_probability": 0.08,
+        "pour_scale": 0.85,
+        "rest_on_table": True,
+        "check_time_probability": 0.1,
+        "sway_mm": 10.0,
+    },
 }
-_MEAN_STYLE = dict(
-    height_mm=1720.0,
-    speed=1.0,
-    reach_scale=1.0,
-    other_hand_probability=0.15,
-    null_between_probability=0.08,
-    pour_scale=1.0,
-    check_time_probability=0.12,
-    sway_mm=9.0,
-)
+_MEAN_STYLE = {
+    "height_mm": 1720.0,
+    "speed": 1.0,
+    "reach_scale": 1.0,
+    "other_hand_probability": 0.15,
+    "null_between_probability": 0.08,
+    "pour_scale": 1.0,
+    "check_time_probability": 0.12,
+    "sway_mm": 9.0,
+}
 
 
 def subject_style(subject: int, spread: float = 1.0) -> SubjectStyle:
@@ -98,17 +98,17 @@ def subject_style(subject: int, spread: float = 1.0) -> SubjectStyle:
         base: dict[str, Any] = dict(_BASE_STYLES[subject])  # SubjectStyle's fields but the two set below
     else:
         rng = np.random.default_rng([7919, subject])
-        base = dict(
-            height_mm=float(rng.uniform(1600, 1900)),
-            speed=float(rng.uniform(0.78, 1.25)),
-            reach_scale=float(rng.uniform(0.9, 1.1)),
-            other_hand_probability=float(rng.uniform(0.1, 0.25)),
-            null_between_probability=float(rng.uniform(0.03, 0.2)),
-            pour_scale=float(rng.uniform(0.85, 1.35)),
-            rest_on_table=bool(rng.random() < 0.5),
-            check_time_probability=float(rng.uniform(0.05, 0.25)),
-            sway_mm=float(rng.uniform(6, 12)),
-        )
+        base = {
+            "height_mm": float(rng.uniform(1600, 1900)),
+            "speed": float(rng.uniform(0.78, 1.25)),
+            "reach_scale": float(rng.uniform(0.9, 1.1)),
+            "other_hand_probability": float(rng.uniform(0.1, 0.25)),
+            "null_between_probability": float(rng.uniform(0.03, 0.2)),
+            "pour_scale": float(rng.uniform(0.85, 1.35)),
+            "rest_on_table": bool(rng.random() < 0.5),
+            "check_time_probability": float(rng.uniform(0.05, 0.25)),
+            "sway_mm": float(rng.uniform(6, 12)),
+        }
     for key, mean in _MEAN_STYLE.items():
         base[key] = mean + spread * (base[key] - mean)
     dominant = LEFT if subject in LEFT_HANDED_SUBJECTS else RIGHT
