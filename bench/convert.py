@@ -226,19 +226,22 @@ def main() -> None:
         )
         messages = sum(name == "add_message" for calls in sessions.values() for name, _ in calls)
         print(
-            f"videos {len(without_depth)}, frames {frames}, messages {messages}; best of {cheap_repeats} runs each, each into a new folder"
+            f"videos {len(without_depth)}, frames {frames}, messages {messages}; best of {cheap_repeats} runs each, "
+            "each into a new folder"
         )
         print(
             f"without depth: convert {frames / best['convert']:,.0f} frames/s ({best['convert']:.3f} s; "
             f"reading and parsing alone {best['read']:.3f} s)"
         )
         print(
-            f"  mcap Writer alone on the same serialized messages: {best['writer']:.3f} s ({frames / best['writer']:,.0f} frames/s)"
+            f"  mcap Writer alone on the same serialized messages: {best['writer']:.3f} s "
+            f"({frames / best['writer']:,.0f} frames/s)"
         )
         print(f"  ratio convert / mcap Writer alone: {best['convert'] / best['writer']:.2f} (goal <= 2)")
         print(
             f"  ChunkedMcapWriter alone (convert's writer, the same bytes): {best['own writer']:.3f} s "
-            f"({frames / best['own writer']:,.0f} frames/s); ratio convert / it: {best['convert'] / best['own writer']:.2f}"
+            f"({frames / best['own writer']:,.0f} frames/s); ratio convert / it: "
+            f"{best['convert'] / best['own writer']:.2f}"
         )
 
         depth_frames = sum(len(depth_images(ref)) for ref in with_depth)
@@ -250,10 +253,12 @@ def main() -> None:
             },
         )
         print(
-            f"with depth ({depth_frames} depth images): convert {frames / best['convert']:,.0f} frames/s ({best['convert']:.3f} s)"
+            f"with depth ({depth_frames} depth images): convert {frames / best['convert']:,.0f} frames/s "
+            f"({best['convert']:.3f} s)"
         )
         print(
-            f"  decoding the same Depth PNGs alone: {best['decode']:.3f} s ({depth_frames / best['decode']:,.0f} images/s)"
+            f"  decoding the same Depth PNGs alone: {best['decode']:.3f} s "
+            f"({depth_frames / best['decode']:,.0f} images/s)"
         )
         print(f"  ratio convert / decode alone: {best['convert'] / best['decode']:.2f} (goal <= 1.5)")
 
@@ -291,9 +296,11 @@ def rosbag_rows(tmp: Path, seed: int, repeats: int) -> None:
             },
         )
         print(
-            f"rosbag {fmt}: {messages} messages, {session.n_frames} frames: read {report.messages_read / best['read']:,.0f} "
-            f"messages/s ({best['read']:.3f} s; rosbags decoding alone {messages / best['decode']:,.0f} messages/s), session MCAP "
-            f"written {session.n_frames / best['write']:,.0f} frames/s; convert {session.n_frames / best['convert']:,.0f} frames/s"
+            f"rosbag {fmt}: {messages} messages, {session.n_frames} frames: read "
+            f"{report.messages_read / best['read']:,.0f} messages/s ({best['read']:.3f} s; rosbags decoding alone "
+            f"{messages / best['decode']:,.0f} messages/s), session MCAP written "
+            f"{session.n_frames / best['write']:,.0f} frames/s; "
+            f"convert {session.n_frames / best['convert']:,.0f} frames/s"
         )
 
 

@@ -71,7 +71,8 @@ def load_sessions(folder: Path) -> dict[str, list]:
 
     if not folder.is_dir():
         raise SystemExit(
-            f"bench/detection.py: {folder} does not exist (run `make demo`, or give --features WORKSPACE/.atcrf/cache/features)"
+            f"bench/detection.py: {folder} does not exist (run `make demo`, or give --features "
+            "WORKSPACE/.atcrf/cache/features)"
         )
     newest: dict[str, tuple[str, Path]] = {}
     for session_dir in sorted(p for p in folder.iterdir() if (p / "session.json").is_file() and is_labelled(p)):
@@ -91,7 +92,8 @@ def load_sessions(folder: Path) -> dict[str, list]:
 
 def describe_fit(name: str, result: SsvmResult) -> str:
     return (
-        f"{name} {result.seconds:6.1f} s ({result.iterations} iterations, {'converged' if result.converged else 'NOT converged'}, "
+        f"{name} {result.seconds:6.1f} s ({result.iterations} iterations, "
+        f"{'converged' if result.converged else 'NOT converged'}, "
         f"oracle {result.oracle_seconds:.1f} s, QP {result.qp_seconds:.1f} s)"
     )
 
@@ -115,8 +117,8 @@ def bench_real_fold(by_subject: dict[str, list], fold: str, mip_sessions: int, m
         )
     n_train_segments = sum(s.features.n_segments for s in train)
     print(
-        f"fold {fold}: fit on {len(train)} sessions ({n_train_segments} segments): {fit_clock.wall:.1f} s wall, {fit_clock.cpu:.1f} s CPU; "
-        + "; ".join(describe_fit(name, r) for name, r in results.items())
+        f"fold {fold}: fit on {len(train)} sessions ({n_train_segments} segments): {fit_clock.wall:.1f} s wall, "
+        f"{fit_clock.cpu:.1f} s CPU; " + "; ".join(describe_fit(name, r) for name, r in results.items())
     )
     n_segments = sum(s.features.n_segments for s in test)
     for name, additive in (("full", False), ("additive", True)):
@@ -126,9 +128,10 @@ def bench_real_fold(by_subject: dict[str, list], fold: str, mip_sessions: int, m
                 graph = session_graph(session.features, model.thresholds, additive)
                 backends.add(predict(graph, model.weights[name], allowed_from_types(graph)).backend)
         print(
-            f"  inference {name:8s}: {len(test)} sessions, {n_segments} segments: {1e3 * clock.wall / len(test):7.2f} ms per session, "
-            f"{1e3 * clock.wall / n_segments:6.3f} ms per segment, {n_segments / clock.wall:7.0f} segments/s wall "
-            f"({n_segments / clock.cpu:7.0f} per CPU second); backend {'/'.join(sorted(backends))}; binning and potentials included"
+            f"  inference {name:8s}: {len(test)} sessions, {n_segments} segments: {1e3 * clock.wall / len(test):7.2f} "
+            f"ms per session, {1e3 * clock.wall / n_segments:6.3f} ms per segment, {n_segments / clock.wall:7.0f} "
+            f"segments/s wall ({n_segments / clock.cpu:7.0f} per CPU second); backend {'/'.join(sorted(backends))}; "
+            "binning and potentials included"
         )
     smallest = sorted(test, key=lambda s: (s.features.n_segments * s.features.n_objects, s.features.session_id))[
         :mip_sessions
@@ -154,9 +157,9 @@ def report_mip_against_chain(
     share = mip.model_build_seconds / (mip.model_build_seconds + mip.solve_seconds)
     agreement = "equal" if abs(mip.energy - chain.energy) < 1e-3 else "DIFFER"
     print(
-        f"{label} ({n_segments} segments x {n_objects} objects): build {mip.model_build_seconds:6.3f} s, solve {mip.solve_seconds:7.3f} s "
-        f"(building {100 * share:4.1f} %), {n_segments / mip.seconds:7.2f} segments/s; chain {1e3 * chain.seconds:6.2f} ms; "
-        f"energies {agreement}{'' if mip.optimal else ' (MIP hit the time limit)'}"
+        f"{label} ({n_segments} segments x {n_objects} objects): build {mip.model_build_seconds:6.3f} s, solve "
+        f"{mip.solve_seconds:7.3f} s (building {100 * share:4.1f} %), {n_segments / mip.seconds:7.2f} segments/s; "
+        f"chain {1e3 * chain.seconds:6.2f} ms; energies {agreement}{'' if mip.optimal else ' (MIP hit the time limit)'}"
     )
 
 
@@ -176,7 +179,8 @@ def bench_synthetic_chain(rng: np.random.Generator, n_sessions: int) -> None:
         assert result.backend == "chain"
     print(f"synthetic chain inference, {n_sessions} CAD-120-shaped sessions of 10 segments (potentials included):")
     print(
-        f"  {total_segments / total_seconds:,.0f} segments/s overall, {1e3 * total_seconds / n_sessions:.2f} ms per session mean"
+        f"  {total_segments / total_seconds:,.0f} segments/s overall, "
+        f"{1e3 * total_seconds / n_sessions:.2f} ms per session mean"
     )
     for n_objects in sorted(by_objects):
         times = np.array(by_objects[n_objects])
@@ -201,8 +205,9 @@ def bench_synthetic_fit(rng: np.random.Generator, n_sessions: int, loss: str) ->
     with Clock() as clock:
         result = fit_ssvm(examples, C=0.1, epsilon=0.01, loss=loss)
     print(
-        f"synthetic SSVM fit (one model), {n_sessions} sessions x 10 segments x 1-5 objects, C 0.1, epsilon 0.01, loss {loss}: "
-        f"{describe_fit('', result).strip()}, {clock.cpu:.1f} s CPU, final primal {result.primal_history[-1]:.5f}, dual {result.dual_history[-1]:.5f}"
+        f"synthetic SSVM fit (one model), {n_sessions} sessions x 10 segments x 1-5 objects, C 0.1, epsilon 0.01, loss "
+        f"{loss}: {describe_fit('', result).strip()}, {clock.cpu:.1f} s CPU, final primal "
+        f"{result.primal_history[-1]:.5f}, dual {result.dual_history[-1]:.5f}"
     )
 
 
@@ -236,7 +241,8 @@ def main() -> None:
             f"bench/detection.py: no sessions of {unknown} under {args.features} (subjects: {sorted(by_subject)})"
         )
     print(
-        f"real features: {args.features}, {sum(map(len, by_subject.values()))} sessions of subjects {sorted(by_subject)}"
+        f"real features: {args.features}, {sum(map(len, by_subject.values()))} sessions of subjects "
+        f"{sorted(by_subject)}"
     )
     for fold in folds[:1] if args.quick else folds:
         bench_real_fold(by_subject, fold, args.mip_sessions, args.mip_time_limit)

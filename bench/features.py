@@ -65,8 +65,9 @@ def main() -> None:
             t_fit = best(lambda: fit_bins([features]))
             t_bin = best(lambda: to_graph_arrays(apply_bins(features, thresholds)))
             print(
-                f"  stride {stride:2d}: raw_features {t_raw * 1e3:.2f} ms (segments only {t_seg * 1e3:.2f} ms), "
-                f"tables {t_tables * 1e3:.2f} ms, fit_bins(1 session) {t_fit * 1e3:.2f} ms, apply_bins+graph {t_bin * 1e3:.2f} ms"
+                f"  stride {stride:2d}: raw_features {t_raw * 1e3:.2f} ms (segments only {t_seg * 1e3:.2f} ms), tables "
+                f"{t_tables * 1e3:.2f} ms, fit_bins(1 session) {t_fit * 1e3:.2f} ms, "
+                f"apply_bins+graph {t_bin * 1e3:.2f} ms"
             )
         for stride in (1, 5):
             additive = AdditiveFeatures(frames, stride)
@@ -85,8 +86,9 @@ def main() -> None:
                 repeats=3,
             )
             print(
-                f"  additive DP candidates, stride {stride}: precompute {t_build * 1e3:.2f} ms, {starts.size} segments (L <= {MAX_LENGTH}) "
-                f"in one call {t_all * 1e3:.1f} ms = {t_all / starts.size * 1e6:.2f} us per segment; one call per end frame {t_per_end * 1e3:.1f} ms"
+                f"  additive DP candidates, stride {stride}: precompute {t_build * 1e3:.2f} ms, {starts.size} segments "
+                f"(L <= {MAX_LENGTH}) in one call {t_all * 1e3:.1f} ms = {t_all / starts.size * 1e6:.2f} us per "
+                f"segment; one call per end frame {t_per_end * 1e3:.1f} ms"
             )
 
 

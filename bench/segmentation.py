@@ -132,7 +132,8 @@ def bench_heuristics_on_simulated() -> None:
             ratios.setdefault(name, []).append(segments_ratio(segments, truth))
     seconds = time.perf_counter() - started
     print(
-        f"  heuristic candidates on {len(videos)} simulated videos ({seconds / len(videos) * 1e3:.1f} ms per video for all {len(pooled)}):"
+        f"  heuristic candidates on {len(videos)} simulated videos ({seconds / len(videos) * 1e3:.1f} ms per video for "
+        f"all {len(pooled)}):"
     )
     for name, scores in pooled.items():
         print(
@@ -160,9 +161,9 @@ def main() -> None:
         t_dp = best(lambda: top_k_segmentations(scorer.n_positions, scorer, max_length=scorer.max_length))
         n_candidates = int(np.count_nonzero(np.isfinite(scorer.table[..., 0])))
         print(
-            f"  additive scorer, boundaries every {stride} frame(s): {scorer.n_positions} positions, L = {scorer.max_length}: node scores of "
-            f"{n_candidates} candidate segments {t_table:.2f} s ({t_table / n_candidates * 1e6:.1f} us per segment); "
-            f"DP top-2 on them {t_dp * 1e3:.1f} ms"
+            f"  additive scorer, boundaries every {stride} frame(s): {scorer.n_positions} positions, L = "
+            f"{scorer.max_length}: node scores of {n_candidates} candidate segments {t_table:.2f} s "
+            f"({t_table / n_candidates * 1e6:.1f} us per segment); DP top-2 on them {t_dp * 1e3:.1f} ms"
         )
     bench_heuristics_on_simulated()
     pass_of_one_session(frames, session.ground_truth, model)
@@ -199,10 +200,11 @@ def pass_of_one_session(frames, truth, model: DetectionModel) -> None:
     total = time.perf_counter() - started
     groups = [c.group for c in labelled]
     print(
-        f"  per-session pass (DP boundaries every {params.boundary_stride} frames, segment cost {cost:.2f} for ~{TARGET_SEGMENTS} segments): "
-        f"{len(labelled)} candidates ({groups.count('dp')} DP + {groups.count('moves')} moves + {groups.count('heuristic')} heuristic; "
-        f"{len(labels)} distinct), {sum(len(k) for k in labels)} segments labelled, total {total:.2f} s; "
-        f"segments per result: {', '.join(f'{k} {len(r.segments)}' for k, r in results.items())}"
+        f"  per-session pass (DP boundaries every {params.boundary_stride} frames, segment cost {cost:.2f} for "
+        f"~{TARGET_SEGMENTS} segments): {len(labelled)} candidates ({groups.count('dp')} DP + {groups.count('moves')} "
+        f"moves + {groups.count('heuristic')} heuristic; {len(labels)} distinct), {sum(len(k) for k in labels)} "
+        f"segments labelled, total {total:.2f} s; segments per result: "
+        f"{', '.join(f'{k} {len(r.segments)}' for k, r in results.items())}"
     )
     for name, seconds in timings.items():
         print(f"    {name}: {seconds * 1e3:.1f} ms")

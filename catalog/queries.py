@@ -20,12 +20,18 @@ NAMED_QUERIES: dict[str, str] = {
         "and run_id = (select max(run_id) from runs) order by step, target"
     ),
     "latest_steps": (
-        "select * from steps qualify row_number() over (partition by step, target order by run_id desc, finished_at desc) = 1"
+        "select * from steps qualify row_number() over (partition by step, target order by run_id desc, "
+        "finished_at desc) = 1"
     ),
-    "sessions_per_subject": "select subject, count(*) as sessions, sum(n_frames) as frames from sessions group by 1 order by 1",
-    "sessions_per_activity": "select activity, count(*) as sessions, avg(duration_s) as mean_duration_s from sessions group by 1 order by 1",
+    "sessions_per_subject": (
+        "select subject, count(*) as sessions, sum(n_frames) as frames from sessions group by 1 order by 1"
+    ),
+    "sessions_per_activity": (
+        "select activity, count(*) as sessions, avg(duration_s) as mean_duration_s from sessions group by 1 order by 1"
+    ),
     "step_times": (
-        "select step, count(*) filter (where status = 'ran') as ran, count(*) filter (where status = 'cached') as cached, "
-        "count(*) filter (where status = 'failed') as failed, sum(seconds) as seconds from steps group by 1 order by 1"
+        "select step, count(*) filter (where status = 'ran') as ran, "
+        "count(*) filter (where status = 'cached') as cached, count(*) filter (where status = 'failed') as failed, "
+        "sum(seconds) as seconds from steps group by 1 order by 1"
     ),
 }

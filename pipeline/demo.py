@@ -55,11 +55,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"results:    {ws / 'results'}  (mcap/ session MCAPs; frames/, object_frames/, features/ Parquet by subject;")
     print("            predictions/ and metrics/ Parquet per fold)")
     print(
-        f"catalog:    {ws / 'catalog.duckdb'}  (sessions, frames, object_frames, predictions, metrics, metrics_summary, runs, steps)"
+        f"catalog:    {ws / 'catalog.duckdb'}  "
+        "(sessions, frames, object_frames, predictions, metrics, metrics_summary, runs, steps)"
     )
     print(f"report:     {ws / 'reports' / 'report.md'}  (Table 1, confusion matrices, per-session timelines)")
     print(
-        f"replay:     {ws / 'results' / 'annotated'}  (annotated MCAPs; `atcrf replay SESSION_ID --workspace ...` for Rerun)"
+        f"replay:     {ws / 'results' / 'annotated'}  "
+        "(annotated MCAPs; `atcrf replay SESSION_ID --workspace ...` for Rerun)"
     )
     print("the data is SIMULATED (stages.ingest.simulate), not CAD-120")
     exe = shlex.quote(

@@ -36,8 +36,8 @@ def confusion_counts(con, target: str, method: str = "full", segmentation: str =
     index = {name: k for k, name in enumerate(vocabulary)}
     rows = query_rows(
         con,
-        "select truth, predicted from predictions where target = ? and method = ? and segmentation = ? and truth is not null "
-        f"and {IN_CROSS_VALIDATION}",
+        "select truth, predicted from predictions where target = ? and method = ? and segmentation = ? "
+        f"and truth is not null and {IN_CROSS_VALIDATION}",
         (target, method, segmentation),
     )
     unknown = sorted({v for r in rows for v in (r["truth"], r["predicted"]) if v not in index})
@@ -96,7 +96,10 @@ def write_confusion_figures(
             continue
         path = out_dir / f"confusion_{target}.png"
         items = int(counts.sum())
-        title = f"{target.replace('_', '-')}: {METHOD_NAMES.get(method, method)}, {SEGMENTATION_NAMES.get(segmentation, segmentation)} ({items} items)"
+        title = (
+            f"{target.replace('_', '-')}: {METHOD_NAMES.get(method, method)}, "
+            f"{SEGMENTATION_NAMES.get(segmentation, segmentation)} ({items} items)"
+        )
         plot_confusion(counts, vocabulary, titled(title, note), path)
         figures[target] = path
     return figures

@@ -13,7 +13,10 @@ from dataclasses import dataclass
 KGS = (
     'Koppula, Gupta and Saxena, "Learning human activities and object affordances from RGB-D videos", IJRR 32(8), 2013'
 )
-ATCRF = 'Koppula and Saxena, "Anticipating human activities using object affordances for reactive robotic response", TPAMI 38(1), 2016'
+ATCRF = (
+    'Koppula and Saxena, "Anticipating human activities using object affordances for reactive robotic response", '
+    "TPAMI 38(1), 2016"
+)
 
 UNAVAILABLE = (
     "not available here: the figures of Table 1 of the ATCRF paper (TPAMI 2016) and of the result tables of "
@@ -46,7 +49,8 @@ class AnticipationValue:
 
 _KGS_END_TO_END = (
     "KGS's own model (not the ATCRF) with labelings over alternative heuristic temporal segmentations as latent "
-    "variables, no ground-truth segmentation; the abstract calls it accuracy, which is micro P/R with one label per item"
+    "variables, no ground-truth segmentation; the abstract calls it accuracy, "
+    "which is micro P/R with one label per item"
 )
 
 DETECTION: tuple[DetectionValue, ...] = tuple(

@@ -26,7 +26,8 @@ FIGURES_DIR = "figures"
 REPRODUCE_QUERIES = (
     (
         "Table 1 (mean and standard error over folds, latest run)",
-        "select segmentation, method, target, metric, round(100 * mean, 1) as mean_pct, round(100 * stderr, 1) as stderr_pct, folds "
+        "select segmentation, method, target, metric, round(100 * mean, 1) as mean_pct, "
+        "round(100 * stderr, 1) as stderr_pct, folds "
         "from metrics_summary where task = 'detection' order by segmentation, method, target, metric",
     ),
     (
@@ -66,7 +67,8 @@ def header(facts: DataFacts) -> str:
     ]
     if facts.simulated or facts.partly_simulated:
         lines.append(
-            '- Figures marked "simulated" measure atcrf on simulated data: they are not comparable with the papers\' figures on CAD-120.'
+            '- Figures marked "simulated" measure atcrf on simulated data: they are not comparable with the papers\' '
+            "figures on CAD-120."
         )
     return "\n".join(lines) + "\n"
 
@@ -81,7 +83,8 @@ def published_section() -> str:
     for (source, note, segmentation, method), figures in by_source.items():
         row = f"{SEGMENTATION_NAMES.get(segmentation, segmentation)} / {METHOD_NAMES.get(method, method)}"
         lines.append(
-            f"- Detection: {', '.join(figures)}. {source}. {note}. Shown in Table 1 under the row {row} when it is computed."
+            f"- Detection: {', '.join(figures)}. {source}. {note}. "
+            f"Shown in Table 1 under the row {row} when it is computed."
         )
     for source in dict.fromkeys(v.source for v in ANTICIPATION):
         figures = [f"{v.percent:.1f}% at {v.horizon_s:g} s" for v in ANTICIPATION if v.source == source]

@@ -36,8 +36,9 @@ class Strip:
 def session_strips(con, session_id: str) -> list[Strip]:
     rows = query_rows(
         con,
+        # the union holds the ground-truth and the detected segmentations
         "select segmentation, method, start_frame, end_frame, predicted, truth from ("
-        "select * from predictions union all by name select * from segment_predictions) "  # ground-truth and detected segmentations
+        "select * from predictions union all by name select * from segment_predictions) "
         "where session_id = ? and target = 'sub_activity' order by segmentation, method, start_frame",
         (session_id,),
     )

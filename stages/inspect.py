@@ -191,7 +191,8 @@ def inspect_file(path: Path) -> Inspection:
     inspection = Inspection(path, kind, tally.topics(), tally.start, tally.end, session, metadata, notes)
     if claimed is not None and claimed != inspection.message_count:
         notes.append(
-            f"its {'metadata' if kind == 'ros2 bag' else 'summary'} claims {claimed} messages, {inspection.message_count} were read"
+            f"its {'metadata' if kind == 'ros2 bag' else 'summary'} claims {claimed} messages, "
+            f"{inspection.message_count} were read"
         )
     return inspection
 
@@ -208,9 +209,10 @@ def format_inspection(inspection: Inspection) -> str:
     if inspection.session is not None:
         s = inspection.session
         lines.append(
-            f"session {s['session_id']}: {s['subject']} {s['activity']}, {s['frame_count']} frames at {s['rate_hz']:g} Hz, "
-            f"objects {', '.join(f'{i}:{t}' for i, t in zip(s['object_ids'], s['object_types'])) or 'none'}, source {s['source']}"
-            f"{' (simulated)' if s['simulated'] else ''}, depth {'yes' if s['has_depth'] else 'no'}"
+            f"session {s['session_id']}: {s['subject']} {s['activity']}, "
+            f"{s['frame_count']} frames at {s['rate_hz']:g} Hz, "
+            f"objects {', '.join(f'{i}:{t}' for i, t in zip(s['object_ids'], s['object_types'])) or 'none'}, "
+            f"source {s['source']}{' (simulated)' if s['simulated'] else ''}, depth {'yes' if s['has_depth'] else 'no'}"
         )
         lines += [f"  note: {n}" for n in s["notes"]]
     lines += [f"note: {n}" for n in inspection.notes]

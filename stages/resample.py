@@ -82,8 +82,9 @@ def resample_session(session: Session, rate_hz: float) -> Session:
         dropped = len(ground_truth.segments) - len(segments)
         ground_truth = replace(ground_truth, segments=segments)
     note = (
-        f"resampled from {session.info.rate_hz:.3f} Hz to {rate_hz:g} Hz by latest-earlier frame: {session.n_frames} -> {n_out} frames, "
-        f"{int(lost.sum())} marked lost where the source had no frame, {dropped} ground-truth segments shorter than a frame dropped"
+        f"resampled from {session.info.rate_hz:.3f} Hz to {rate_hz:g} Hz by latest-earlier frame: "
+        f"{session.n_frames} -> {n_out} frames, {int(lost.sum())} marked lost where the source had no frame, "
+        f"{dropped} ground-truth segments shorter than a frame dropped"
     )
     out = Session(
         info=replace(session.info, rate_hz=float(rate_hz), notes=(*session.info.notes, note)),

@@ -105,9 +105,8 @@ def test_truncated_file_converts_up_to_the_cut(tmp_path: Path, capsys: pytest.Ca
     video.skeleton.write_text(text[: text.index("\n20,") + 40])  # cut inside the line of frame 20
     assert main(["convert", "cad120", str(tmp_path / "in"), "--out", str(tmp_path / "out")]) == 1
     captured = capsys.readouterr()
-    assert (
-        captured.err
-        == f"{video.skeleton}:20: file ends without END; read 19 complete lines up to the cut (expected a last line END)\n"
+    assert captured.err == (
+        f"{video.skeleton}:20: file ends without END; read 19 complete lines up to the cut (expected a last line END)\n"
     )
     session = read_session_mcap(tmp_path / "out" / "Subject1" / "making_cereal" / f"{VIDEO_ID}.mcap")
     assert session.n_frames == 19 and session.ground_truth.segments[-1].end_frame == 19

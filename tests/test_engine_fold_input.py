@@ -74,10 +74,9 @@ class World:
     def run(self, step_list: list[Step]) -> dict:
         graph = expand(step_list, self.sessions, {})
         record = self.ledger.start("test", "serial", 1, "test")
+        runner = Runner(graph, self.store, DigestCache(self.digests), record, Progress(graph.instances, None))
         with open_executor("serial", 1) as ex:
-            summary = Runner(graph, self.store, DigestCache(self.digests), record, Progress(graph.instances, None)).run(
-                ex
-            )
+            summary = runner.run(ex)
         return {o.id: o.status for o in summary.outcomes}, summary
 
 

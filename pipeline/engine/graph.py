@@ -121,7 +121,8 @@ def leave_one_subject_out(sessions: Iterable[SessionRef]) -> list[Fold]:
         from stages.errors import UsageError
 
         raise UsageError(
-            f"subject {shared[0]} has both training and evaluation-only sessions (expected robot logs under a subject of their own)"
+            f"subject {shared[0]} has both training and evaluation-only sessions "
+            "(expected robot logs under a subject of their own)"
         )
     folds = [
         Fold(

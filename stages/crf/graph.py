@@ -131,7 +131,8 @@ class AllowedLabels:
             or self.sub_activity.shape[0] != self.affordance.shape[0]
         ):
             raise ValueError(
-                f"AllowedLabels: shapes {self.sub_activity.shape} and {self.affordance.shape}, expected (S, K2) and (S, K, K1)"
+                f"AllowedLabels: shapes {self.sub_activity.shape} and {self.affordance.shape}, "
+                "expected (S, K2) and (S, K, K1)"
             )
         empty_sub = ~self.sub_activity.any(axis=1)
         empty_aff = ~self.affordance.any(axis=2)

@@ -97,8 +97,8 @@ def label_revealing_dataset(
     """Sessions whose node features reveal the true labels: the first K1 (objects) or K2 (skeleton)
     bits are the one-hot true label, each bit flipped with probability `noise`; the other bits are random.
 
-    `object_shares[i]` is the probability of a session with i + 1 objects. noise = 0 gives a separable problem (the unary weights alone can label every node); noise > 0 a
-    noisy, non-separable one.
+    `object_shares[i]` is the probability of a session with i + 1 objects. noise = 0 gives a separable problem
+    (the unary weights alone can label every node); noise > 0 a noisy, non-separable one.
     """
     sessions = []
     for _ in range(n_sessions):

@@ -77,7 +77,8 @@ def load_session_features(folder: Path) -> SessionFeatures:
     meta = json.loads((folder / "session.json").read_text())
     if not is_labelled(folder):
         raise MissingInputError(
-            f"session {meta['session_id']} ({folder}) has no ground-truth segments, hence no features to train or label on"
+            f"session {meta['session_id']} ({folder}) has no ground-truth segments, "
+            "hence no features to train or label on"
         )
     tables = {kind: pq.read_table(folder / f"{kind}.parquet") for kind in KINDS}
     features = FeatureSet.from_tables(tables, meta["object_ids"], meta["object_types"])

@@ -27,7 +27,10 @@ def labeling_name(labeling: Labeling) -> str:
 def labeling_problem(labeling: Labeling, session: Session) -> str | None:
     """Why `labeling` cannot describe `session` (objects, vocabulary, frame ranges), or None."""
     if tuple(labeling.object_ids) != tuple(session.info.object_ids):
-        return f"labeling {labeling_name(labeling)} names objects {list(labeling.object_ids)}, the session has {list(session.info.object_ids)}"
+        return (
+            f"labeling {labeling_name(labeling)} names objects {list(labeling.object_ids)}, "
+            f"the session has {list(session.info.object_ids)}"
+        )
     for i, s in enumerate(labeling.segments):
         where = f"labeling {labeling_name(labeling)} segment {i}"
         if s.sub_activity not in SUB_ACTIVITY_INDEX:

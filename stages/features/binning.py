@@ -82,7 +82,8 @@ class BinThresholds:
         doc = json.loads(text)
         if doc.get("format") != THRESHOLDS_FORMAT or doc.get("n_bins") != N_BINS:
             raise ValueError(
-                f"bin thresholds: format {doc.get('format')!r} with {doc.get('n_bins')} bins (expected {THRESHOLDS_FORMAT!r}, {N_BINS})"
+                f"bin thresholds: format {doc.get('format')!r} with {doc.get('n_bins')} bins (expected "
+                f"{THRESHOLDS_FORMAT!r}, {N_BINS})"
             )
         kinds = {}
         for kind, t in doc["kinds"].items():

@@ -313,7 +313,8 @@ class FeatureSet:
             found = by_id[np.minimum(np.searchsorted(id_array[by_id], values), len(ids) - 1)]
             if not np.array_equal(id_array[found], values):
                 raise ValueError(
-                    f"FeatureSet.from_tables: {name} values {sorted(set(values.tolist()) - set(ids))} are not objects {ids}"
+                    f"FeatureSet.from_tables: {name} values {sorted(set(values.tolist()) - set(ids))} "
+                    f"are not objects {ids}"
                 )
             return found
 

@@ -415,7 +415,8 @@ def read_numeric_file(
         lines = data.count(b"\n", 0, end) + 1
         kept = data.count(b"\n", 0, body_end) + (body_end == 0 or data[body_end - 1] != ord("\n"))
         findings.problem(
-            f"{path}:{lines}: file ends without END; read {kept} complete lines up to the cut (expected a last line END)"
+            f"{path}:{lines}: file ends without END; read {kept} complete lines up to the cut "
+            "(expected a last line END)"
         )
     stop = _stripped_stop(data, body_end, b"\r\n")
     if stop == 0:
@@ -511,7 +512,8 @@ def _activity(ref: VideoRef, token: str, path: Path, number: int, findings: Find
         return from_folder
     if from_file is None:
         findings.note(
-            f"{path}:{number}: unknown activity {token!r} in folder {ref.activity_folder}; kept as {ref.activity_folder!r}"
+            f"{path}:{number}: unknown activity {token!r} in folder {ref.activity_folder}; "
+            f"kept as {ref.activity_folder!r}"
         )
         return ref.activity_folder
     return from_file
@@ -568,7 +570,8 @@ def read_labeling(ref: VideoRef, label: VideoLabel, frames: np.ndarray, findings
                 )
             if affordance not in TYPE_AFFORDANCES[kind]:
                 findings.note(
-                    f"{path}:{number}: affordance {affordance!r} for a {kind}, which takes {', '.join(sorted(TYPE_AFFORDANCES[kind]))}"
+                    f"{path}:{number}: affordance {affordance!r} for a {kind}, which takes "
+                    f"{', '.join(sorted(TYPE_AFFORDANCES[kind]))}"
                 )
         if start > last or end < first:
             findings.note(
@@ -617,7 +620,8 @@ def read_objects(
         wrong_id = np.flatnonzero(values[:, 1] != object_id)
         if wrong_id.size:
             findings.note(
-                f"{path}:{int(wrong_id[0]) + 1}: object id {values[wrong_id[0], 1]:g} in the file of object {object_id}; using {object_id}"
+                f"{path}:{int(wrong_id[0]) + 1}: object id {values[wrong_id[0], 1]:g} in the file of object "
+                f"{object_id}; using {object_id}"
             )
         out[:, j] = values
     return out
@@ -662,12 +666,14 @@ def report_depth_scale(ref: VideoRef, check: ScaleCheck | None, depth_scale: flo
     ratio = max(check.suggested / depth_scale, depth_scale / check.suggested)
     if ratio > DEPTH_SCALE_TOLERANCE:
         findings.problem(
-            f"{ref.depth_dir}: depth scale {depth_scale:g} looks wrong: {objects} lie a median {check.distance_mm / 10:.0f} cm "
-            f"from the nearer hand; the skeleton suggests about {check.suggested:.3g} (expected --depth-scale near {check.suggested:.3g})"
+            f"{ref.depth_dir}: depth scale {depth_scale:g} looks wrong: {objects} lie a median "
+            f"{check.distance_mm / 10:.0f} cm from the nearer hand; the skeleton suggests about {check.suggested:.3g} "
+            f"(expected --depth-scale near {check.suggested:.3g})"
         )
     else:
         findings.note(
-            f"depth scale {depth_scale:g} checked: {objects} lie a median {check.distance_mm / 10:.1f} cm from the nearer hand"
+            f"depth scale {depth_scale:g} checked: {objects} lie a median {check.distance_mm / 10:.1f} cm "
+            "from the nearer hand"
         )
 
 

@@ -105,8 +105,10 @@ class ConversionReport:
         chain = " -> ".join(str(u) for u in self.followed)
         lines = [
             f"messages read: {self.messages_read} of {self.messages_claimed} claimed on the topics used",
-            f"users tracked: {users}; followed {chain} ({'given by --user' if self.chosen_by == '--user' else 'tracked longest'})",
-            f"frames: {self.frames} at {self.rate_hz:.3f} Hz ({self.rate_from}), {self.lost_frames} marked lost in {len(self.gaps)} gaps",
+            f"users tracked: {users}; followed {chain} "
+            f"({'given by --user' if self.chosen_by == '--user' else 'tracked longest'})",
+            f"frames: {self.frames} at {self.rate_hz:.3f} Hz ({self.rate_from}), "
+            f"{self.lost_frames} marked lost in {len(self.gaps)} gaps",
             f"tf transforms: {self.skeleton_transforms} skeleton, {self.out_of_order} out of order (sorted), "
             f"{self.duplicates} duplicates (dropped), {self.incomplete_frames} incomplete frames (dropped)",
         ]
