@@ -22,7 +22,7 @@ from __future__ import annotations
 import json
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Union
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -82,7 +82,8 @@ class BinThresholds:
         doc = json.loads(text)
         if doc.get("format") != THRESHOLDS_FORMAT or doc.get("n_bins") != N_BINS:
             raise ValueError(
-                f"bin thresholds: format {doc.get('format')!r} with {doc.get('n_bins')} bins (expected {THRESHOLDS_FORMAT!r}, {N_BINS})"
+                f"bin thresholds: format {doc.get('format')!r} with {doc.get('n_bins')} bins (expected "
+                f"{THRESHOLDS_FORMAT!r}, {N_BINS})"
             )
         kinds = {}
         for kind, t in doc["kinds"].items():
@@ -145,7 +146,7 @@ def quantile_thresholds(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return theta, counts.astype(np.int64)
 
 
-TrainingItem = Union[FeatureSet, Mapping[str, "pa.Table"]]
+TrainingItem = FeatureSet | Mapping[str, "pa.Table"]
 """A session's features: a FeatureSet, or its six Arrow tables (`FeatureSet.tables()`, e.g. read
 back from Parquet)."""
 
