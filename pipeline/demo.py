@@ -1,5 +1,6 @@
 """`python -m pipeline.demo DIR` (what `make demo` runs): a workspace over a small simulated
-corpus, one run, then where the results are and a query to try.
+corpus, one run, the report, a Rerun recording of one session, then where they all are and a
+query to try.
 
 The corpus is small on purpose (4 subjects x 3 activities x 1 video, with depth images, about
 20 core-seconds per video, and four leave-one-subject-out folds of nine training videos each) so
@@ -49,8 +50,17 @@ def main(argv: list[str] | None = None) -> int:
         if code:
             return code
     code = atcrf(["run", "--workspace", str(ws), "--executor", "process"])
-    if code == 0:
-        code = atcrf(["report", "--workspace", str(ws)])
+    if code:
+        print(
+            f"\nthe demo run failed (exit {code}); `atcrf sql --workspace {ws} 'select * from failed_steps'` says why"
+        )
+        return code
+    code = atcrf(["report", "--workspace", str(ws)])
+    if code:
+        return code
+    replayed = first_session(ws)
+    rrd = ws / "replay" / f"{replayed}.rrd"
+    code = atcrf(["replay", replayed, "--workspace", str(ws), "--out", str(rrd)])
     print(f"\nworkspace:  {ws}  (atcrf.toml: sources and step parameters)")
     print(f"results:    {ws / 'results'}  (mcap/ session MCAPs; frames/, object_frames/, features/ Parquet by subject;")
     print("            predictions/ and metrics/ Parquet per fold)")
@@ -59,10 +69,8 @@ def main(argv: list[str] | None = None) -> int:
         "(sessions, frames, object_frames, predictions, metrics, metrics_summary, runs, steps)"
     )
     print(f"report:     {ws / 'reports' / 'report.md'}  (Table 1, confusion matrices, per-session timelines)")
-    print(
-        f"replay:     {ws / 'results' / 'annotated'}  "
-        "(annotated MCAPs; `atcrf replay SESSION_ID --workspace ...` for Rerun)"
-    )
+    print(f"annotated:  {ws / 'results' / 'annotated'}  (annotated MCAPs, one per session)")
+    print(f"replay:     {rrd}  (open with `rerun {rrd}`; `atcrf replay SESSION_ID --workspace ...` for others)")
     print("the data is SIMULATED (stages.ingest.simulate), not CAD-120")
     exe = shlex.quote(
         str(Path(sys.executable).parent / "atcrf")
@@ -71,6 +79,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  {exe} sql --workspace {shlex.quote(str(ws))} {shlex.quote(QUERY)}")
     print(f"  {exe} status --workspace {shlex.quote(str(ws))} --explain")
     return code
+
+
+def first_session(ws: Path) -> str:
+    """The id of the workspace's first session (in id order), the one the demo replays."""
+    from pipeline import workspace
+    from pipeline.sources import discover_sessions
+
+    return min(s.session_id for s in discover_sessions(workspace.load(ws).sources))
 
 
 if __name__ == "__main__":

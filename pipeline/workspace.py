@@ -138,7 +138,9 @@ def load(root: Path | str) -> Workspace:
     root = Path(root).resolve()
     path = root / CONFIG_FILE
     if not path.is_file():
-        raise UsageError(f"{root} is not a workspace: no {CONFIG_FILE} (create one with `atcrf init --workspace {root}`)")
+        raise UsageError(
+            f"{root} is not a workspace: no {CONFIG_FILE} (create one with `atcrf init --workspace {root}`)"
+        )
     try:
         doc = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
