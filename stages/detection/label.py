@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from schemas.detection_tables import PREDICTIONS_SCHEMA
 from schemas.vocab import ACTIVITIES, AFFORDANCES, SUB_ACTIVITIES
 from stages.activity.classifier import session_descriptor
 from stages.baselines.simple import chance_labels, max_class_labels
@@ -75,25 +76,7 @@ def prediction_rows(session: SessionFeatures, fold: str, results: dict[str, Meth
     """Columns of the predictions table (schemas.detection_tables.PREDICTIONS) for one session."""
     f = session.features
     truth = session.truth
-    cols: dict[str, list] = {
-        name: []
-        for name in (
-            "session_id",
-            "subject",
-            "fold",
-            "method",
-            "segmentation",
-            "target",
-            "segment",
-            "object_id",
-            "start_frame",
-            "end_frame",
-            "predicted",
-            "truth",
-            "energy",
-            "backend",
-        )
-    }
+    cols: dict[str, list] = {name: [] for name in PREDICTIONS_SCHEMA.names}
 
     def add(
         method: str,

@@ -20,28 +20,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from schemas.detection_tables import PREDICTIONS_SCHEMA
 from schemas.vocab import ACTIVITIES, AFFORDANCE_INDEX, AFFORDANCES, SUB_ACTIVITIES, SUB_ACTIVITY_INDEX
 from stages.evaluation.metrics import BoundaryScores, boundary_scores, classification_scores, segments_ratio
 from stages.segmentation.vote import labeling_arrays
 from stages.segments import UNLABELLED, Segment, labels_from_segments
 from stages.session import Labeling
 
-PREDICTION_COLUMNS = (
-    "session_id",
-    "subject",
-    "fold",
-    "method",
-    "segmentation",
-    "target",
-    "segment",
-    "object_id",
-    "start_frame",
-    "end_frame",
-    "predicted",
-    "truth",
-    "energy",
-    "backend",
-)
+PREDICTION_COLUMNS = tuple(PREDICTIONS_SCHEMA.names)
 METRIC_COLUMNS = ("method", "task", "target", "segmentation", "fold", "subject", "horizon_s", "metric", "value", "n")
 
 
