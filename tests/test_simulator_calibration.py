@@ -88,9 +88,10 @@ def test_the_ten_most_frequent_real_transitions_are_frequent_here(corpus):
     for v in corpus:
         subs = [s.sub_activity for s in v.segments]
         transitions.update(zip(subs, subs[1:]))
-    frequent = {t for t, _ in transitions.most_common(15)}
+    # 16: the folded placings and the rests within cycles add moving -> reaching and moving -> null.
+    frequent = {t for t, _ in transitions.most_common(16)}
     for t in REAL_TOP_TRANSITIONS:
-        assert t in frequent, f"{t} is not among the simulator's 15 most frequent transitions"
+        assert t in frequent, f"{t} is not among the simulator's 16 most frequent transitions"
 
 
 def test_first_and_last_sub_activities_follow_cad120(corpus):

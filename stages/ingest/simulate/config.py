@@ -23,6 +23,16 @@ class SimulationConfig:
     - tracker_failure_frames: duration range of one failure episode.
     Style knobs: style_spread scales the differences between subjects (0 = all alike);
     kinect_pose_jitter scales the per-video change of the camera pose.
+    Behaviour knobs (how people depart from an activity's script; each is a probability, multiplied
+    by the subject's `variability`, so subjects differ; all 0 gives the plain scripts):
+    - cycle_order_probability: independent task cycles done in another order (taking_medicine
+      drinks first, making_cereal pours the milk first).
+    - repeat_probability: a pour, drink, bite or scrub done in one more go (the hand moves back in
+      between); drawn again after each repeat, at most max_repeats extra goes.
+    - skip_placing_probability: a fetched object is let go at the end of its move, without a
+      placing of its own (moving is followed by the next cycle; never in the last cycle).
+    - pause_within_probability: a rest (null) between two steps of a task cycle (never right after
+      a reach, while the hand waits at the object), per step boundary.
     """
 
     subjects: tuple[int, ...] = (1, 3, 4, 5)
@@ -44,6 +54,11 @@ class SimulationConfig:
     style_spread: float = 1.0
     kinect_pose_jitter: float = 1.0
     leading_unlabelled_probability: float = 0.2
+    cycle_order_probability: float = 0.6
+    repeat_probability: float = 0.5
+    max_repeats: int = 1
+    skip_placing_probability: float = 0.4
+    pause_within_probability: float = 0.05
     depth_max_range_mm: float = 4500.0
     depth_quantisation: float = 2.85e-6  # step (mm) = coefficient * depth(mm)^2, as the Kinect's disparity
     depth_edge_dropout: float = 0.5  # probability that a pixel on a depth edge returns nothing
@@ -59,6 +74,14 @@ class SimulationConfig:
             raise ValueError(f"subjects must be integers 1..60, got {self.subjects}")
         if self.videos_per_activity < 1:
             raise ValueError(f"videos_per_activity must be >= 1, got {self.videos_per_activity}")
+        for name in (
+            "cycle_order_probability",
+            "repeat_probability",
+            "skip_placing_probability",
+            "pause_within_probability",
+        ):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be a probability in [0, 1], got {getattr(self, name)}")
         if self.rate_hz <= 0:
             raise ValueError(f"rate_hz must be positive, got {self.rate_hz}")
 

@@ -251,11 +251,8 @@ class _Performer:
             if via is None
             else float(np.linalg.norm(via - p0) + np.linalg.norm(goal - via))
         )
-        needed = int(np.ceil(distance / (MAX_MEAN_HAND_SPEED_MM_S / self.rate) / max(end - start, 1e-6)))
-        if may_lengthen and needed > len(c["active"]):
-            extra = needed - len(c["active"])
-            for key, value in c.items():
-                c[key] = np.concatenate([np.repeat(value[:1], extra, 0), value])
+        if may_lengthen:
+            self._lengthen(c, distance, end - start)
         n = len(c["active"])
         progress = timed_progress(n, start, end)
         to_rest = 1.0 if np.array_equal(goal, self.rest[hand]) else 0.0
@@ -270,6 +267,15 @@ class _Performer:
             t = np.linspace(0, 1, n) if n > 1 else np.ones(1)
             c["hands"][:, hand] = np.where((t <= mid)[:, None], first, second)
         self.hands[hand] = goal
+
+    def _lengthen(self, c: dict, distance: float, share: float) -> None:
+        """Lengthen the chunk (a pause first) so that `distance` takes `share` of it at most
+        MAX_MEAN_HAND_SPEED_MM_S."""
+        needed = int(np.ceil(distance / (MAX_MEAN_HAND_SPEED_MM_S / self.rate) / max(share, 1e-6)))
+        if needed > len(c["active"]):
+            extra = needed - len(c["active"])
+            for key, value in c.items():
+                c[key] = np.concatenate([np.repeat(value[:1], extra, 0), value])
 
     def _idle_other_hands(self, c: dict, busy: int | None) -> None:
         for h in (LEFT, RIGHT):
@@ -396,7 +402,7 @@ class _Performer:
         else:
             raise ValueError(f"unknown destination {dest!r}")
         hand_goal = final - self.offset[i]
-        if dest in (S.DEST_TABLE, S.DEST_STACK, S.DEST_MICROWAVE):
+        if dest in (S.DEST_TABLE, S.DEST_STACK, S.DEST_MICROWAVE) and not step.release:
             self.pending[i] = final
             hand_goal = hand_goal + np.array([0.0, APPROACH_MM, 0.0])
             if dest == S.DEST_MICROWAVE:
@@ -411,6 +417,8 @@ class _Performer:
             self._lift(self.hands[hand], hand_goal, 0.25),
             via,
         )
+        if step.release:  # set down at the end of the move, no placing of its own
+            self._let_go(c, i, final)
         self._idle_other_hands(c, hand)
 
     def _do_place(self, c: dict, step: S.Step) -> None:
@@ -421,6 +429,11 @@ class _Performer:
             final = self._free_spot(i)
         goal = final - self.offset[i]
         self._move_hand(c, hand, goal, 0.0, float(self.rng.uniform(0.7, 0.95)), self._lift(self.hands[hand], goal, 0.1))
+        self._let_go(c, i, final)
+        self._idle_other_hands(c, hand)
+
+    def _let_go(self, c: dict, i: int, final: np.ndarray) -> None:
+        """Object i rests at `final` from the chunk's last frame on."""
         self.pos[i] = final
         self.held[i] = -1
         c["held"][-1, i] = -1  # released on the last frame
@@ -429,7 +442,6 @@ class _Performer:
             self.stack.append(i)
         elif i in self.stack:
             self.stack.remove(i)
-        self._idle_other_hands(c, hand)
 
     def _do_pour(self, c: dict, step: S.Step) -> None:
         i = step.object_index
@@ -473,13 +485,13 @@ class _Performer:
 
     def _do_eat(self, c: dict, step: S.Step) -> None:
         hand = self.active
-        n = len(c["active"])
         start = self.hands[hand].copy()
+        bite = self.mouth + np.array([0.0, -25.0, -45.0])
+        self._lengthen(c, float(np.linalg.norm(bite - start)), 0.3)  # a bite from the plate, not from near the mouth
+        n = len(c["active"])
         there = timed_progress(n, 0.0, 0.35) * (1 - timed_progress(n, 0.7, 1.0))
         chew = 6.0 * np.sin(2 * np.pi * 1.8 * np.arange(n) / self.rate)[:, None] * np.array([0.0, 1.0, 0.0])
-        c["hands"][:, hand] = (
-            start + there[:, None] * (self.mouth + np.array([0.0, -25.0, -45.0]) - start) + chew * there[:, None]
-        )
+        c["hands"][:, hand] = start + there[:, None] * (bite - start) + chew * there[:, None]
         self._idle_other_hands(c, hand)
 
     def _door_motion(self, c: dict, step: S.Step, opening: bool) -> None:

@@ -5,18 +5,22 @@ involves and where a moved object goes. The labels and affordances follow from t
 the ground truth is exactly what the body did. Durations are log-normal around CAD120.md's
 per-sub-activity medians, clipped to its ranges, scaled per activity (so activity lengths come
 near CAD120.md's medians) and by the subject's speed. Openings follow CAD120.md's first and last
-sub-activity counts (mostly null first; last null, placing or closing).
+sub-activity counts (mostly null first; last null, placing or closing). People depart from the
+plain scripts as the config's behaviour probabilities say (`vary_cycles`): other orders of
+cycles, repeated goes, placings folded into the move, rests within a cycle. Those make the next
+sub-activity as hard to guess as in CAD-120 (bench/simulator_realism.py measures it).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from schemas.vocab import TYPE_AFFORDANCES
 
+from .config import SimulationConfig
 from .subjects import SubjectStyle
 
 
@@ -103,6 +107,7 @@ class Step:
     other: int | None = None  # pour target, or the cleaned microwave
     dest: str | None = None
     containable: int | None = None  # the microwave, when the step puts into or takes out of it
+    release: bool = False  # a move that lets go of its object at the end (no placing follows)
 
     @property
     def object_index(self) -> int:
@@ -292,10 +297,53 @@ def _drink_cycle(cup: int) -> list[Step]:
     ]
 
 
-def build_script(activity: str, style: SubjectStyle, rng: np.random.Generator) -> Script:
+REPEATABLE = frozenset({A_POUR, A_DRINK, A_EAT, A_CLEAN})
+REORDERED = {"taking_medicine": (2, 0, 1), "making_cereal": (1, 0)}  # cycle order when reordered
+
+
+def _again(step: Step, before: Step) -> list[Step]:
+    """One more go at a pour, drink, bite or scrub: the hand moves back (as `before` did), then repeats."""
+    if step.action == A_EAT:
+        return [Step("moving", A_MOVE_HAND, dest=DEST_FOOD), step]
+    return [replace(before, release=False), step]
+
+
+def vary_cycles(cycles: list[list[Step]], activity: str, p: float, config: SimulationConfig, rng) -> list[list[Step]]:
+    """The cycles as this person does them; `p` is the subject's variability times each probability."""
+    if activity in REORDERED and rng.random() < p * config.cycle_order_probability:
+        cycles = [cycles[i] for i in REORDERED[activity]]
+    varied = []
+    for c, cycle in enumerate(cycles):
+        steps: list[Step] = []
+        for j, step in enumerate(cycle):
+            if steps and steps[-1].action not in (A_REACH, A_REACH_DOOR):
+                if rng.random() < p * config.pause_within_probability:
+                    steps.append(Step("null", A_NULL))
+            if (
+                step.action == A_PLACE
+                and steps[-1].action == A_MOVE
+                and steps[-1].dest in (DEST_TABLE, DEST_STACK)
+                and j == len(cycle) - 1
+                and c < len(cycles) - 1
+                and rng.random() < p * config.skip_placing_probability
+            ):
+                steps[-1] = replace(steps[-1], release=True)
+                continue
+            steps.append(step)
+            if step.action in REPEATABLE and j > 0:
+                for _ in range(config.max_repeats):
+                    if rng.random() >= p * config.repeat_probability:
+                        break
+                    steps.extend(_again(step, cycle[j - 1]))
+        varied.append(steps)
+    return varied
+
+
+def build_script(activity: str, style: SubjectStyle, rng: np.random.Generator, config: SimulationConfig) -> Script:
     """One instance of an activity for a subject: objects, steps and their durations."""
     types = choose_objects(activity, rng)
     cycles, init = _cycles(activity, types, rng)
+    cycles = vary_cycles(cycles, activity, style.variability, config, rng)
     steps: list[Step] = []
     for i, cycle in enumerate(cycles):
         if i > 0 and rng.random() < style.null_between_probability:

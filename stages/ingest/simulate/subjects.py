@@ -3,7 +3,7 @@
 Leave-one-subject-out evaluation tests generalisation to a new style, so the subjects differ in
 ways the features see: height (bone lengths, reach), speed (durations), the hand they use
 (subject 3 is left-handed, as in CAD-120) and habits (resting between steps, pouring longer,
-where the idle hand goes).
+where the idle hand goes, how often they depart from an activity's script).
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ class SubjectStyle:
     rest_on_table: bool  # idle hand rests on the table edge rather than hanging
     check_time_probability: float  # chance that a null segment includes a glance at the wrist
     sway_mm: float  # amplitude of the idle body sway
+    variability: float  # multiplies the config's behaviour probabilities (reorder, repeat, skip, pause)
 
 
 # Fixed styles of the dataset's subjects; any other subject id gets a style drawn from its id.
@@ -45,6 +46,7 @@ _BASE_STYLES = {
         "rest_on_table": False,
         "check_time_probability": 0.1,
         "sway_mm": 8.0,
+        "variability": 1.0,
     },
     3: {
         "height_mm": 1650.0,
@@ -56,6 +58,7 @@ _BASE_STYLES = {
         "rest_on_table": True,
         "check_time_probability": 0.25,
         "sway_mm": 12.0,
+        "variability": 1.35,
     },
     4: {
         "height_mm": 1880.0,
@@ -67,6 +70,7 @@ _BASE_STYLES = {
         "rest_on_table": False,
         "check_time_probability": 0.05,
         "sway_mm": 6.0,
+        "variability": 0.7,
     },
     5: {
         "height_mm": 1600.0,
@@ -78,6 +82,7 @@ _BASE_STYLES = {
         "rest_on_table": True,
         "check_time_probability": 0.1,
         "sway_mm": 10.0,
+        "variability": 1.1,
     },
 }
 _MEAN_STYLE = {
@@ -89,6 +94,7 @@ _MEAN_STYLE = {
     "pour_scale": 1.0,
     "check_time_probability": 0.12,
     "sway_mm": 9.0,
+    "variability": 1.0,
 }
 
 
@@ -108,6 +114,7 @@ def subject_style(subject: int, spread: float = 1.0) -> SubjectStyle:
             "rest_on_table": bool(rng.random() < 0.5),
             "check_time_probability": float(rng.uniform(0.05, 0.25)),
             "sway_mm": float(rng.uniform(6, 12)),
+            "variability": float(rng.uniform(0.7, 1.35)),
         }
     for key, mean in _MEAN_STYLE.items():
         base[key] = mean + spread * (base[key] - mean)

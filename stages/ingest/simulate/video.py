@@ -113,7 +113,7 @@ def simulate_video(config: SimulationConfig, subject: int, activity: str, index:
     streams = np.random.SeedSequence(list(entropy)).spawn(6)
     rng_style, rng_script, rng_scene, rng_motion, rng_skel, rng_box = (np.random.default_rng(s) for s in streams)
     style = video_style(subject_style(subject, config.style_spread), rng_style)
-    script = S.build_script(activity, style, rng_script)
+    script = S.build_script(activity, style, rng_script, config)
     leading = 0
     if rng_style.random() < config.leading_unlabelled_probability:
         leading = int(rng_style.integers(LEADING_FRAMES[0], LEADING_FRAMES[1] + 1))
