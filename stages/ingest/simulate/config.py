@@ -27,7 +27,7 @@ class SimulationConfig:
     by the subject's `variability`, so subjects differ; all 0 gives the plain scripts):
     - cycle_order_probability: independent task cycles done in another order (taking_medicine
       drinks first, making_cereal pours the milk first).
-    - repeat_probability: a pour, drink, bite or scrub done in one more go (the hand moves back in
+    - repeat_probability: a pour, drink or bite done in one more go (the hand moves back in
       between); drawn again after each repeat, at most max_repeats extra goes.
     - skip_placing_probability: a fetched object is let go at the end of its move, without a
       placing of its own (moving is followed by the next cycle; never in the last cycle).

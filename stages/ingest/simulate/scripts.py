@@ -76,6 +76,7 @@ LAST_NULL_AFTER_CLOSING_PROBABILITY = 0.28
 # Of the videos not starting with null, CAD120.md has 18 starting with moving and 12 with reaching.
 START_MOVING_GIVEN_ELIGIBLE = 0.95
 MIN_SEGMENTS = 3  # CAD120.md: segments per video, min 3
+MAX_SEGMENTS = 25  # CAD120.md: segments per video, max 25
 MIN_FRAMES = 160  # CAD120.md: video length, min 160
 
 # Where a moved object or an empty hand goes.
@@ -297,12 +298,13 @@ def _drink_cycle(cup: int) -> list[Step]:
     ]
 
 
-REPEATABLE = frozenset({A_POUR, A_DRINK, A_EAT, A_CLEAN})
+# Scrubbing is not repeated: CAD120.md counts about one cleaning segment per cleaning video.
+REPEATABLE = frozenset({A_POUR, A_DRINK, A_EAT})
 REORDERED = {"taking_medicine": (2, 0, 1), "making_cereal": (1, 0)}  # cycle order when reordered
 
 
 def _again(step: Step, before: Step) -> list[Step]:
-    """One more go at a pour, drink, bite or scrub: the hand moves back (as `before` did), then repeats."""
+    """One more go at a pour, drink or bite: the hand moves back (as `before` did), then repeats."""
     if step.action == A_EAT:
         return [Step("moving", A_MOVE_HAND, dest=DEST_FOOD), step]
     return [replace(before, release=False), step]
@@ -344,6 +346,10 @@ def build_script(activity: str, style: SubjectStyle, rng: np.random.Generator, c
     types = choose_objects(activity, rng)
     cycles, init = _cycles(activity, types, rng)
     cycles = vary_cycles(cycles, activity, style.variability, config, rng)
+    # Room for a rest between every two cycles and a null at either end within MAX_SEGMENTS: a
+    # long meal ends earlier (its last cycle kept, so it still ends as it would).
+    while len(cycles) > 2 and sum(len(c) for c in cycles) + len(cycles) + 1 > MAX_SEGMENTS:
+        del cycles[-2]
     steps: list[Step] = []
     for i, cycle in enumerate(cycles):
         if i > 0 and rng.random() < style.null_between_probability:
