@@ -27,8 +27,10 @@ class SimulationConfig:
     by the subject's `variability`, so subjects differ; all 0 gives the plain scripts):
     - cycle_order_probability: independent task cycles done in another order (taking_medicine
       drinks first, making_cereal pours the milk first).
-    - repeat_probability: a pour, drink or bite done in one more go (the hand moves back in
-      between); drawn again after each repeat, at most max_repeats extra goes.
+    - repeat_probability: a drink or bite done in one more go (the hand moves back in between);
+      drawn again after each repeat, at most max_repeats extra goes.
+    - pour_repeat_probability: the same for a pour, rarer: a pour after a move is already hard to
+      foresee, and many of them would make the next step harder to guess than in CAD-120.
     - skip_placing_probability: a fetched object is let go at the end of its move, without a
       placing of its own (moving is followed by the next cycle; never in the last cycle).
     - pause_within_probability: a rest (null) between two steps of a task cycle (never right after
@@ -55,10 +57,11 @@ class SimulationConfig:
     kinect_pose_jitter: float = 1.0
     leading_unlabelled_probability: float = 0.2
     cycle_order_probability: float = 0.6
-    repeat_probability: float = 0.5
-    max_repeats: int = 1
-    skip_placing_probability: float = 0.4
-    pause_within_probability: float = 0.05
+    repeat_probability: float = 0.8
+    pour_repeat_probability: float = 0.2
+    max_repeats: int = 2
+    skip_placing_probability: float = 0.75
+    pause_within_probability: float = 0.03
     depth_max_range_mm: float = 4500.0
     depth_quantisation: float = 2.85e-6  # step (mm) = coefficient * depth(mm)^2, as the Kinect's disparity
     depth_edge_dropout: float = 0.5  # probability that a pixel on a depth edge returns nothing
@@ -77,6 +80,7 @@ class SimulationConfig:
         for name in (
             "cycle_order_probability",
             "repeat_probability",
+            "pour_repeat_probability",
             "skip_placing_probability",
             "pause_within_probability",
         ):

@@ -70,8 +70,9 @@ DURATION_CALIBRATION = 0.97
 
 FIRST_NULL_PROBABILITY = 96 / 126
 # CAD120.md's last sub-activities: null 49, placing 44, closing 26; the 36 microwave videos
-# mostly end with closing.
-LAST_NULL_PROBABILITY = 0.43
+# mostly end with closing. Lower than 49/126 because repeated sips and reordered cycles already
+# end some videos with something other than placing.
+LAST_NULL_PROBABILITY = 0.33
 LAST_NULL_AFTER_CLOSING_PROBABILITY = 0.28
 # Of the videos not starting with null, CAD120.md has 18 starting with moving and 12 with reaching.
 START_MOVING_GIVEN_ELIGIBLE = 0.95
@@ -279,7 +280,10 @@ def _cycles(activity: str, types: tuple[str, ...], rng: np.random.Generator) -> 
             if kind == "drink":
                 cycles.append(_drink_cycle(0))
                 continue
-            steps = [Step("moving", A_MOVE_HAND, dest=DEST_MOUTH), Step("eating", A_EAT)]
+            # A bite right after a bite starts from the food, where the last one ended (one moving
+            # between two bites, not two).
+            after_bite = bool(cycles) and cycles[-1][-1].dest == DEST_FOOD
+            steps = ([] if after_bite else [Step("moving", A_MOVE_HAND, dest=DEST_MOUTH)]) + [Step("eating", A_EAT)]
             next_is_drink = i + 1 < len(kinds) and kinds[i + 1] == "drink"
             if not (next_is_drink and rng.random() < 0.4):
                 steps.append(Step("moving", A_MOVE_HAND, dest=DEST_FOOD))
@@ -300,6 +304,7 @@ def _drink_cycle(cup: int) -> list[Step]:
 
 # Scrubbing is not repeated: CAD120.md counts about one cleaning segment per cleaning video.
 REPEATABLE = frozenset({A_POUR, A_DRINK, A_EAT})
+ONCE = frozenset({("taking_medicine", A_EAT)})  # a pill is taken once, however often one sips
 REORDERED = {"taking_medicine": (2, 0, 1), "making_cereal": (1, 0)}  # cycle order when reordered
 
 
@@ -324,7 +329,7 @@ def vary_cycles(cycles: list[list[Step]], activity: str, p: float, config: Simul
             if (
                 step.action == A_PLACE
                 and steps[-1].action == A_MOVE
-                and steps[-1].dest in (DEST_TABLE, DEST_STACK)
+                and steps[-1].dest == DEST_TABLE
                 and j == len(cycle) - 1
                 and c < len(cycles) - 1
                 and rng.random() < p * config.skip_placing_probability
@@ -332,9 +337,10 @@ def vary_cycles(cycles: list[list[Step]], activity: str, p: float, config: Simul
                 steps[-1] = replace(steps[-1], release=True)
                 continue
             steps.append(step)
-            if step.action in REPEATABLE and j > 0:
+            if step.action in REPEATABLE and j > 0 and (activity, step.action) not in ONCE:
+                chance = config.pour_repeat_probability if step.action == A_POUR else config.repeat_probability
                 for _ in range(config.max_repeats):
-                    if rng.random() >= p * config.repeat_probability:
+                    if rng.random() >= p * chance:
                         break
                     steps.extend(_again(step, cycle[j - 1]))
         varied.append(steps)
