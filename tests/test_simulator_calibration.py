@@ -6,13 +6,18 @@ One 4-subject x 10-activity x 3-video corpus (no files, no depth) is simulated o
 from __future__ import annotations
 
 import collections
+import importlib.util
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from schemas.vocab import ACTIVITIES, JOINT_INDEX, TYPE_AFFORDANCES
 from stages.ingest.simulate import SimulationConfig, simulate_video
+from stages.ingest.simulate.scripts import build_script
 from stages.ingest.simulate.sensor import box_iou
+from stages.ingest.simulate.subjects import subject_style
 
 REAL_MEDIAN_FRAMES = {
     "reaching": 33,
@@ -41,6 +46,7 @@ REAL_TOP_TRANSITIONS = [
     ("drinking", "moving"),
 ]
 HANDS = [JOINT_INDEX["LEFT_HAND"], JOINT_INDEX["RIGHT_HAND"]]
+REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +116,7 @@ def test_segments_tile_the_labelled_range_and_videos_have_cad120_sizes(corpus):
         assert segs[-1].end_frame == v.n_frames
         assert all(a.end_frame + 1 == b.start_frame for a, b in zip(segs, segs[1:]))
         assert 1 <= segs[0].start_frame <= 51
-        assert v.n_frames >= 160 and len(segs) >= 3
+        assert v.n_frames >= 160 and 3 <= len(segs) <= 25  # CAD-120: 3 to 25 segments
         assert len(v.video_id) == 10 and v.video_id.isdigit()
     assert any(v.segments[0].start_frame > 1 for v in corpus)
     assert len({v.video_id for v in corpus}) == len(corpus)
@@ -223,3 +229,50 @@ def test_true_motion_is_smooth(corpus):
     for v in corpus:
         step = np.linalg.norm(np.diff(v.true_joints_mm, axis=0), axis=-1)
         assert step.max() < 150.0, (v.video_id, float(step.max()))
+
+
+def test_the_next_sub_activity_is_as_hard_to_guess_as_in_cad120(corpus):
+    """Issue 13's realism metric (bench/simulator_realism.py) within 0.02 of CAD-120's at every order."""
+    spec = importlib.util.spec_from_file_location("simulator_realism", REPO / "bench" / "simulator_realism.py")
+    realism = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = realism  # its dataclasses look their module up there
+    spec.loader.exec_module(realism)
+    videos = [
+        realism.LabelledVideo(
+            v.subject,
+            v.activity,
+            v.video_id,
+            tuple(s.sub_activity for s in v.segments),
+            tuple(s.length for s in v.segments),
+        )
+        for v in corpus
+    ]
+    result = realism.measure(videos)
+    for order, real in realism.real_values()["top3"].items():
+        assert abs(result["top3"][order]["figure"] - real) <= 0.02, (order, result["top3"][order], real)
+
+
+def test_behaviour_probabilities_are_checked():
+    with pytest.raises(ValueError, match="pour_repeat_probability must be a probability"):
+        SimulationConfig(pour_repeat_probability=1.5)
+
+
+def _labels(activity: str, config: SimulationConfig, n: int = 20) -> list[tuple[str, ...]]:
+    style = subject_style(1)  # variability 1: the config's probabilities as they are
+    return [
+        tuple(s.sub_activity for s in build_script(activity, style, np.random.default_rng(i), config).steps)
+        for i in range(n)
+    ]
+
+
+def test_sips_repeat_as_often_as_allowed_but_a_pill_is_taken_once():
+    config = SimulationConfig(depth=False, repeat_probability=1.0, max_repeats=2, cycle_order_probability=0.0)
+    for labels in _labels("taking_medicine", config):
+        assert labels.count("eating") == 1 and labels.count("drinking") == 3, labels
+
+
+def test_two_bites_in_a_row_share_one_move():
+    plain = {"repeat_probability": 0.0, "skip_placing_probability": 0.0, "pause_within_probability": 0.0}
+    meals = _labels("having_meal", SimulationConfig(depth=False, **plain), 40)
+    assert any(("eating", "moving", "eating") == m[i : i + 3] for m in meals for i in range(len(m)))
+    assert not any(("moving", "moving") == m[i : i + 2] for m in meals for i in range(len(m))), meals
