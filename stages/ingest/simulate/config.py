@@ -32,7 +32,8 @@ class SimulationConfig:
     - pour_repeat_probability: the same for a pour, rarer: a pour after a move is already hard to
       foresee, and many of them would make the next step harder to guess than in CAD-120.
     - skip_placing_probability: a fetched object is let go at the end of its move, without a
-      placing of its own (moving is followed by the next cycle; never in the last cycle).
+      placing of its own (moving is followed by the next cycle; never onto a stack, where things
+      are set down with care, and never in the last cycle).
     - pause_within_probability: a rest (null) between two steps of a task cycle (never right after
       a reach, while the hand waits at the object), per step boundary.
     """
