@@ -5,18 +5,22 @@ involves and where a moved object goes. The labels and affordances follow from t
 the ground truth is exactly what the body did. Durations are log-normal around CAD120.md's
 per-sub-activity medians, clipped to its ranges, scaled per activity (so activity lengths come
 near CAD120.md's medians) and by the subject's speed. Openings follow CAD120.md's first and last
-sub-activity counts (mostly null first; last null, placing or closing).
+sub-activity counts (mostly null first; last null, placing or closing). People depart from the
+plain scripts as the config's behaviour probabilities say (`vary_cycles`): other orders of
+cycles, repeated goes, placings folded into the move, rests within a cycle. Those make the next
+sub-activity as hard to guess as in CAD-120 (bench/simulator_realism.py measures it).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from schemas.vocab import TYPE_AFFORDANCES
 
+from .config import SimulationConfig
 from .subjects import SubjectStyle
 
 
@@ -66,12 +70,14 @@ DURATION_CALIBRATION = 0.97
 
 FIRST_NULL_PROBABILITY = 96 / 126
 # CAD120.md's last sub-activities: null 49, placing 44, closing 26; the 36 microwave videos
-# mostly end with closing.
-LAST_NULL_PROBABILITY = 0.43
+# mostly end with closing. Lower than 49/126 because repeated sips and reordered cycles already
+# end some videos with something other than placing.
+LAST_NULL_PROBABILITY = 0.33
 LAST_NULL_AFTER_CLOSING_PROBABILITY = 0.28
 # Of the videos not starting with null, CAD120.md has 18 starting with moving and 12 with reaching.
 START_MOVING_GIVEN_ELIGIBLE = 0.95
 MIN_SEGMENTS = 3  # CAD120.md: segments per video, min 3
+MAX_SEGMENTS = 25  # CAD120.md: segments per video, max 25
 MIN_FRAMES = 160  # CAD120.md: video length, min 160
 
 # Where a moved object or an empty hand goes.
@@ -103,6 +109,7 @@ class Step:
     other: int | None = None  # pour target, or the cleaned microwave
     dest: str | None = None
     containable: int | None = None  # the microwave, when the step puts into or takes out of it
+    release: bool = False  # a move that lets go of its object at the end (no placing follows)
 
     @property
     def object_index(self) -> int:
@@ -273,7 +280,10 @@ def _cycles(activity: str, types: tuple[str, ...], rng: np.random.Generator) -> 
             if kind == "drink":
                 cycles.append(_drink_cycle(0))
                 continue
-            steps = [Step("moving", A_MOVE_HAND, dest=DEST_MOUTH), Step("eating", A_EAT)]
+            # A bite right after a bite starts from the food, where the last one ended (one moving
+            # between two bites, not two).
+            after_bite = bool(cycles) and cycles[-1][-1].dest == DEST_FOOD
+            steps = ([] if after_bite else [Step("moving", A_MOVE_HAND, dest=DEST_MOUTH)]) + [Step("eating", A_EAT)]
             next_is_drink = i + 1 < len(kinds) and kinds[i + 1] == "drink"
             if not (next_is_drink and rng.random() < 0.4):
                 steps.append(Step("moving", A_MOVE_HAND, dest=DEST_FOOD))
@@ -292,10 +302,60 @@ def _drink_cycle(cup: int) -> list[Step]:
     ]
 
 
-def build_script(activity: str, style: SubjectStyle, rng: np.random.Generator) -> Script:
+# Scrubbing is not repeated: CAD120.md counts about one cleaning segment per cleaning video.
+REPEATABLE = frozenset({A_POUR, A_DRINK, A_EAT})
+ONCE = frozenset({("taking_medicine", A_EAT)})  # a pill is taken once, however often one sips
+REORDERED = {"taking_medicine": (2, 0, 1), "making_cereal": (1, 0)}  # cycle order when reordered
+
+
+def _again(step: Step, before: Step) -> list[Step]:
+    """One more go at a pour, drink or bite: the hand moves back (as `before` did), then repeats."""
+    if step.action == A_EAT:
+        return [Step("moving", A_MOVE_HAND, dest=DEST_FOOD), step]
+    return [replace(before, release=False), step]
+
+
+def vary_cycles(cycles: list[list[Step]], activity: str, p: float, config: SimulationConfig, rng) -> list[list[Step]]:
+    """The cycles as this person does them; `p` is the subject's variability times each probability."""
+    if activity in REORDERED and rng.random() < p * config.cycle_order_probability:
+        cycles = [cycles[i] for i in REORDERED[activity]]
+    varied = []
+    for c, cycle in enumerate(cycles):
+        steps: list[Step] = []
+        for j, step in enumerate(cycle):
+            if steps and steps[-1].action not in (A_REACH, A_REACH_DOOR):
+                if rng.random() < p * config.pause_within_probability:
+                    steps.append(Step("null", A_NULL))
+            if (
+                step.action == A_PLACE
+                and steps[-1].action == A_MOVE
+                and steps[-1].dest == DEST_TABLE
+                and j == len(cycle) - 1
+                and c < len(cycles) - 1
+                and rng.random() < p * config.skip_placing_probability
+            ):
+                steps[-1] = replace(steps[-1], release=True)
+                continue
+            steps.append(step)
+            if step.action in REPEATABLE and j > 0 and (activity, step.action) not in ONCE:
+                chance = config.pour_repeat_probability if step.action == A_POUR else config.repeat_probability
+                for _ in range(config.max_repeats):
+                    if rng.random() >= p * chance:
+                        break
+                    steps.extend(_again(step, cycle[j - 1]))
+        varied.append(steps)
+    return varied
+
+
+def build_script(activity: str, style: SubjectStyle, rng: np.random.Generator, config: SimulationConfig) -> Script:
     """One instance of an activity for a subject: objects, steps and their durations."""
     types = choose_objects(activity, rng)
     cycles, init = _cycles(activity, types, rng)
+    cycles = vary_cycles(cycles, activity, style.variability, config, rng)
+    # Room for a rest between every two cycles and a null at either end within MAX_SEGMENTS: a
+    # long meal ends earlier (its last cycle kept, so it still ends as it would).
+    while len(cycles) > 2 and sum(len(c) for c in cycles) + len(cycles) + 1 > MAX_SEGMENTS:
+        del cycles[-2]
     steps: list[Step] = []
     for i, cycle in enumerate(cycles):
         if i > 0 and rng.random() < style.null_between_probability:
