@@ -8,8 +8,10 @@ atomically. <out>/SIMULATED.txt marks the corpus as simulated and records its co
 
 from __future__ import annotations
 
+import os
 import shutil
 import struct
+import tempfile
 import zlib
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -19,6 +21,7 @@ import numpy as np
 
 from schemas.vocab import ACTIVITIES
 from stages.fileio import atomic_output
+from stages.geometry import IMAGE_HEIGHT, IMAGE_WIDTH
 
 from .config import SimulationConfig
 from .video import SimulatedVideo, simulate_video
@@ -97,6 +100,7 @@ def global_transform_text(video: SimulatedVideo) -> str:
 
 
 FILE_MODE = 0o644  # atomic_output's temporary files are private; the corpus is not
+DIR_MODE = 0o755
 
 
 def _write_text(path: Path, text: str) -> None:
@@ -109,23 +113,34 @@ def _png_chunk(tag: bytes, data: bytes) -> bytes:
     return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
 
 
-def png_bytes(depth: np.ndarray, compress_level: int) -> bytes:
-    """A standard 16-bit greyscale PNG (unfiltered rows, zlib at `compress_level`).
+class PngScanlines:
+    """The scanlines of a 16-bit greyscale PNG (each row: filter byte 0, then big-endian pixels).
 
+    `pixels` is a (height, width) view into them: write an image there (a DepthRenderer renders
+    straight into it) and `png` encodes it with a single zlib call, no conversion in between.
     Encoded here rather than by Pillow: for quantised depth images it is several times faster at
     the same size (bench/RESULTS.md, "bench/simulate.py"), and Pillow reads it back bit for bit
     (tested)."""
-    height, width = depth.shape
-    rows = np.empty((height, 1 + 2 * width), dtype=np.uint8)
-    rows[:, 0] = 0  # filter type None
-    rows[:, 1:] = np.ascontiguousarray(depth, dtype=">u2").view(np.uint8).reshape(height, 2 * width)
-    header = struct.pack(">IIBBBBB", width, height, 16, 0, 0, 0, 0)  # 16-bit greyscale, no interlace
-    return (
-        b"\x89PNG\r\n\x1a\n"
-        + _png_chunk(b"IHDR", header)
-        + _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), compress_level))
-        + _png_chunk(b"IEND", b"")
-    )
+
+    def __init__(self, height: int, width: int):
+        self.rows = np.zeros((height, 1 + 2 * width), dtype=np.uint8)  # filter type None
+        self.pixels = np.ndarray((height, width), dtype=">u2", buffer=self.rows, offset=1, strides=(1 + 2 * width, 2))
+        self._header = _png_chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 16, 0, 0, 0, 0))
+
+    def png(self, compress_level: int) -> bytes:
+        """The PNG file's bytes (16-bit greyscale, no interlace, zlib at `compress_level`)."""
+        idat = _png_chunk(b"IDAT", zlib.compress(self.rows, compress_level))
+        return b"\x89PNG\r\n\x1a\n" + self._header + idat + _PNG_END
+
+
+_PNG_END = _png_chunk(b"IEND", b"")
+
+
+def png_bytes(depth: np.ndarray, compress_level: int) -> bytes:
+    """A standard 16-bit greyscale PNG of `depth` (unfiltered rows, zlib at `compress_level`)."""
+    lines = PngScanlines(*depth.shape)
+    lines.pixels[...] = depth
+    return lines.png(compress_level)
 
 
 def write_png_depth(path: Path, depth: np.ndarray, compress_level: int) -> None:
@@ -133,6 +148,32 @@ def write_png_depth(path: Path, depth: np.ndarray, compress_level: int) -> None:
     with atomic_output(path) as tmp:
         tmp.write_bytes(png_bytes(depth, compress_level))
         tmp.chmod(FILE_MODE)
+
+
+def write_depth_images(depth_dir: Path, video: SimulatedVideo, config: SimulationConfig) -> None:
+    """Depth_<f>.png of every frame, written into a temporary folder beside `depth_dir` that
+    replaces it once complete: one rename instead of one per image, and never half a video."""
+    from .depth import DepthRenderer
+
+    renderer = DepthRenderer(video, config)
+    lines = PngScanlines(IMAGE_HEIGHT, IMAGE_WIDTH)
+    depth_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{depth_dir.name}.", suffix=".tmp", dir=depth_dir.parent))
+    old = tmp.with_name(tmp.name[: -len(".tmp")] + ".old")
+    try:
+        for f in range(video.n_frames):
+            renderer.render_into(f, lines.pixels)
+            with open(tmp / f"Depth_{f + 1}.png", "wb") as file:
+                os.fchmod(file.fileno(), FILE_MODE)
+                file.write(lines.png(config.png_compress_level))
+        tmp.chmod(DIR_MODE)
+        if depth_dir.exists():
+            depth_dir.rename(old)
+        tmp.rename(depth_dir)
+    finally:
+        for leftover in (tmp, old):
+            if leftover.exists():
+                shutil.rmtree(leftover)
 
 
 def annotation_folder(out: Path, subject: int, activity: str) -> Path:
@@ -153,12 +194,8 @@ def write_video(out: Path, video: SimulatedVideo, config: SimulationConfig) -> W
     _write_text(folder / f"{vid}_globalTransform.txt", global_transform_text(video))
     depth_dir = None
     if config.depth:
-        from .depth import DepthRenderer
-
         depth_dir = depth_folder(out, video.subject, video.activity, vid)
-        renderer = DepthRenderer(video, config)
-        for f in range(video.n_frames):
-            write_png_depth(depth_dir / f"Depth_{f + 1}.png", renderer.render(f), config.png_compress_level)
+        write_depth_images(depth_dir, video, config)
     return WrittenVideo(
         vid,
         video.subject,
