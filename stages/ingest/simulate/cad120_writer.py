@@ -101,6 +101,9 @@ def global_transform_text(video: SimulatedVideo) -> str:
 
 FILE_MODE = 0o644  # atomic_output's temporary files are private; the corpus is not
 DIR_MODE = 0o755
+# zlib's memory level for the PNG stream: a smaller hash table than the default (8) compresses
+# depth images faster at the same size (bench/RESULTS.md, "bench/simulate.py").
+PNG_ZLIB_MEMLEVEL = 6
 
 
 def _write_text(path: Path, text: str) -> None:
@@ -110,7 +113,7 @@ def _write_text(path: Path, text: str) -> None:
 
 
 def _png_chunk(tag: bytes, data: bytes) -> bytes:
-    return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+    return b"".join((struct.pack(">I", len(data)), tag, data, struct.pack(">I", zlib.crc32(data, zlib.crc32(tag)))))
 
 
 class PngScanlines:
@@ -129,8 +132,9 @@ class PngScanlines:
 
     def png(self, compress_level: int) -> bytes:
         """The PNG file's bytes (16-bit greyscale, no interlace, zlib at `compress_level`)."""
-        idat = _png_chunk(b"IDAT", zlib.compress(self.rows, compress_level))
-        return b"\x89PNG\r\n\x1a\n" + self._header + idat + _PNG_END
+        z = zlib.compressobj(compress_level, zlib.DEFLATED, 15, PNG_ZLIB_MEMLEVEL)
+        idat = _png_chunk(b"IDAT", z.compress(self.rows) + z.flush())
+        return b"".join((b"\x89PNG\r\n\x1a\n", self._header, idat, _PNG_END))
 
 
 _PNG_END = _png_chunk(b"IEND", b"")

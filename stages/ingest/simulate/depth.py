@@ -182,6 +182,8 @@ class DepthRenderer:
     def __init__(self, video: SimulatedVideo, config: SimulationConfig | None = None):
         self.video = video
         self.config = config or SimulationConfig()
+        if not 0 < self.config.depth_max_range_mm < 32768:
+            raise ValueError(f"depth_max_range_mm must lie in (0, 32768) mm, got {self.config.depth_max_range_mm}")
         self.rays = pixel_rays()
         scene, cam = video.scene, video.scene.camera
         t = np.full((IMAGE_HEIGHT, IMAGE_WIDTH), np.inf, dtype=np.float32)
@@ -207,7 +209,7 @@ class DepthRenderer:
         self._layer: _Layer | None = None
 
     def _set_sensor_tables(self) -> None:
-        """Disparity -> millimetres and millimetres -> edge threshold lookup tables."""
+        """Per pixel, what turns a ray distance into disparity (or depth), and its valid range."""
         cfg = self.config
         q = cfg.depth_quantisation
         ray_z = np.ascontiguousarray(self.rays[..., 2])
@@ -215,15 +217,9 @@ class DepthRenderer:
             k = 1.0 / q  # disparity constant: steps of depth^2 / k mm
             self._depth_factor = (k / ray_z).astype(np.float32)  # disparity = this / ray distance
             self._depth_range = (k / cfg.depth_max_range_mm, k / MIN_RANGE_MM)
-            m = np.arange(int(np.ceil(k / MIN_RANGE_MM)) + 2, dtype=np.float64)
-            with np.errstate(divide="ignore"):
-                self._disparity_mm = np.where(m > 0, np.round(k / np.maximum(m, 1.0)), 0).astype(np.uint16)
         else:
             self._depth_factor = ray_z  # depth = this * ray distance
             self._depth_range = (MIN_RANGE_MM, cfg.depth_max_range_mm)
-        mm = np.arange(1 << 16, dtype=np.float64)
-        # An integer step exceeds the threshold exactly when it exceeds the threshold's floor.
-        self._edge_threshold = np.minimum(np.floor(EDGE_JUMP_MM + 2.5 * q * mm * mm), 32767).astype(np.int16)
 
     def _prepare_person(self, video: SimulatedVideo) -> None:
         """Every frame's capsules: image windows, and the parameters of their hit tests."""
@@ -291,16 +287,22 @@ class DepthRenderer:
                 m = self._depth_factor[rows, cols] * t  # depth
             invalid = m < lo
             invalid |= m > hi
+            if self.config.depth_quantisation > 0:
+                np.rint(m, out=m)
+                np.divide(1.0 / self.config.depth_quantisation, m, out=m)
             np.rint(m, out=m)
             m[invalid] = 0
-            if self.config.depth_quantisation > 0:
-                return self._disparity_mm[m.astype(np.intp)]
             return m.astype(np.uint16)
 
     def _depth_edges(self, depth: np.ndarray) -> np.ndarray:
         """Pixels next to a depth step larger than the quantisation step there (or a hole)."""
         z = depth.view(np.int16)  # millimetres < 32768
-        threshold = self._edge_threshold[depth]
+        threshold = depth.astype(np.float32)
+        threshold *= threshold
+        threshold *= 2.5 * self.config.depth_quantisation
+        threshold += EDGE_JUMP_MM
+        # An integer step exceeds the threshold exactly when it exceeds the threshold's floor.
+        threshold = threshold.astype(np.int16)
         edge = np.zeros(depth.shape, dtype=bool)
         dx = np.abs(z[:, 1:] - z[:, :-1]) > threshold[:, 1:]
         dy = np.abs(z[1:] - z[:-1]) > threshold[1:]
@@ -319,7 +321,8 @@ class DepthRenderer:
                     t, self.body_centres[i][f], self.body_rotations[i][f], self.body_halves[i], self.body_windows[i][f]
                 )
             depth = self._sensor_depth(t, slice(0, IMAGE_HEIGHT), slice(0, IMAGE_WIDTH))
-            rows, cols = np.nonzero(self._depth_edges(depth))
+            edges = np.flatnonzero(self._depth_edges(depth))
+            rows, cols = edges // IMAGE_WIDTH, edges % IMAGE_WIDTH
             self._layer = _Layer(key, t, depth, rows, cols)
         return self._layer
 
@@ -357,10 +360,12 @@ class DepthRenderer:
             out[r0:r1, c0:c1] = depth
             i0, i1 = r0 + (r0 > 0), r1 - (r1 < IMAGE_HEIGHT)
             j0, j1 = c0 + (c0 > 0), c1 - (c1 < IMAGE_WIDTH)
-            sr, sc = np.nonzero(self._depth_edges(depth)[i0 - r0 : i1 - r0, j0 - c0 : j1 - c0])
+            edges = self._depth_edges(depth)
+            edges[: i0 - r0], edges[i1 - r0 :], edges[:, : j0 - c0], edges[:, j1 - c0 :] = False, False, False, False
+            new = np.flatnonzero(edges)
             outside = (rows < i0) | (rows >= i1) | (cols < j0) | (cols >= j1)
-            rows = np.concatenate([rows[outside], sr + i0])
-            cols = np.concatenate([cols[outside], sc + j0])
+            rows = np.concatenate([rows[outside], new // (c1 - c0) + r0])
+            cols = np.concatenate([cols[outside], new % (c1 - c0) + c0])
         p = self.config.depth_edge_dropout
         if p > 0:
             drop = _uniform(self._dropout_seed, f, rows * IMAGE_WIDTH + cols) < p
