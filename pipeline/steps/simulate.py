@@ -34,7 +34,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="simulate",
-    version=1,
+    version=2,  # 2: depth images from the layered renderer (edge dropout by a pixel hash)
     expand="session",
     func=run,
     params=simulate_step_params(simulation_defaults()),
