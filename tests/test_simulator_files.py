@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from stages.ingest.simulate import (
     simulate_cad120,
     simulate_video,
     video_id_for,
+    write_video,
 )
 from stages.ingest.simulate.cad120_writer import png_bytes, write_png_depth
 
@@ -226,13 +228,48 @@ def test_command_line_usage_errors(tmp_path, capsys, argv):
     assert not (tmp_path / "x").exists()
 
 
-@pytest.mark.slow
 def test_same_seed_same_bytes_with_depth(tmp_path):
+    from PIL import Image
+
     config = SimulationConfig(subjects=(1,), activities=("picking_objects",), videos_per_activity=1)
-    simulate_cad120(tmp_path / "a", config)
-    simulate_cad120(tmp_path / "b", config)
-    a, b = _files(tmp_path / "a"), _files(tmp_path / "b")
-    assert any(k.endswith(".png") for k in a) and a == b
+    (written,) = simulate_cad120(tmp_path, config)
+    before = _files(tmp_path)
+    assert sum(k.endswith(".png") for k in before) == written.n_frames
+    # The same video simulated and written again, over the first: the same bytes, its depth
+    # folder replaced whole (nothing left beside it).
+    video = simulate_video(config, 1, "picking_objects", 0)
+    write_video(tmp_path, video, config)
+    assert _files(tmp_path) == before
+    assert [p.name for p in written.depth_dir.parent.iterdir()] == [written.depth_dir.name]
+    renderer = DepthRenderer(video, config)
+    for f in (0, video.n_frames // 2, video.n_frames - 1):
+        with Image.open(written.depth_dir / f"Depth_{f + 1}.png") as image:
+            assert image.mode.startswith("I;16") and np.array_equal(np.asarray(image), renderer.render(f))
+    other = simulate_video(SimulationConfig(seed=1), 1, "picking_objects", 0)
+    assert not np.array_equal(DepthRenderer(other, config).render(0), renderer.render(0))
+
+
+def test_depth_layer_changes_nothing_and_frames_render_in_any_order():
+    """Objects at rest drawn once into the layer give the very images that drawing every object
+    in every frame gives, whatever order the frames are rendered in."""
+    config = SimulationConfig()
+    v = simulate_video(config, 1, "microwaving_food", 0)  # a box carried, a door opened and shut
+    layered = DepthRenderer(v, config)
+    assert layered.body_resting.any() and not layered.body_resting.all()
+    frames = list(range(0, v.n_frames, 8))
+    images = {f: layered.render(f) for f in frames}
+    everything = DepthRenderer(v, config)
+    everything.body_resting[:] = False
+    everything.layer_key[:] = 0
+    for f in reversed(frames):
+        assert np.array_equal(everything.render(f), images[f]), f
+        assert np.array_equal(layered.render(f), images[f]), f
+    # Only pixels on depth edges go missing, about the configured share of them.
+    clean_renderer = DepthRenderer(v, replace(config, depth_edge_dropout=0.0))
+    clean = clean_renderer.render(frames[-1])
+    edges = clean_renderer._depth_edges(clean)
+    assert np.array_equal(images[frames[-1]][~edges], clean[~edges])
+    assert abs(np.mean(images[frames[-1]][edges & (clean > 0)] == 0) - config.depth_edge_dropout) < 0.05
 
 
 def test_rewriting_replaces_an_earlier_corpus_and_refuses_foreign_folders(tmp_path, capsys):
