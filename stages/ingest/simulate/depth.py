@@ -55,13 +55,15 @@ _MASK64 = (1 << 64) - 1
 
 
 def pixel_rays() -> np.ndarray:
-    """(480, 640, 3) float32 unit ray directions through the pixels (camera frame)."""
+    """(3, 480, 640) float32 unit ray directions through the pixels (camera frame), one plane
+    per axis: a window of them dotted with a few vectors (np.tensordot) gives contiguous planes,
+    on which the hit tests run fastest."""
     u = np.arange(IMAGE_WIDTH, dtype=np.float64)
     v = np.arange(IMAGE_HEIGHT, dtype=np.float64)
     x = np.broadcast_to((u - CX) / FX, (IMAGE_HEIGHT, IMAGE_WIDTH))
     y = np.broadcast_to(((CY - v) / FY)[:, None], (IMAGE_HEIGHT, IMAGE_WIDTH))
-    d = np.stack([x, y, np.ones_like(x)], -1)
-    return (d / np.linalg.norm(d, axis=-1, keepdims=True)).astype(np.float32)
+    d = np.stack([x, y, np.ones_like(x)])
+    return (d / np.linalg.norm(d, axis=0)).astype(np.float32)
 
 
 def corner_windows(corners: np.ndarray) -> np.ndarray:
@@ -88,9 +90,9 @@ def box_corners(centres: np.ndarray, rotations: np.ndarray, half: np.ndarray) ->
 
 
 def _sphere_hit(rays: np.ndarray, c: np.ndarray, cc: float) -> np.ndarray:
-    """Ray distance to a sphere (rays (..., 3) unit directions; c the centre as float32,
+    """Ray distance to a sphere (rays (3, ...) unit directions; c the centre as float32,
     cc = |c|^2 - radius^2), NaN for a miss."""
-    b = rays @ c
+    b = np.tensordot(c, rays, 1)
     h = b * b
     h -= cc
     np.sqrt(h, out=h)
@@ -100,34 +102,35 @@ def _sphere_hit(rays: np.ndarray, c: np.ndarray, cc: float) -> np.ndarray:
 
 def _capsule_hit(rays: np.ndarray, an_axis: np.ndarray, length: float, an: float, qc: float, cc: float) -> np.ndarray:
     """Ray distance to a capsule, NaN for a miss: the cylinder from a along the unit axis n of
-    the length, with spherical caps. an_axis: (3, 2) float32 columns a and n; an = a . n;
+    the length, with spherical caps. an_axis: (2, 3) float32 rows a and n; an = a . n;
     qc = |a|^2 - an^2 - radius^2; cc = |a|^2 - radius^2.
 
     The ray enters the infinite cylinder at axial coordinate y; clamped to the segment, y gives
     the point c of the axis whose sphere the ray enters where it enters the capsule (on the
     body that sphere touches the cylinder there; beyond an end it is that end's cap), so one
-    sphere test finishes the job."""
-    dots = rays @ an_axis
-    ra, s = dots[..., 0], dots[..., 1]  # ray . a, and the cosine between the ray and the axis
+    sphere test finishes the job. Written in place, as this is the renderer's inner loop."""
+    ra, s = np.tensordot(an_axis, rays, 1)  # ray . a, and the cosine between the ray and the axis
     qa = s * s
     np.subtract(1.0, qa, out=qa)
     qb = s * an
     np.subtract(ra, qb, out=qb)
     h = qa * qc
-    np.subtract(qb * qb, h, out=h)
+    y = qb * qb
+    np.subtract(y, h, out=h)
     np.sqrt(h, out=h)
-    y = qb - h
+    np.subtract(qb, h, out=y)
     y /= qa
     y *= s
     y -= an  # axial coordinate of the cylinder entry
     np.maximum(y, 0.0, out=y)
     np.minimum(y, length, out=y)
-    rc = s * y
+    rc = np.multiply(s, y, out=s)
     rc += ra  # ray . c
-    c2 = y + 2.0 * an
+    c2 = np.add(y, 2.0 * an, out=qa)
     c2 *= y
     c2 += cc  # |c|^2 - radius^2
-    np.subtract(rc * rc, c2, out=c2)
+    np.multiply(rc, rc, out=h)
+    np.subtract(h, c2, out=c2)
     np.sqrt(c2, out=c2)
     rc -= c2
     return rc
@@ -136,11 +139,11 @@ def _capsule_hit(rays: np.ndarray, an_axis: np.ndarray, length: float, an: float
 def _box_hit(rays: np.ndarray, centre: np.ndarray, rotation: np.ndarray, half: np.ndarray) -> np.ndarray:
     """Ray distance to an oriented box (slab test in the box's frame), NaN for a miss."""
     o = -(centre @ rotation)  # the camera in box coordinates
-    inv = np.reciprocal(rays @ rotation.astype(np.float32))
+    inv = np.reciprocal(np.tensordot(rotation.T.astype(np.float32), rays, 1))
     tmin = tmax = None
     for i in range(3):
-        t1 = inv[..., i] * float(-half[i] - o[i])
-        t2 = inv[..., i] * float(half[i] - o[i])
+        t1 = inv[i] * float(-half[i] - o[i])
+        t2 = inv[i] * float(half[i] - o[i])
         lo, hi = np.fmin(t1, t2), np.fmax(t1, t2)
         tmin = lo if tmin is None else np.fmax(tmin, lo, out=tmin)
         tmax = hi if tmax is None else np.fmin(tmax, hi, out=tmax)
@@ -195,7 +198,7 @@ class DepthRenderer:
             n_cam = (normal @ cam.rotation).astype(np.float32)
             dist = float(n_cam @ cam.room_to_camera(point))
             with np.errstate(divide="ignore"):
-                tp = dist / (self.rays @ n_cam)
+                tp = dist / np.tensordot(n_cam, self.rays, 1)
             t = np.minimum(t, np.where(tp > 0, tp, np.inf))
         for box in scene.static_boxes():
             centre, rotation = cam.room_to_camera(box.centre), cam.rotation_to_camera(box.rotation)
@@ -212,7 +215,7 @@ class DepthRenderer:
         """Per pixel, what turns a ray distance into disparity (or depth), and its valid range."""
         cfg = self.config
         q = cfg.depth_quantisation
-        ray_z = np.ascontiguousarray(self.rays[..., 2])
+        ray_z = self.rays[2]
         if q > 0:
             k = 1.0 / q  # disparity constant: steps of depth^2 / k mm
             self._depth_factor = (k / ray_z).astype(np.float32)  # disparity = this / ray distance
@@ -237,9 +240,9 @@ class DepthRenderer:
         axis = (b - a) / np.where(sphere, 1.0, length)[..., None]
         an = np.sum(a * axis, -1)
         cc = np.sum(a * a, -1) - radius**2
-        # Per frame and capsule: length (0 for a sphere), a . n, qc, cc; and the columns a, n.
+        # Per frame and capsule: length (0 for a sphere), a . n, qc, cc; and the rows a, n.
         self.capsule_terms = np.stack([np.where(sphere, 0.0, length), an, cc - an * an, cc], -1)
-        self.capsule_vectors = np.stack([a, axis], -1).astype(np.float32)  # (N, C, 3, 2)
+        self.capsule_vectors = np.stack([a, axis], -2).astype(np.float32)  # (N, C, 2, 3)
 
     def _prepare_bodies(self, video: SimulatedVideo, scene, cam) -> None:
         """The boxes that can move: every object but the microwave, and the microwave's door;
@@ -274,7 +277,7 @@ class DepthRenderer:
         if r0 >= r1 or c0 >= c1:
             return
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            hit = _box_hit(self.rays[r0:r1, c0:c1], centre, rotation, half)
+            hit = _box_hit(self.rays[:, r0:r1, c0:c1], centre, rotation, half)
         _draw(t[r0 - origin[0] : r1 - origin[0], c0 - origin[1] : c1 - origin[1]], hit, bool(in_front))
 
     def _sensor_depth(self, t: np.ndarray, rows: slice, cols: slice) -> np.ndarray:
@@ -346,10 +349,10 @@ class DepthRenderer:
             terms, vectors = self.capsule_terms[f].tolist(), self.capsule_vectors[f]
             with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 for i, (w0, w1, v0, v1, in_front) in capsules:
-                    rays = self.rays[w0:w1, v0:v1]
+                    rays = self.rays[:, w0:w1, v0:v1]
                     length, an, qc, cc = terms[i]
                     if length == 0.0:
-                        hit = _sphere_hit(rays, vectors[i, :, 0], cc)
+                        hit = _sphere_hit(rays, vectors[i, 0], cc)
                     else:
                         hit = _capsule_hit(rays, vectors[i], length, an, qc, cc)
                     _draw(t[w0 - r0 : w1 - r0, v0 - c0 : v1 - c0], hit, bool(in_front))
