@@ -56,7 +56,7 @@ _MASK64 = (1 << 64) - 1
 
 def pixel_rays() -> np.ndarray:
     """(3, 480, 640) float32 unit ray directions through the pixels (camera frame), one plane
-    per axis: a window of them dotted with a few vectors (np.tensordot) gives contiguous planes,
+    per axis: a window of them times a few vectors (one matrix product) gives contiguous planes,
     on which the hit tests run fastest."""
     u = np.arange(IMAGE_WIDTH, dtype=np.float64)
     v = np.arange(IMAGE_HEIGHT, dtype=np.float64)
@@ -92,7 +92,7 @@ def box_corners(centres: np.ndarray, rotations: np.ndarray, half: np.ndarray) ->
 def _sphere_hit(rays: np.ndarray, c: np.ndarray, cc: float) -> np.ndarray:
     """Ray distance to a sphere (rays (3, ...) unit directions; c the centre as float32,
     cc = |c|^2 - radius^2), NaN for a miss."""
-    b = np.tensordot(c, rays, 1)
+    b = (c @ rays.reshape(3, -1)).reshape(rays.shape[1:])
     h = b * b
     h -= cc
     np.sqrt(h, out=h)
@@ -109,7 +109,7 @@ def _capsule_hit(rays: np.ndarray, an_axis: np.ndarray, length: float, an: float
     the point c of the axis whose sphere the ray enters where it enters the capsule (on the
     body that sphere touches the cylinder there; beyond an end it is that end's cap), so one
     sphere test finishes the job. Written in place, as this is the renderer's inner loop."""
-    ra, s = np.tensordot(an_axis, rays, 1)  # ray . a, and the cosine between the ray and the axis
+    ra, s = (an_axis @ rays.reshape(3, -1)).reshape(2, *rays.shape[1:])  # ray . a, cosine ray-axis
     qa = s * s
     np.subtract(1.0, qa, out=qa)
     qb = s * an
@@ -139,7 +139,7 @@ def _capsule_hit(rays: np.ndarray, an_axis: np.ndarray, length: float, an: float
 def _box_hit(rays: np.ndarray, centre: np.ndarray, rotation: np.ndarray, half: np.ndarray) -> np.ndarray:
     """Ray distance to an oriented box (slab test in the box's frame), NaN for a miss."""
     o = -(centre @ rotation)  # the camera in box coordinates
-    inv = np.reciprocal(np.tensordot(rotation.T.astype(np.float32), rays, 1))
+    inv = np.reciprocal((rotation.T.astype(np.float32) @ rays.reshape(3, -1)).reshape(rays.shape))
     tmin = tmax = None
     for i in range(3):
         t1 = inv[i] * float(-half[i] - o[i])
