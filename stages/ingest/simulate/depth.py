@@ -15,6 +15,7 @@ hash of (video seed, frame, pixel), so it does not depend on how the frame was c
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,16 +55,19 @@ _CUBE = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1
 _MASK64 = (1 << 64) - 1
 
 
+@functools.cache
 def pixel_rays() -> np.ndarray:
     """(3, 480, 640) float32 unit ray directions through the pixels (camera frame), one plane
     per axis: a window of them times a few vectors (one matrix product) gives contiguous planes,
-    on which the hit tests run fastest."""
+    on which the hit tests run fastest. Computed once per process, read-only."""
     u = np.arange(IMAGE_WIDTH, dtype=np.float64)
     v = np.arange(IMAGE_HEIGHT, dtype=np.float64)
     x = np.broadcast_to((u - CX) / FX, (IMAGE_HEIGHT, IMAGE_WIDTH))
     y = np.broadcast_to(((CY - v) / FY)[:, None], (IMAGE_HEIGHT, IMAGE_WIDTH))
     d = np.stack([x, y, np.ones_like(x)])
-    return (d / np.linalg.norm(d, axis=0)).astype(np.float32)
+    rays = (d / np.linalg.norm(d, axis=0)).astype(np.float32)
+    rays.flags.writeable = False
+    return rays
 
 
 def corner_windows(corners: np.ndarray) -> np.ndarray:
