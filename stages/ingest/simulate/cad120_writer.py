@@ -133,7 +133,7 @@ class PngScanlines:
     def png(self, compress_level: int) -> bytes:
         """The PNG file's bytes (16-bit greyscale, no interlace, zlib at `compress_level`)."""
         z = zlib.compressobj(compress_level, zlib.DEFLATED, 15, PNG_ZLIB_MEMLEVEL)
-        idat = _png_chunk(b"IDAT", z.compress(self.rows) + z.flush())
+        idat = _png_chunk(b"IDAT", z.compress(self.rows.data) + z.flush())
         return b"".join((b"\x89PNG\r\n\x1a\n", self._header, idat, _PNG_END))
 
 

@@ -144,13 +144,11 @@ def _box_hit(rays: np.ndarray, centre: np.ndarray, rotation: np.ndarray, half: n
     """Ray distance to an oriented box (slab test in the box's frame), NaN for a miss."""
     o = -(centre @ rotation)  # the camera in box coordinates
     inv = np.reciprocal((rotation.T.astype(np.float32) @ rays.reshape(3, -1)).reshape(rays.shape))
-    tmin = tmax = None
-    for i in range(3):
-        t1 = inv[i] * float(-half[i] - o[i])
-        t2 = inv[i] * float(half[i] - o[i])
-        lo, hi = np.fmin(t1, t2), np.fmax(t1, t2)
-        tmin = lo if tmin is None else np.fmax(tmin, lo, out=tmin)
-        tmax = hi if tmax is None else np.fmin(tmax, hi, out=tmax)
+    slabs = [(inv[i] * float(-half[i] - o[i]), inv[i] * float(half[i] - o[i])) for i in range(3)]
+    tmin, tmax = np.fmin(*slabs[0]), np.fmax(*slabs[0])
+    for t1, t2 in slabs[1:]:
+        np.fmax(tmin, np.fmin(t1, t2), out=tmin)
+        np.fmin(tmax, np.fmax(t1, t2), out=tmax)
     tmin[tmax < tmin] = np.nan
     return tmin
 
@@ -338,7 +336,7 @@ class DepthRenderer:
         (480, 640) array of 16-bit unsigned integers (either byte order, any strides)."""
         layer = self._layer_for(f)
         capsules = [(i, w) for i, w in enumerate(self.capsule_windows[f].tolist()) if w[0] < w[1] and w[2] < w[3]]
-        moving = [(i, self.body_windows[i][f].tolist()) for i in np.flatnonzero(~self.body_resting[f])]
+        moving = [(int(i), self.body_windows[i][f].tolist()) for i in np.flatnonzero(~self.body_resting[f])]
         moving = [(i, w) for i, w in moving if w[0] < w[1] and w[2] < w[3]]
         windows = [w for _, w in capsules + moving]
         out[...] = layer.depth_in(out.dtype)
@@ -360,9 +358,9 @@ class DepthRenderer:
                     else:
                         hit = _capsule_hit(rays, vectors[i], length, an, qc, cc)
                     _draw(t[w0 - r0 : w1 - r0, v0 - c0 : v1 - c0], hit, bool(in_front))
-            for i, win in moving:
-                c, rot = self.body_centres[i][f], self.body_rotations[i][f]
-                self._draw_box(t, c, rot, self.body_halves[i], win, (r0, c0))
+            for k, win in moving:
+                c, rot = self.body_centres[k][f], self.body_rotations[k][f]
+                self._draw_box(t, c, rot, self.body_halves[k], win, (r0, c0))
             depth = self._sensor_depth(t, slice(r0, r1), slice(c0, c1))
             out[r0:r1, c0:c1] = depth
             i0, i1 = r0 + (r0 > 0), r1 - (r1 < IMAGE_HEIGHT)
