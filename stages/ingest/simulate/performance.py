@@ -321,8 +321,9 @@ class _Performer:
     def _do_null(self, c: dict, step: S.Step) -> None:
         # A short rest after a step that ended far from the body lasts long enough for the hands to
         # get back at a relaxed pace.
-        free = [h for h in (LEFT, RIGHT) if not np.any(self.held == h)]
-        self._lengthen(c, max((float(np.linalg.norm(self.hands[h] - self.rest[h])) for h in free), default=0.0), 0.7)
+        free_hands = [h for h in (LEFT, RIGHT) if not np.any(self.held == h)]
+        way_back = max((float(np.linalg.norm(self.hands[h] - self.rest[h])) for h in free_hands), default=0.0)
+        self._lengthen(c, way_back, 0.7)
         n = len(c["active"])
         h = RIGHT if self.style.dominant_hand == LEFT else LEFT  # the watch is on the other wrist
         free = not np.any(self.held >= 0) and np.linalg.norm(self.hands[h] - self.rest[h]) < 5.0
