@@ -2,10 +2,12 @@
 corpus, one run, the report, a Rerun recording of one session, then where they all are and a
 query to try.
 
-The corpus is small on purpose (4 subjects x 3 activities x 1 video, with depth images, about
-20 core-seconds per video, and four leave-one-subject-out folds of nine training videos each) so
-the demo finishes in a few minutes; `atcrf init --simulate` without options makes the full
-120-video benchmark corpus.
+The corpus is small on purpose (4 subjects x 3 activities x 1 video, with depth images, and four
+leave-one-subject-out folds of nine training videos each) and two steps are set lighter in the
+demo's atcrf.toml (DEMO_STEP_PARAMS: a looser cutting-plane tolerance for `fit`, fewer prior
+sessions for `segment`), so that the demo finishes in a few minutes and still fills every table
+and figure of the report; `atcrf init --simulate` without options makes the full 120-video
+benchmark corpus with the steps' defaults.
 """
 
 from __future__ import annotations
@@ -18,6 +20,11 @@ from pathlib import Path
 DEMO_SUBJECTS = "1,3,4,5"
 DEMO_ACTIVITIES = "making_cereal,taking_medicine,stacking_objects"
 DEMO_VIDEOS = "1"
+# Written into the demo workspace's atcrf.toml, over the steps' defaults (bench/RESULTS.md, "make
+# demo"): fit's looser tolerance takes a fraction of the cutting-plane iterations at nearly the same
+# Table 1 accuracy; segment chooses its prior, temperature and vote weights on 3 training sessions
+# instead of all 9 of a demo fold.
+DEMO_STEP_PARAMS = {"fit": {"epsilon": 1.0}, "segment": {"prior_sessions": 3, "boundary_sessions": 0}}
 QUERY = (
     "select subject, round(value, 3) as sub_activity_accuracy from metrics where method = 'full' "
     "and target = 'sub_activity' and metric = 'micro_pr' and segmentation = 'ground_truth' order by subject"
@@ -49,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         if code:
             return code
+        lighten(ws)
     code = atcrf(["run", "--workspace", str(ws), "--executor", "process"])
     if code:
         print(
@@ -79,6 +87,17 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  {exe} sql --workspace {shlex.quote(str(ws))} {shlex.quote(QUERY)}")
     print(f"  {exe} status --workspace {shlex.quote(str(ws))} --explain")
     return code
+
+
+def lighten(ws: Path) -> None:
+    """Write DEMO_STEP_PARAMS into the new workspace's atcrf.toml (a reused one keeps its own)."""
+    from pipeline import workspace
+
+    loaded = workspace.load(ws)
+    for step, values in DEMO_STEP_PARAMS.items():
+        loaded.steps.setdefault(step, {}).update(values)
+    loaded.check_step_params()
+    loaded.save()
 
 
 def first_session(ws: Path) -> str:
