@@ -19,6 +19,7 @@ from __future__ import annotations
 from typing import Any
 
 from pipeline.engine.step import Input, Step, StepContext
+from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
 
 ANNOTATED_MCAP = "annotated.mcap"
@@ -86,31 +87,15 @@ STEP = Step(
     publish={ANNOTATED_MCAP: "annotated/{session_id}.mcap"},
     code=(
         "pipeline.steps.annotate",
-        "stages.activity",
-        "stages.baselines",
-        "stages.crf.energy",
-        "stages.crf.graph",
-        "stages.crf.inference",
-        "stages.crf.inference_chain",
-        "stages.crf.inference_mip",
-        "stages.crf.learning",
-        "stages.detection.examples",
+        *code.MODEL,
+        *code.FEATURES,
+        *code.SESSION_IO,
+        "schemas.messages",
         "stages.detection.label",
-        "stages.detection.model",
         "stages.detection.predictions",
         "stages.export.annotate",
         "stages.export.frame_labels",
         "stages.export.palette",
-        "stages.features.binning",
-        "stages.features.frame",
-        "stages.features.segment",
-        "stages.features.stride",
-        "stages.fileio",
-        "stages.mcap_chunk_writer",
-        "stages.resample",
-        "stages.session",
-        "stages.session_mcap",
-        "schemas.messages",
     ),
     doc="the annotated MCAP: session topics + /labels/detected, /tf, /markers",
 )

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from pipeline.engine.step import Input, NotRunnable, Ready, Step, StepContext
+from pipeline.steps import code
 from pipeline.steps.convert import UNPLACED_OBJECTS
 from pipeline.steps.frames import NOMINAL_RATE_HZ
 from schemas.files import FEATURE_FILES, SEGMENTS_FILE, SESSION_FILE, SESSION_MCAP, feature_file
@@ -89,18 +90,12 @@ STEP = Step(
     check=needs_object_positions,
     code=(
         "pipeline.steps.features",
+        *code.FEATURES,
+        *code.SESSION_IO,
         "stages.crf.graph",
         "stages.detection.examples",
         "stages.detection.store",
-        "stages.features.binning",
-        "stages.features.frame",
-        "stages.features.segment",
-        "stages.features.stride",
-        "stages.fileio",
-        "stages.mcap_chunk_writer",
-        "stages.resample",
         "stages.session",
-        "stages.session_mcap",
     ),
     doc="segment node and edge features under the ground-truth segmentation (no rows for an unlabelled session)",
 )

@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 from pipeline.engine.step import Input, Step, StepContext
+from pipeline.steps import code
 
 
 def run(ctx: StepContext) -> dict[str, Any]:
@@ -48,24 +49,6 @@ STEP = Step(
     params={"C": 0.1, "epsilon": 0.01, "loss": "hamming", "max_iterations": 300},
     inputs=(Input("train", "features", sessions="train"),),
     outputs=model_files(),
-    code=(
-        "pipeline.steps.fit",
-        "stages.activity",
-        "stages.baselines",
-        "stages.crf.energy",
-        "stages.crf.graph",
-        "stages.crf.inference",
-        "stages.crf.inference_chain",
-        "stages.crf.inference_mip",
-        "stages.crf.learning",
-        "stages.detection.examples",
-        "stages.detection.model",
-        "stages.detection.store",
-        "stages.features.binning",
-        "stages.features.frame",
-        "stages.features.segment",
-        "stages.features.stride",
-        "stages.session",
-    ),
+    code=("pipeline.steps.fit", *code.MODEL, *code.FEATURES, "stages.detection.store"),
     doc="bin thresholds, CRF weights (full, additive), activity classifier of one fold",
 )

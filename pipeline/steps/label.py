@@ -7,6 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 from pipeline.engine.step import Input, Step, StepContext
+from pipeline.steps import code
 
 PREDICTIONS_FILE = "predictions.parquet"
 
@@ -42,25 +43,6 @@ STEP = Step(
     inputs=(Input("model", "fit"), Input("test", "features", sessions="test")),
     outputs=(PREDICTIONS_FILE,),
     publish={PREDICTIONS_FILE: "predictions/{target}.parquet"},
-    code=(
-        "pipeline.steps.label",
-        "stages.activity",
-        "stages.baselines",
-        "stages.crf.energy",
-        "stages.crf.graph",
-        "stages.crf.inference",
-        "stages.crf.inference_chain",
-        "stages.crf.inference_mip",
-        "stages.crf.learning",
-        "stages.detection.examples",
-        "stages.detection.label",
-        "stages.detection.model",
-        "stages.detection.store",
-        "stages.features.binning",
-        "stages.features.frame",
-        "stages.features.segment",
-        "stages.features.stride",
-        "stages.session",
-    ),
+    code=("pipeline.steps.label", *code.MODEL, *code.FEATURES, "stages.detection.label", "stages.detection.store"),
     doc="chance, max class, full and additive labels of the fold's test sessions",
 )

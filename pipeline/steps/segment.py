@@ -19,6 +19,7 @@ from __future__ import annotations
 from typing import Any
 
 from pipeline.engine.step import Input, Step, StepContext
+from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
 from schemas.files import SESSION_MCAP
 
@@ -104,26 +105,13 @@ STEP = Step(
     publish={PREDICTIONS_FILE: "segment_predictions/{target}.parquet"},
     code=(
         "pipeline.steps.segment",
-        "stages.activity",
-        "stages.baselines",
-        "stages.crf.energy",
-        "stages.crf.graph",
-        "stages.crf.inference",
-        "stages.crf.inference_chain",
-        "stages.crf.inference_mip",
-        "stages.crf.learning",
-        "stages.detection.examples",
-        "stages.detection.model",
+        *code.MODEL,
+        *code.SESSION_IO,
         "stages.detection.store",
         "stages.evaluation",
         "stages.features",
-        "stages.fileio",
-        "stages.mcap_chunk_writer",
-        "stages.resample",
         "stages.segmentation",
         "stages.segments",
-        "stages.session",
-        "stages.session_mcap",
     ),
     doc="test sessions segmented (DP, moves, heuristics, vote) and labelled by the full model",
 )

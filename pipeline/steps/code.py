@@ -1,0 +1,26 @@
+"""Groups of stages modules that several steps run, for their `code=` declarations.
+
+A step lists the modules it reaches (tests/test_import_layers.py checks it), so that editing one
+makes `atcrf status` warn about exactly the steps that run it; the groups keep those lists short.
+"""
+
+from __future__ import annotations
+
+# the detection model: CRF energy, inference and learning, the activity classifier, the baselines
+MODEL = (
+    "stages.activity",
+    "stages.baselines",
+    "stages.crf.energy",
+    "stages.crf.graph",
+    "stages.crf.inference",
+    "stages.crf.inference_chain",
+    "stages.crf.inference_mip",
+    "stages.crf.learning",
+    "stages.detection.examples",
+    "stages.detection.model",
+    "stages.session",
+)
+# segment features from frames (paper section 6)
+FEATURES = ("stages.features.binning", "stages.features.frame", "stages.features.segment", "stages.features.stride")
+# reading and writing session MCAPs at the nominal rate
+SESSION_IO = ("stages.fileio", "stages.mcap_chunk_writer", "stages.resample", "stages.session_mcap")
