@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-LOCK := requirements-lock.txt
+LOCK := requirements.txt
 LATEST := .venv-latest
 DEMO_DIR ?= demo-workspace
 
