@@ -47,21 +47,7 @@ def resample_session(session: Session, rate_hz: float) -> Session:
     chosen = np.searchsorted(stamps, grid + int(JITTER * source_period_ns), side="right") - 1
     chosen = np.maximum(chosen, 0)
     lost = grid - stamps[chosen] > GAP_FACTOR * source_period_ns
-    arrays = {
-        name: getattr(session, name)[chosen]
-        for name in (
-            "tracked",
-            "joint_positions",
-            "joint_confidence",
-            "joint_orientations",
-            "orientation_confidence",
-            "object_boxes",
-            "object_transforms",
-            "object_centroids",
-            "object_extents",
-            "object_flags",
-        )
-    }
+    arrays = session.frame_arrays(chosen)
     if lost.any():
         arrays["tracked"][lost] = False
         for name in (

@@ -57,6 +57,21 @@ class SessionInfo:
     notes: tuple[str, ...] = ()
 
 
+# the per-frame arrays of a Session besides its frame numbers and stamps
+FRAME_ARRAYS = (
+    "tracked",
+    "joint_positions",
+    "joint_confidence",
+    "joint_orientations",
+    "orientation_confidence",
+    "object_boxes",
+    "object_transforms",
+    "object_centroids",
+    "object_extents",
+    "object_flags",
+)
+
+
 @dataclass
 class Session:
     """One recording. Shapes: N frames, K objects, 15 joints (11 with orientation)."""
@@ -84,6 +99,10 @@ class Session:
     @property
     def n_objects(self) -> int:
         return len(self.info.object_ids)
+
+    def frame_arrays(self, index: np.ndarray) -> dict[str, np.ndarray]:
+        """The per-frame arrays (FRAME_ARRAYS) at the frames `index` picks, as new arrays."""
+        return {name: getattr(self, name)[index] for name in FRAME_ARRAYS}
 
     def unplaced_objects(self) -> list[int]:
         """Ids of the objects without a 3D centroid in any frame (no depth image covered them)."""

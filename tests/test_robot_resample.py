@@ -74,21 +74,7 @@ def test_tracker_losses_stay_lost_and_holes_in_time_become_lost_frames() -> None
         frames=source.frames[keep],
         stamps_ns=source.stamps_ns[keep],
         ground_truth=None,
-        **{
-            name: getattr(session_at(30.0), name)[keep]
-            for name in (
-                "tracked",
-                "joint_positions",
-                "joint_confidence",
-                "joint_orientations",
-                "orientation_confidence",
-                "object_boxes",
-                "object_transforms",
-                "object_centroids",
-                "object_extents",
-                "object_flags",
-            )
-        },
+        **session_at(30.0).frame_arrays(keep),
     )
     out = resample_session(holed, 14.0)
     grid_s = (out.stamps_ns - START_NS) / 1e9
