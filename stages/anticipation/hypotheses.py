@@ -1,0 +1,100 @@
+"""What an anticipation is: the weighted futures one method gives at one observed frame.
+
+Frame positions are 0-based over the session at the nominal rate (the frames step's). An
+anticipation made at `observed_until` = t has seen positions 0..t; its hypotheses cover the
+future positions t+1 .. t+H, H = `horizon_frames(horizon_s, rate_hz)`, whether or not the session
+lasts that long (scoring drops the positions past its end). Hypotheses never hold null: the
+model anticipates what the person does, not that they pause.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from schemas.vocab import SUB_ACTIVITY_INDEX
+
+NULL_SUB_ACTIVITY = SUB_ACTIVITY_INDEX["null"]
+
+
+def horizon_frames(horizon_s: float, rate_hz: float) -> int:
+    """Future frames a horizon covers (at least one)."""
+    return max(1, int(round(horizon_s * rate_hz)))
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """One anticipated future: per future frame a sub-activity and each object's affordance
+    (vocabulary indices of schemas.vocab)."""
+
+    weight: float
+    sub_activity: np.ndarray  # (H,) int64, never NULL_SUB_ACTIVITY
+    affordance: np.ndarray  # (H, K) int64
+
+    def __post_init__(self) -> None:
+        if self.sub_activity.ndim != 1 or self.affordance.shape[:1] != self.sub_activity.shape:
+            raise ValueError(
+                f"hypothesis shapes disagree: sub_activity {self.sub_activity.shape}, "
+                f"affordance {self.affordance.shape}"
+            )
+        if (self.sub_activity == NULL_SUB_ACTIVITY).any():
+            raise ValueError("a hypothesis must not anticipate null")
+
+
+@dataclass(frozen=True)
+class Anticipation:
+    """The hypotheses of one method at one observed frame and horizon, best first, weights
+    summing to 1."""
+
+    session_id: str
+    method: str
+    segmentation: str  # 'ground_truth' | 'heuristic': how the observed past was segmented
+    observed_until: int  # 0-based position of the last observed frame
+    horizon_s: float
+    hypotheses: tuple[Hypothesis, ...]
+
+    def __post_init__(self) -> None:
+        if not self.hypotheses:
+            raise ValueError(f"{self.method} gave no hypothesis for {self.session_id} at frame {self.observed_until}")
+        weights = np.array([h.weight for h in self.hypotheses])
+        if (np.diff(weights) > 0).any():
+            raise ValueError("hypotheses must be ordered by weight, best first")
+
+    @property
+    def n_future(self) -> int:
+        return int(self.hypotheses[0].sub_activity.shape[0])
+
+    def future_positions(self) -> np.ndarray:
+        """The session positions the hypotheses cover."""
+        return np.arange(self.observed_until + 1, self.observed_until + 1 + self.n_future)
+
+    def top_distinct(self, k: int = 3) -> np.ndarray:
+        """Per future frame, the sub-activities of the best hypotheses with distinct labels at
+        that frame, up to k (H, k); -1 pads where fewer than k distinct labels exist."""
+        return _top_distinct(np.stack([h.sub_activity for h in self.hypotheses]), k)
+
+    def top_distinct_affordances(self, k: int = 3) -> np.ndarray:
+        """As `top_distinct`, per object: (H, K, k)."""
+        stacked = np.stack([h.affordance for h in self.hypotheses])  # (P, H, K)
+        p, h, n_obj = stacked.shape
+        flat = _top_distinct(stacked.reshape(p, h * n_obj), k)
+        return flat.reshape(h, n_obj, k)
+
+
+def _top_distinct(labels: np.ndarray, k: int) -> np.ndarray:
+    """labels (P, M) in hypothesis order -> (M, k): per column the first k distinct values."""
+    p, m = labels.shape
+    out = np.full((m, k), -1, dtype=np.int64)
+    filled = np.zeros(m, dtype=np.int64)
+    for row in labels:
+        new = np.ones(m, dtype=bool)
+        for j in range(k):
+            new &= ~(out[:, j] == row)
+        take = new & (filled < k)
+        cols = np.flatnonzero(take)
+        out[cols, filled[cols]] = row[cols]
+        filled[cols] += 1
+        if (filled >= k).all():
+            break
+    return out
