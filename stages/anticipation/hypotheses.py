@@ -42,10 +42,26 @@ class Hypothesis:
             raise ValueError("a hypothesis must not anticipate null")
 
 
+def merge_identical(hypotheses: list[Hypothesis] | tuple[Hypothesis, ...]) -> tuple[Hypothesis, ...]:
+    """Identical futures as one hypothesis with their summed weight, normalised, best first (ties
+    in order of first appearance), so that "the three best" are three different futures."""
+    weights: dict[bytes, float] = {}
+    first: dict[bytes, Hypothesis] = {}
+    for h in hypotheses:
+        key = h.sub_activity.tobytes() + b"|" + h.affordance.tobytes()
+        weights[key] = weights.get(key, 0.0) + h.weight
+        first.setdefault(key, h)
+    total = sum(weights.values())
+    if not total > 0:
+        raise ValueError("hypothesis weights must sum to a positive number")
+    best_first = sorted(weights, key=lambda key: -weights[key])  # stable: ties keep first appearance
+    return tuple(Hypothesis(weights[k] / total, first[k].sub_activity, first[k].affordance) for k in best_first)
+
+
 @dataclass(frozen=True)
 class Anticipation:
-    """The hypotheses of one method at one observed frame and horizon, best first, weights
-    summing to 1."""
+    """The distinct hypotheses of one method at one observed frame and horizon, best first,
+    weights summing to 1 (build them with `merge_identical`)."""
 
     session_id: str
     method: str
@@ -69,32 +85,7 @@ class Anticipation:
         """The session positions the hypotheses cover."""
         return np.arange(self.observed_until + 1, self.observed_until + 1 + self.n_future)
 
-    def top_distinct(self, k: int = 3) -> np.ndarray:
-        """Per future frame, the sub-activities of the best hypotheses with distinct labels at
-        that frame, up to k (H, k); -1 pads where fewer than k distinct labels exist."""
-        return _top_distinct(np.stack([h.sub_activity for h in self.hypotheses]), k)
-
-    def top_distinct_affordances(self, k: int = 3) -> np.ndarray:
-        """As `top_distinct`, per object: (H, K, k)."""
-        stacked = np.stack([h.affordance for h in self.hypotheses])  # (P, H, K)
-        p, h, n_obj = stacked.shape
-        flat = _top_distinct(stacked.reshape(p, h * n_obj), k)
-        return flat.reshape(h, n_obj, k)
-
-
-def _top_distinct(labels: np.ndarray, k: int) -> np.ndarray:
-    """labels (P, M) in hypothesis order -> (M, k): per column the first k distinct values."""
-    p, m = labels.shape
-    out = np.full((m, k), -1, dtype=np.int64)
-    filled = np.zeros(m, dtype=np.int64)
-    for row in labels:
-        new = np.ones(m, dtype=bool)
-        for j in range(k):
-            new &= ~(out[:, j] == row)
-        take = new & (filled < k)
-        cols = np.flatnonzero(take)
-        out[cols, filled[cols]] = row[cols]
-        filled[cols] += 1
-        if (filled >= k).all():
-            break
-    return out
+    def top(self, k: int = 3) -> tuple[Hypothesis, ...]:
+        """The k best hypotheses: the robot's top-k. A frame's top-k hit is its true label among
+        their labels at that frame."""
+        return self.hypotheses[:k]

@@ -1,0 +1,47 @@
+"""Arrow schemas of the anticipation results (catalog views `anticipations`, `object_anticipations`).
+
+One row per (method, segmentation, fold, session, anticipation point, horizon, hypothesis rank,
+run of future frames): the top-3 distinct hypotheses of an anticipation (stages.anticipation.
+hypotheses.Anticipation.top), each cut into runs of consecutive future frames first_frame..
+last_frame (0-based positions, inclusive) over which both its label and the truth stay the same.
+A run is the table's unit instead of a single frame because a 10 s horizon has 140 frames:
+per-frame rows would make the table two orders of magnitude larger, while every per-frame metric
+is a sum over runs weighted by `last_frame - first_frame + 1`.
+
+truth is the ground-truth label of those frames; null where no ground-truth segment covers them
+or they lie past the session's end (such frames are not scored). object_anticipations adds the
+object (its index in the session's object order and its id) and holds affordances.
+"""
+
+from __future__ import annotations
+
+import pyarrow as pa
+
+_KEYS = [
+    ("method", pa.string()),
+    ("segmentation", pa.string()),
+    ("fold", pa.string()),
+    ("subject", pa.string()),
+    ("session_id", pa.string()),
+    ("observed_until_frame", pa.int64()),
+    ("horizon_s", pa.float64()),
+    ("rank", pa.int32()),
+    ("weight", pa.float64()),
+    ("first_frame", pa.int64()),
+    ("last_frame", pa.int64()),
+]
+
+ANTICIPATIONS_SCHEMA = pa.schema([*_KEYS, ("sub_activity", pa.string()), ("truth", pa.string())])
+
+OBJECT_ANTICIPATIONS_SCHEMA = pa.schema(
+    [
+        *_KEYS,
+        ("object_index", pa.int32()),
+        ("object_id", pa.int64()),
+        ("affordance", pa.string()),
+        ("truth", pa.string()),
+    ]
+)
+
+ANTICIPATION_METRICS = ("micro_pr", "macro_precision", "macro_recall", "macro_f1", "top3")
+NON_NULL_SUFFIX = "_non_null"
