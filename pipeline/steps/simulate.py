@@ -34,7 +34,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="simulate",
-    version=2,  # 2: depth images from the layered renderer (edge dropout by a pixel hash)
+    version=3,  # 2: depth images from the layered renderer; 3: bites end at the mouth, repeat pours move
     expand="session",
     func=run,
     params=simulate_step_params(simulation_defaults()),

@@ -82,6 +82,7 @@ class _Performer:
         self.pos = np.zeros((k, 3))
         self.held = np.full(k, -1, dtype=np.int8)
         self.offset = np.zeros((k, 3))
+        self.pour_moves = np.zeros(k, dtype=np.int64)  # moves to a pouring spot so far, per object
         self.pending: dict[int, np.ndarray] = {}  # where the next place puts an object
         self.stack: list[int] = []
         self.door = 0.0
@@ -397,7 +398,9 @@ class _Performer:
         elif dest == S.DEST_POUR:
             bowl = types.index("bowl")
             target = self.pos[bowl]
-            side = 1.0 if hand == LEFT else -1.0
+            # a pour done again is poured from the bowl's other side, so its move goes somewhere
+            side = (1.0 if hand == LEFT else -1.0) * (-1.0) ** self.pour_moves[i]
+            self.pour_moves[i] += 1
             final = target + np.array([side * 70.0, self.sizes[bowl, 1] / 2 + self.sizes[i, 1] / 2 + 60.0, 0.0])
         elif dest == S.DEST_MOUTH:
             final = self.near_mouth + self.offset[i]
@@ -494,9 +497,17 @@ class _Performer:
         bite = self.mouth + np.array([0.0, -25.0, -45.0])
         self._lengthen(c, float(np.linalg.norm(bite - start)), 0.3)  # a bite from the plate, not from near the mouth
         n = len(c["active"])
-        there = timed_progress(n, 0.0, 0.35) * (1 - timed_progress(n, 0.7, 1.0))
+        up, down = timed_progress(n, 0.0, 0.35), timed_progress(n, 0.7, 1.0)
         chew = 6.0 * np.sin(2 * np.pi * 1.8 * np.arange(n) / self.rate)[:, None] * np.array([0.0, 1.0, 0.0])
-        c["hands"][:, hand] = start + there[:, None] * (bite - start) + chew * there[:, None]
+        # The bite ends in front of the mouth, wherever it started: taking the hand back to the
+        # food is the next moving's job, which would otherwise have nowhere to go.
+        c["hands"][:, hand] = (
+            start
+            + up[:, None] * (bite - start)
+            + down[:, None] * (self.near_mouth - bite)
+            + chew * (up * (1 - down))[:, None]
+        )
+        self.hands[hand] = c["hands"][-1, hand].copy()
         self._idle_other_hands(c, hand)
 
     def _door_motion(self, c: dict, step: S.Step, opening: bool) -> None:
@@ -516,6 +527,10 @@ class _Performer:
                 [30.0 * np.sin(2 * np.pi * t), 40.0 * np.sin(np.pi * t), 30.0 * (1 - np.cos(2 * np.pi * t))], -1
             )
             c["hands"][:, hand] = self.hands[hand] + arc * (1.0 if opening else 0.5)
+            if opening:  # the lid comes off and is set down beside the box; the next reach goes back in
+                aside = np.array([(1.0 if hand == LEFT else -1.0) * 110.0, -20.0, 0.0])
+                c["hands"][:, hand] += timed_progress(n, 0.6, 1.0)[:, None] * aside
+                self.hands[hand] = c["hands"][-1, hand].copy()
         self._idle_other_hands(c, hand)
 
     def _do_open(self, c: dict, step: S.Step) -> None:
