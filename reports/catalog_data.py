@@ -68,3 +68,8 @@ def data_facts(con) -> DataFacts:
     return DataFacts(
         int(sessions["n"]), int(sessions["simulated"]), tuple(str(r["fold"]) for r in folds), run["run_id"]
     )
+
+
+def has_relation(con, name: str) -> bool:
+    """Whether the catalog has a table or view of that name (older catalogs lack the newer ones)."""
+    return bool(query_rows(con, "select 1 from information_schema.tables where table_name = ?", (name,)))

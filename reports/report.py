@@ -1,5 +1,7 @@
-"""report.md with its figures: what data it is, Table 1, the published figures, Fig. 8 and 9,
-and how to reproduce every number with `atcrf sql`.
+"""report.md with its figures: what data it is, Table 1, Table 2 at each horizon, Fig. 11 and 12,
+the next-segment table, the published figures no table shows, Fig. 8 and 9, and how to reproduce
+every number with `atcrf sql`. A workspace without anticipation results (an older one) gets one
+line in each anticipation section saying so.
 
 The folder is written beside its final place and renamed into it, so a reader never sees half a
 report; the same catalog gives the same bytes (no dates, PNGs without a software stamp).
@@ -12,16 +14,26 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from reports.catalog_data import DataFacts, data_facts
+from reports.anticipation_figures import observed_time_scores, write_horizon_figures, write_observed_time_figure
+from reports.catalog_data import DataFacts, data_facts, has_relation
+from reports.comparison import Footnotes, header_lines, markdown_row, published_cells, published_label
 from reports.confusion import write_confusion_figures
-from reports.paper_values import ANTICIPATION, DETECTION, UNAVAILABLE
+from reports.next_segment_table import load_next_segment_cells, next_segment_markdown
+from reports.paper_values import KGS_ABSTRACT, ROBOT_EXPERIMENT, SOURCES, TABLE3, TABLE3_COLUMNS, find_value, rows_of
 from reports.segmentation_table import segmentation_markdown
-from reports.table1 import METHOD_NAMES, METRIC_NAMES, SEGMENTATION_NAMES, TARGET_NAMES, load_summary, table1_markdown
+from reports.table1 import METRIC_NAMES, TARGET_NAMES, load_summary, table1_markdown
+from reports.table2 import horizons, load_anticipation_cells, row_name, table2_markdown
 from reports.timeline import choose_sessions, write_timelines
 from stages.errors import InputError, MissingInputError
 
 REPORT_FILE = "report.md"
+NO_ANTICIPATION = "No anticipation metrics in this workspace (computed by the anticipation steps of `atcrf run`).\n"
 FIGURES_DIR = "figures"
+TABLE2_INTRO = (
+    "Frame-level labels of the anticipated future; top-3: the true label is among the labels of the three best "
+    "distinct hypotheses at that frame. Ground-truth null frames count as misses (the models never anticipate "
+    "null); the rows without them are the metrics with suffix `_non_null` (see How to reproduce).\n\n"
+)
 
 REPRODUCE_QUERIES = (
     (
@@ -33,7 +45,24 @@ REPRODUCE_QUERIES = (
     (
         "micro P/R of the full model per held-out subject",
         "select target, segmentation, subject, round(100 * value, 1) as micro_pr_pct, n from metrics "
-        "where method = 'full' and metric = 'micro_pr' order by target, segmentation, subject",
+        "where task = 'detection' and method = 'full' and metric = 'micro_pr' order by target, segmentation, subject",
+    ),
+    (
+        "Table 2 at every horizon (mean and standard error over folds, latest run)",
+        "select horizon_s, target, segmentation, method, metric, round(100 * mean, 1) as mean_pct, "
+        "round(100 * stderr, 1) as stderr_pct, folds from metrics_summary where task = 'anticipation' "
+        "order by horizon_s, target, segmentation, method, metric",
+    ),
+    (
+        "anticipation top-3 per held-out subject at 3 s of one method (here atcrf_discrete)",
+        "select target, segmentation, subject, round(100 * value, 1) as top3_pct, n from metrics "
+        "where task = 'anticipation' and method = 'atcrf_discrete' and metric = 'top3' and horizon_s = 3 "
+        "order by target, segmentation, subject",
+    ),
+    (
+        "the next-segment table",
+        "select target, method, metric, round(100 * mean, 1) as mean_pct, round(100 * stderr, 1) as stderr_pct, "
+        "folds from metrics_summary where task = 'next_segment' order by target, method, metric",
     ),
     (
         "the confusion counts behind Fig. 8",
@@ -45,6 +74,13 @@ REPRODUCE_QUERIES = (
         "select segmentation, method, start_frame, end_frame, predicted, truth from predictions "
         "where session_id = 'SESSION' and target = 'sub_activity' order by segmentation, method, start_frame",
     ),
+)
+
+# only for catalogs that have the view (older ones do not)
+ANTICIPATIONS_QUERY = (
+    "one session's anticipated runs behind Fig. 12 (top-3 hypotheses, truth beside)",
+    "select method, segmentation, horizon_s, observed_until_frame, rank, weight, first_frame, last_frame, "
+    "sub_activity, truth from anticipations where session_id = 'SESSION' order by all",
 )
 
 
@@ -73,24 +109,104 @@ def header(facts: DataFacts) -> str:
     return "\n".join(lines) + "\n"
 
 
+TABLE3_METHOD_NAMES = {
+    "chance": "chance",
+    "kgs_online": "KGS online",
+    "atcrf_discrete": "ATCRF-discrete",
+    "atcrf": "ATCRF",
+}
+
+
 def published_section() -> str:
-    """Every figure of reports.paper_values, grouped by where it was read."""
-    lines = ["## Published figures", ""]
-    by_source: dict[tuple[str, str, str, str], list[str]] = {}
-    for v in DETECTION:
-        key = (v.source, v.note, v.segmentation, v.method)
-        by_source.setdefault(key, []).append(f"{TARGET_NAMES[v.target]} {METRIC_NAMES[v.metric]} {v.percent:.1f}%")
-    for (source, note, segmentation, method), figures in by_source.items():
-        row = f"{SEGMENTATION_NAMES.get(segmentation, segmentation)} / {METHOD_NAMES.get(method, method)}"
+    """The published figures that no table of ours stands beside (Table 3: online detection, not
+    computed by atcrf yet; the robot experiment; KGS's own end-to-end figures), and the papers."""
+    notes = Footnotes("pub")
+    lines = [
+        "## Published figures without a row of ours",
+        "",
+        "Table 3 of the ATCRF paper: online detection of the past (each past segment labelled without its "
+        "future), ground-truth segmentation, the three most recent past segments scored, mean ± standard error, %.",
+        "",
+        *header_lines(["method", "figures"], [f"{TARGET_NAMES[t]} {METRIC_NAMES[m]}" for t, m in TABLE3_COLUMNS]),
+    ]
+    for segmentation, method in rows_of(TABLE3):
+        values = [find_value(TABLE3, segmentation, method, t, m) for t, m in TABLE3_COLUMNS]
         lines.append(
-            f"- Detection: {', '.join(figures)}. {source}. {note}. "
-            f"Shown in Table 1 under the row {row} when it is computed."
+            markdown_row(
+                [TABLE3_METHOD_NAMES.get(method, method), published_label(values, notes), *published_cells(values)]
+            )
         )
-    for source in dict.fromkeys(v.source for v in ANTICIPATION):
-        figures = [f"{v.percent:.1f}% at {v.horizon_s:g} s" for v in ANTICIPATION if v.source == source]
-        lines.append(f"- Anticipation: {', '.join(figures)}. {source}.")
-    lines += ["", f"Everything else: {UNAVAILABLE}"]
+    robot = ROBOT_EXPERIMENT
+    kgs = ", ".join(f"{TARGET_NAMES[v.target]} {v.percent:.1f}%" for v in KGS_ABSTRACT)
+    lines += [
+        "",
+        f"- Robot experiment: {robot.decisions} pour-or-wait decisions ({robot.tasks} tasks, "
+        f"{robot.instructions_per_task} instructions each), {robot.success_percent:.1f}% correct: {robot.failures} "
+        f"failures, {robot.false_negatives} of them false negatives. {robot.source}.",
+        f"- KGS's own model without ground-truth segmentation, micro P/R: {kgs}. {KGS_ABSTRACT[0].where()}.",
+        "",
+        "Sources:",
+        "",
+        *(f"- {short}: {citation}." for short, citation in SOURCES.items()),
+        "",
+        notes.markdown(),
+    ]
     return "\n".join(lines) + "\n"
+
+
+def observed_time_section(con, facts: DataFacts, figures: Path) -> str:
+    """Fig. 12 of the best (method, segmentation) of the `anticipations` view."""
+    scores = observed_time_scores(con)
+    if not scores:
+        return figures_section(
+            "Macro F1 against observed time (Fig. 12)",
+            {},
+            {},
+            "No anticipations in the catalog (view `anticipations`): nothing to draw.",
+        )
+    name = row_name(scores[0].method, scores[0].segmentation)
+    path = write_observed_time_figure(scores[0], figures, note=facts.figure_note())
+    return (
+        figures_section(
+            "Macro F1 against observed time (Fig. 12)",
+            {name: path},
+            {name: f"sub-activity macro F1 against observed time, {name}"},
+            "",
+        )
+        + f"\nDrawn for the method with the highest sub-activity macro F1 over the horizons ({name}); observed "
+        "time in tenths of each session's duration; each anticipation's best hypothesis scored.\n"
+    )
+
+
+def anticipation_parts(con, facts: DataFacts, figures: Path) -> list[str]:
+    """Table 2 at each horizon, Fig. 11, Fig. 12 and the next-segment table; one line each when
+    the workspace has no such results."""
+    cells = load_anticipation_cells(con)
+    table2 = (
+        TABLE2_INTRO + "\n".join(f"### {h:g} s ahead\n\n" + table2_markdown(cells, h, facts) for h in horizons(cells))
+        if cells
+        else NO_ANTICIPATION
+    )
+    horizon_figures = write_horizon_figures(cells, figures, note=facts.figure_note())
+    next_segment = load_next_segment_cells(con)
+    return [
+        "## Table 2: anticipation (mean ± standard error over folds, %)\n\n" + table2,
+        figures_section(
+            "Top-3 and macro F1 against horizon (Fig. 11)",
+            horizon_figures,
+            {t: f"top-3 and macro F1 against horizon, {t}" for t in horizon_figures},
+            NO_ANTICIPATION,
+        ),
+        observed_time_section(con, facts, figures),
+        "## Next-segment anticipation beside S-RNN\n\n"
+        "With the ground-truth segmentation, at the end of each segment, the labels of the next one, scored per "
+        "segment (mean ± standard error over folds, %).\n\n"
+        + (
+            next_segment_markdown(next_segment, facts)
+            if next_segment
+            else "No next-segment metrics in this workspace.\n"
+        ),
+    ]
 
 
 def figures_section(title: str, figures: dict[str, Path], captions: dict[str, str], missing: str) -> str:
@@ -102,7 +218,7 @@ def figures_section(title: str, figures: dict[str, Path], captions: dict[str, st
     return "\n".join(lines).rstrip("\n") + "\n"
 
 
-def reproduce_section(workspace: Path, example_session: str) -> str:
+def reproduce_section(workspace: Path, example_session: str, anticipations: bool) -> str:
     lines = [
         "## How to reproduce",
         "",
@@ -112,7 +228,7 @@ def reproduce_section(workspace: Path, example_session: str) -> str:
         "```",
         "",
     ]
-    for what, sql in REPRODUCE_QUERIES:
+    for what, sql in REPRODUCE_QUERIES + ((ANTICIPATIONS_QUERY,) if anticipations else ()):
         sql = sql.replace("SESSION", example_session)
         lines += [f"{what}:", "", "```sh", f'atcrf sql --workspace {workspace} "{sql}"', "```", ""]
     return "\n".join(lines)
@@ -142,6 +258,7 @@ def build_report(con, out_dir: Path, workspace: Path, sessions_glob: str | None 
         header(facts),
         "## Table 1: detection (mean ± standard error over folds, %)\n\n" + table1_markdown(summary, facts),
         *segmentation_part(con, facts),
+        *anticipation_parts(con, facts, figures),
         published_section(),
         figures_section(
             "Confusion matrices of the full model (Fig. 8)",
@@ -157,7 +274,7 @@ def build_report(con, out_dir: Path, workspace: Path, sessions_glob: str | None 
             if sessions_glob
             else "No session with sub-activity predictions.",
         ),
-        reproduce_section(workspace, next(iter(timelines), "SESSION")),
+        reproduce_section(workspace, next(iter(timelines), "SESSION"), has_relation(con, "anticipations")),
     ]
     path = out_dir / REPORT_FILE
     path.write_text("\n".join(parts))

@@ -4,7 +4,8 @@
 from __future__ import annotations
 
 from reports.catalog_data import DataFacts, ordered, query_rows
-from reports.table1 import METHOD_NAMES, METHODS, SEGMENTATION_NAMES, SEGMENTATIONS, Cell, markdown_row
+from reports.comparison import Cell, markdown_row
+from reports.table1 import METHOD_NAMES, METHODS, SEGMENTATION_NAMES, SEGMENTATIONS
 
 # metric -> (column title, scale, digits)
 COLUMNS = {

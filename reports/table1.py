@@ -1,16 +1,27 @@
-"""Table 1 of the paper (detection) in Markdown: mean ± standard error over folds, in percent.
+"""Table 1 of the paper (detection) in Markdown: mean ± standard error over folds, in percent,
+each row of ours with the paper's row under it.
 
-Rows are (segmentation, method) pairs found in the catalog's metrics_summary, in the paper's
-order (ground-truth segmentation first; chance, max class, only additive features, full model),
-with any other segmentation or method after them; under each row of ours, the published row.
+Rows are the (segmentation, method) pairs found in the catalog's metrics_summary and those of the
+paper's Table 1 (reports.paper_values.TABLE1, which says which row of ours each stands beside),
+in the paper's order: ground-truth segmentation first (chance, max class, KGS, full model, only
+additive features), then the segmentations of rows 6-9, any other segmentation or method after
+them. The paper's KGS row has no row of ours (atcrf has no KGS model), and its Table 1 prints no
+macro F1.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from reports.catalog_data import DataFacts, ordered, query_rows
-from reports.paper_values import UNAVAILABLE, DetectionValue, detection_value
+from reports.comparison import (
+    Cell,
+    Footnotes,
+    header_lines,
+    markdown_row,
+    ours_cells,
+    published_cells,
+    published_label,
+)
+from reports.paper_values import TABLE1, find_value, rows_of
 
 SEGMENTATIONS = ("ground_truth", "dp", "dp_moves", "heuristic", "combined")
 SEGMENTATION_NAMES = {
@@ -20,10 +31,11 @@ SEGMENTATION_NAMES = {
     "heuristic": "heuristic seg.",
     "combined": "DP seg. + moves + heuristic seg.",
 }
-METHODS = ("chance", "max_class", "additive", "full")
+METHODS = ("chance", "max_class", "kgs", "full", "additive")
 METHOD_NAMES = {
     "chance": "chance",
     "max_class": "max class",
+    "kgs": "KGS",
     "additive": "only additive features",
     "full": "full model",
 }
@@ -35,28 +47,14 @@ METRIC_NAMES = {
     "macro_precision": "macro prec.",
     "macro_recall": "macro recall",
     "macro_f1": "macro F1",
+    "top3": "top-3",
 }
+NO_MACRO_F1 = "The paper's Table 1 prints no macro F1 (its cells are —)."
 
 SUMMARY_SQL = (
     "select segmentation, method, target, metric, mean, stderr, folds from metrics_summary "
     "where task = 'detection' and horizon_s is null and target in ('affordance', 'sub_activity', 'activity')"
 )
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One metric of one row: fractions as in the metrics table (0..1)."""
-
-    mean: float
-    stderr: float | None  # None with a single fold
-    folds: int
-
-    def text(self, scale: float = 100.0, digits: int = 1) -> str:
-        """Percent by default; a ratio with scale 1."""
-        if self.stderr is None:
-            return f"{scale * self.mean:.{digits}f} (1 fold)"
-        return f"{scale * self.mean:.{digits}f} ± {scale * self.stderr:.{digits}f}"
-
 
 Summary = dict[tuple[str, str, str, str], Cell]  # (segmentation, method, target, metric) -> cell
 
@@ -69,62 +67,29 @@ def load_summary(con) -> Summary:
 
 
 def table_rows(summary: Summary) -> list[tuple[str, str]]:
-    """(segmentation, method) pairs present, in the paper's order."""
-    pairs = {(s, m) for s, m, _, _ in summary}
+    """(segmentation, method) pairs of ours or of the paper, in the paper's order."""
+    pairs = {(s, m) for s, m, _, _ in summary} | set(rows_of(TABLE1))
     rows = []
     for segmentation in ordered((s for s, _ in pairs), SEGMENTATIONS):
         rows += [(segmentation, m) for m in ordered((m for s, m in pairs if s == segmentation), METHODS)]
     return rows
 
 
-def markdown_row(cells: list[str]) -> str:
-    return "| " + " | ".join(cells) + " |"
-
-
-class Footnotes:
-    """Markdown footnotes numbered in order of first use, one per distinct text."""
-
-    def __init__(self) -> None:
-        self.texts: list[str] = []
-
-    def mark(self, text: str) -> str:
-        if text not in self.texts:
-            self.texts.append(text)
-        return f"[^t1-{self.texts.index(text) + 1}]"
-
-    def markdown(self) -> str:
-        return "\n".join(f"[^t1-{i + 1}]: {t}" for i, t in enumerate(self.texts))
-
-
-def published_cell(value: DetectionValue | None, notes: Footnotes) -> str:
-    if value is None:
-        return "—"
-    return f"{value.percent:.1f}{notes.mark(f'{value.source}. {value.note}.')}"
-
-
 def table1_markdown(summary: Summary, facts: DataFacts) -> str:
     """The table, then its footnotes."""
-    notes = Footnotes()
+    notes = Footnotes("t1")
     columns = [(t, m) for t in TARGETS for m in METRICS]
-    lines = [
-        markdown_row(
-            ["segmentation", "method", "figures"] + [f"{TARGET_NAMES[t]} {METRIC_NAMES[m]}" for t, m in columns]
-        ),
-        markdown_row(["---"] * 3 + ["---:"] * len(columns)),
-    ]
+    lines = header_lines(
+        ["segmentation", "method", "figures"], [f"{TARGET_NAMES[t]} {METRIC_NAMES[m]}" for t, m in columns]
+    )
+    ours_pairs = {(s, m) for s, m, _, _ in summary}
     for segmentation, method in table_rows(summary):
-        ours = [summary.get((segmentation, method, t, m)) for t, m in columns]
-        lines.append(
-            markdown_row(
-                [
-                    SEGMENTATION_NAMES.get(segmentation, segmentation),
-                    METHOD_NAMES.get(method, method),
-                    facts.ours_label(),
-                ]
-                + [c.text() if c else "not computed" for c in ours]
-            )
-        )
-        published = [published_cell(detection_value(segmentation, method, t, m), notes) for t, m in columns]
-        label = "published" + (notes.mark(UNAVAILABLE) if "—" in published else "")
-        lines.append(markdown_row(["", "", label] + published))
-    return "\n".join(lines) + "\n\n" + notes.markdown() + "\n"
+        names = [SEGMENTATION_NAMES.get(segmentation, segmentation), METHOD_NAMES.get(method, method)]
+        if (segmentation, method) in ours_pairs:
+            ours = [summary.get((segmentation, method, t, m)) for t, m in columns]
+            lines.append(markdown_row([*names, facts.ours_label(), *ours_cells(ours)]))
+            names = ["", ""]
+        published = [find_value(TABLE1, segmentation, method, t, m) for t, m in columns]
+        if any(published):
+            lines.append(markdown_row([*names, published_label(published, notes), *published_cells(published)]))
+    return "\n".join(lines) + f"\n\n{NO_MACRO_F1}\n\n" + notes.markdown() + "\n"

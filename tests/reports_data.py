@@ -1,5 +1,5 @@
-"""Small fake-but-valid detection results (sessions, predictions, metrics Parquet) and their
-catalog, for the report tests: no pipeline run needed."""
+"""Small fake-but-valid results (sessions, predictions, detection and anticipation metrics,
+anticipations Parquet) and their catalog, for the report tests: no pipeline run needed."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import pyarrow.parquet as pq
 
 from catalog.build import build_catalog
 from pipeline.engine.ledger import Ledger
+from schemas.anticipation_tables import ANTICIPATION_METRICS, ANTICIPATIONS_SCHEMA, NON_NULL_SUFFIX
 from schemas.detection_tables import METRICS_SCHEMA, PREDICTIONS_SCHEMA
 from schemas.tables import SESSIONS_SCHEMA
 
@@ -218,20 +219,166 @@ def write_detection_results(
         )
 
 
+ANTICIPATION_METHODS = ("chance", "nn_exemplar", "co_occurrence", "markov", "atcrf_discrete")
+ANTICIPATION_SEGMENTATIONS = ("ground_truth", "heuristic")
+HORIZONS_S = (1.0, 3.0, 10.0)
+ANTICIPATION_TARGETS = ("sub_activity", "affordance")
+ANTICIPATION_METRIC_NAMES = ANTICIPATION_METRICS + tuple(m + NON_NULL_SUFFIX for m in ANTICIPATION_METRICS)
+# atcrf_discrete, heuristic, sub-activity top-3 at 3 s per fold: 45.0 % ± 5.0 (by hand)
+DISCRETE_TOP3 = {"1": 0.40, "3": 0.50}
+# next-segment sub-activity macro F1 of atcrf_discrete per fold: 65.0 % ± 5.0
+NEXT_SEGMENT_F1 = {"1": 0.60, "3": 0.70}
+
+
+def anticipation_value(method: str, segmentation: str, target: str, metric: str, horizon_s: float, fold: str) -> float:
+    """Folds differ by 0.02, so every cell's mean is the fold-1 value + 0.01 and its standard error 0.01."""
+    if fold == "robot":
+        return 0.0
+    if (method, segmentation, target, metric, horizon_s) == (
+        "atcrf_discrete",
+        "heuristic",
+        "sub_activity",
+        "top3",
+        3.0,
+    ):
+        return DISCRETE_TOP3[fold]
+    return (
+        0.1 * (ANTICIPATION_METHODS.index(method) + 1)
+        + 0.05 * ANTICIPATION_SEGMENTATIONS.index(segmentation)
+        + 0.01 * ANTICIPATION_TARGETS.index(target)
+        + 0.001 * ANTICIPATION_METRIC_NAMES.index(metric)
+        - 0.002 * horizon_s
+        + (0.02 if fold == "3" else 0.0)
+    )
+
+
+def metrics_row(method, task, target, segmentation, fold, subject, horizon_s, metric, value) -> dict:
+    return {
+        "method": method,
+        "task": task,
+        "target": target,
+        "segmentation": segmentation,
+        "fold": fold,
+        "subject": subject,
+        "horizon_s": horizon_s,
+        "metric": metric,
+        "value": value,
+        "n": 10,
+    }
+
+
+def anticipation_metrics(subject: str, fold: str) -> list[dict]:
+    """Every method, segmentation, target, metric and horizon; markov in fold 1 only (single-fold cells)."""
+    rows = [
+        metrics_row(m, "anticipation", t, s, fold, subject, h, metric, anticipation_value(m, s, t, metric, h, fold))
+        for m in ANTICIPATION_METHODS
+        if m != "markov" or fold in ("1", "robot")
+        for s in ANTICIPATION_SEGMENTATIONS
+        for t in ANTICIPATION_TARGETS
+        for metric in ANTICIPATION_METRIC_NAMES
+        for h in HORIZONS_S
+    ]
+    for method, offset in (("co_occurrence", 0.0), ("atcrf_discrete", 0.1)):
+        for k, t in enumerate(ANTICIPATION_TARGETS):
+            for metric in ("micro_pr", "macro_precision", "macro_recall", "macro_f1"):
+                if (method, t, metric) == ("atcrf_discrete", "sub_activity", "macro_f1"):
+                    value = NEXT_SEGMENT_F1.get(fold, 0.0)
+                else:
+                    value = 0.0 if fold == "robot" else 0.3 + offset + 0.1 * k + (0.02 if fold == "3" else 0.0)
+                rows.append(metrics_row(method, "next_segment", t, "ground_truth", fold, subject, None, metric, value))
+    return rows
+
+
+def anticipation_runs(session_id: str, method: str, horizon_s: float) -> list[tuple]:
+    """(observed_until_frame, rank, first_frame, last_frame, sub_activity, truth) of atcrf_discrete
+    (heuristic) or chance (always wrong), for Fig. 12's hand-computed macro F1 (tests.test_reports_anticipation)."""
+    runs = {
+        ("1000000001", 3.0): [
+            (30, 0, 31, 60, "moving", "moving"),
+            (30, 1, 31, 60, "placing", "moving"),
+            (90, 0, 91, 119, "placing", "placing"),
+            (90, 0, 120, 132, "placing", None),
+        ],
+        ("1000000001", 1.0): [(30, 0, 31, 44, "moving", "moving")],
+        ("3000000001", 3.0): [(20, 0, 21, 49, "reaching", "null"), (20, 0, 50, 62, "reaching", "reaching")],
+    }.get((session_id, horizon_s), [])
+    if method == "chance":
+        return [(t, r, a, b, "cleaning", truth) for t, r, a, b, _, truth in runs]
+    return runs
+
+
+def write_anticipation_results(results: Path, robot: bool) -> None:
+    """Anticipation and next-segment metrics rows beside the detection ones, and anticipations."""
+    (results / "anticipations").mkdir(parents=True, exist_ok=True)
+    for subject, fold in FOLDS.items():
+        if subject == "robot" and not robot:
+            continue
+        path = results / "metrics" / f"fold-{subject}.parquet"
+        metrics = pq.read_table(path).to_pylist() + anticipation_metrics(subject, fold)
+        pq.write_table(pa.Table.from_pylist(metrics, schema=METRICS_SCHEMA), path)
+        rows = [
+            {
+                "method": method,
+                "segmentation": "heuristic",
+                "fold": fold,
+                "subject": subject,
+                "session_id": session_id,
+                "observed_until_frame": t,
+                "horizon_s": horizon,
+                "rank": rank,
+                "weight": 0.6 if rank == 0 else 0.4,
+                "first_frame": first,
+                "last_frame": last,
+                "sub_activity": label,
+                "truth": truth,
+            }
+            for session_id, v in SESSIONS.items()
+            if v[0] == subject
+            for method in ("chance", "atcrf_discrete")
+            for horizon in HORIZONS_S
+            for t, rank, first, last, label, truth in anticipation_runs(session_id, method, horizon)
+        ]
+        pq.write_table(
+            pa.Table.from_pylist(rows, schema=ANTICIPATIONS_SCHEMA),
+            results / "anticipations" / f"fold-{subject}.parquet",
+        )
+
+
+def add_anticipations_view(catalog: Path, results: Path) -> None:
+    """The `anticipations` view over results/anticipations, where the catalog does not make one itself."""
+    import duckdb
+
+    from catalog.build import parquet_view
+
+    con = duckdb.connect(str(catalog))
+    try:
+        if not con.execute("select 1 from information_schema.tables where table_name = 'anticipations'").fetchall():
+            parquet_view(con, "anticipations", results, "anticipations/*.parquet", ANTICIPATIONS_SCHEMA, False)
+    finally:
+        con.close()
+
+
 def build_fake_catalog(
     root: Path,
     simulated: bool = True,
     metrics: bool = True,
     extra_segmentations: tuple[str, ...] = ("heuristic", "dp"),
     robot: bool = False,
+    anticipation: bool = False,
 ) -> Path:
-    """results/ under root and root/catalog.duckdb, with one finished run in root/runs."""
+    """results/ under root and root/catalog.duckdb, with one finished run in root/runs; with
+    `anticipation` also the anticipation results and the `anticipations` view."""
     results = root / "results"
     write_sessions(results, simulated, robot)
     if metrics:
         write_detection_results(results, extra_segmentations, robot)
+    if anticipation:
+        write_anticipation_results(results, robot)
     ledger = Ledger(root / "runs")
     ledger.start("atcrf run", "serial", 1, "test").finish(
         "finished", {"steps": 1, "ran": 1, "cached": 0, "failed": 0, "seconds": 1.0}
     )
-    return build_catalog(root / "catalog.duckdb", results, ledger, root / "tmp")
+    catalog = build_catalog(root / "catalog.duckdb", results, ledger, root / "tmp")
+    if anticipation:
+        add_anticipations_view(catalog, results)
+    return catalog
