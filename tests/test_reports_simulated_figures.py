@@ -11,10 +11,10 @@ from reports.report import FIGURES_DIR, write_report
 
 
 def figure_titles(tmp_path, simulated: bool) -> dict[str, str]:
-    catalog = build_fake_catalog(tmp_path, simulated=simulated)
+    catalog = build_fake_catalog(tmp_path, simulated=simulated, anticipation=True)
     report = write_report(catalog, tmp_path / "reports", tmp_path)
     pngs = sorted((report.parent / FIGURES_DIR).glob("*.png"))
-    assert {p.name.split("_")[0] for p in pngs} == {"confusion", "timeline"}
+    assert {p.name.split("_")[0] for p in pngs} == {"confusion", "timeline", "anticipation"}
     titles = {}
     for png in pngs:
         with Image.open(png) as image:
