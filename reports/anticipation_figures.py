@@ -47,7 +47,7 @@ OBSERVED_SQL = (
     "select b.method, b.segmentation, b.fold, b.horizon_s, "
     "least(cast(floor(? * b.observed_until_frame / ? / s.duration_s) as integer), ?) as bin, "
     "b.truth, b.sub_activity as predicted, sum(b.last_frame - b.first_frame + 1) as frames "
-    "from best b join sessions s using (session_id) where b.truth is not null group by all"
+    "from best b join sessions s using (session_id) where b.truth is not null group by all order by all"
 )
 
 

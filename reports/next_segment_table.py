@@ -31,7 +31,7 @@ PAPER_METHOD_NAMES = {"srnn_multitask": "S-RNN (multi-task)"}
 
 METRICS_SQL = (
     "select method, segmentation, target, metric, fold, value from metrics "
-    f"where task = 'next_segment' and {IN_CROSS_VALIDATION}"
+    f"where task = 'next_segment' and {IN_CROSS_VALIDATION} order by all"
 )
 
 Cells = dict[tuple, Cell]  # (method, segmentation, target, metric) -> mean and standard error over folds

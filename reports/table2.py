@@ -52,7 +52,7 @@ HORIZONS_S = (TABLE2_HORIZON_S, 1.0, 10.0)  # the paper's table first
 
 METRICS_SQL = (
     "select method, segmentation, target, metric, horizon_s, fold, value from metrics "
-    f"where task = 'anticipation' and horizon_s is not null and {IN_CROSS_VALIDATION}"
+    f"where task = 'anticipation' and horizon_s is not null and {IN_CROSS_VALIDATION} order by all"
 )
 
 # (method, segmentation, target, metric, horizon_s) -> mean and standard error over folds

@@ -149,6 +149,9 @@ def test_fig12_macro_f1_by_tenth_of_the_session_for_the_best_method(con, tmp_pat
 def test_report_with_anticipation_sections_and_figures(tmp_path):
     catalog = build_fake_catalog(tmp_path, anticipation=True)
     report = write_report(catalog, tmp_path / "reports", tmp_path)
+    first = {p.name: p.read_bytes() for p in sorted(report.parent.rglob("*")) if p.is_file()}
+    write_report(catalog, tmp_path / "reports", tmp_path)
+    assert {p.name: p.read_bytes() for p in sorted(report.parent.rglob("*")) if p.is_file()} == first
     text = report.read_text()
     for heading in ("### 3 s ahead", "### 1 s ahead", "### 10 s ahead", "(Fig. 11)", "(Fig. 12)", "beside S-RNN"):
         assert heading in text
