@@ -22,6 +22,9 @@ SKELETON = f"{PACKAGE}/msg/Skeleton"
 OBJECTS = f"{PACKAGE}/msg/Objects"
 SEGMENT = f"{PACKAGE}/msg/Segment"
 SEGMENT_LABELS = f"{PACKAGE}/msg/SegmentLabels"
+ANTICIPATION = f"{PACKAGE}/msg/Anticipation"
+ANTICIPATION_HYPOTHESIS = f"{PACKAGE}/msg/AnticipationHypothesis"
+ANTICIPATED_RUN = f"{PACKAGE}/msg/AnticipatedRun"
 
 # Topic names of a canonical session MCAP, one meaning per topic.
 TOPIC_SESSION = "/session"
@@ -29,6 +32,7 @@ TOPIC_SKELETON = "/skeleton"
 TOPIC_OBJECTS = "/objects"
 TOPIC_GROUND_TRUTH = "/labels/ground_truth"
 TOPIC_DETECTED = "/labels/detected"
+TOPIC_ANTICIPATION = "/anticipation"
 FRAME_ID = "kinect"
 
 # Object flag bits (Objects.msg).
@@ -74,9 +78,17 @@ def deserialize(data: bytes | memoryview, typename: str) -> Any:
     return typestore().deserialize_cdr(data, typename)
 
 
-def header(stamp_ns: int, frame_id: str = FRAME_ID) -> Any:
-    Time = msg_class("builtin_interfaces/msg/Time")
-    Header = msg_class("std_msgs/msg/Header")
-    return Header(
-        stamp=Time(sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000)), frame_id=frame_id
+def time(stamp_ns: int) -> Any:
+    """builtin_interfaces/Time of a stamp in nanoseconds."""
+    return msg_class("builtin_interfaces/msg/Time")(
+        sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000)
     )
+
+
+def nanoseconds(t: Any) -> int:
+    """The stamp in nanoseconds of a builtin_interfaces/Time."""
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+def header(stamp_ns: int, frame_id: str = FRAME_ID) -> Any:
+    return msg_class("std_msgs/msg/Header")(stamp=time(stamp_ns), frame_id=frame_id)
