@@ -94,6 +94,7 @@ STEP = Step(
         "stages.detection.label",
         "stages.detection.predictions",
         "stages.export.annotate",
+        "stages.export.anticipation_messages",
         "stages.export.frame_labels",
         "stages.export.palette",
     ),

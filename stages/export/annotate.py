@@ -15,7 +15,10 @@ an annotated MCAP holds
   (stages.export.palette; the first detected labeling, else the ground truth), and a
   TEXT_VIEW_FACING marker (ns `labels`) above the head with the current ground-truth and detected
   sub-activities. A marker whose thing is unknown in a frame is sent as DELETE, so nothing stale
-  stays on screen.
+  stays on screen;
+- `/anticipation` (atcrf_msgs/Anticipation), only when anticipation tables are given: one
+  message per (method, segmentation, fold, anticipation point, horizon), at the observed-until
+  frame's stamp, right after that frame's messages (stages.export.anticipation_messages).
 Foxglove and Rerun show these without configuration. Chunked, zstd, indexed, atomic.
 
 The visual quantities are computed for all frames at once (`visual_arrays`); only the message
@@ -28,12 +31,14 @@ import json
 import struct
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from schemas import messages as m
 from schemas.vocab import BONES, JOINTS
 from stages.errors import InputError
+from stages.export.anticipation_messages import anticipation_messages
 from stages.export.frame_labels import FrameLabels, current_label_text, frame_labels, labeling_name, labeling_problem
 from stages.export.palette import AFFORDANCE_RGBA, rgba_lookup
 from stages.fileio import atomic_output
@@ -47,6 +52,9 @@ from stages.session_mcap import (
     write_session_frames,
     write_session_header,
 )
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 TOPIC_TF = "/tf"
 TOPIC_MARKERS = "/markers"
@@ -256,16 +264,44 @@ class VisualMessages:
         return self.MarkerArray(markers=out)
 
 
-def write_annotated_mcap(out: Path, session: Session, detections: list[Labeling]) -> dict[str, int]:
+def session_anticipation_messages(
+    session: Session, anticipations: pa.Table, object_anticipations: pa.Table
+) -> list[tuple[int, Any]]:
+    """The /anticipation messages of the tables' rows of `session` (at its own rate: the
+    positions the tables count are its frames)."""
+    import pyarrow.compute as pc
+
+    sid = session.info.session_id
+    return anticipation_messages(
+        anticipations.filter(pc.equal(anticipations["session_id"], sid)),
+        object_anticipations.filter(pc.equal(object_anticipations["session_id"], sid)),
+        session.stamps_ns,
+        session.info.object_ids,
+        rate_hz=session.info.rate_hz,
+    )
+
+
+def write_annotated_mcap(
+    out: Path,
+    session: Session,
+    detections: list[Labeling],
+    anticipations: tuple[pa.Table, pa.Table] | None = None,
+) -> dict[str, int]:
     """Write the annotated MCAP of `session` with `detections` at `out`, atomically.
 
+    `anticipations`, when given, are the (anticipations, object_anticipations) tables
+    (schemas.anticipation_tables; rows of other sessions are left out) to write as
+    `/anticipation`; without them the file is what it was before anticipation existed.
     Returns the number of messages written per topic.
     """
     session.validate()
     check_detections(session, detections)
+    anticipated = session_anticipation_messages(session, *anticipations) if anticipations is not None else []
     visuals = VisualMessages(session, visual_arrays(session, detections))
     start = session_start_ns(session)
-    counts = {TOPIC_TF: 0, TOPIC_MARKERS: 0}
+    counts = {TOPIC_TF: 0, TOPIC_MARKERS: 0, m.TOPIC_ANTICIPATION: len(anticipated)}
+    pending = iter(anticipated)
+    next_anticipation = next(pending, None)
     with atomic_output(Path(out)) as tmp, open(tmp, "wb") as stream:
         sink = McapSink(stream)
         write_session_header(sink, session)
@@ -281,10 +317,17 @@ def write_annotated_mcap(out: Path, session: Session, detections: list[Labeling]
                 counts[TOPIC_TF] += 1
             sink.write(TOPIC_MARKERS, MARKER_ARRAY, stamp, visuals.markers(i, hdr))
             counts[TOPIC_MARKERS] += 1
+            nonlocal next_anticipation
+            while next_anticipation is not None and next_anticipation[1].observed_until_position == i:
+                sink.write(m.TOPIC_ANTICIPATION, m.ANTICIPATION, *next_anticipation)
+                next_anticipation = next(pending, None)
 
         write_session_frames(sink, session, after_frame=write_visuals)
         metadata = session_metadata(session)
         metadata["detected_labelings"] = json.dumps([labeling_name(d) for d in detections])
+        if anticipations is not None:
+            names = dict.fromkeys(f"{msg.method}/{msg.segmentation}" for _, msg in anticipated)
+            metadata["anticipations"] = json.dumps(list(names))
         sink.finish(metadata)
     counts.update(
         {
@@ -298,27 +341,34 @@ def write_annotated_mcap(out: Path, session: Session, detections: list[Labeling]
     return {topic: c for topic, c in counts.items() if c}
 
 
-def read_detected_labelings(path: Path) -> list[Labeling]:
-    """The `/labels/detected` labelings of an (annotated) MCAP, in file order; [] when it has none."""
+def read_topic(path: Path, topic: str, typename: str) -> list[Any]:
+    """The decoded messages of `topic` in an MCAP, in file order; [] when it has none. InputError
+    when the file is no MCAP or a message is not a `typename`."""
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
 
     path = Path(path)
-    out: list[Labeling] = []
+    out: list[Any] = []
     try:
         with open(path, "rb") as stream:
-            for index, (schema, _, message) in enumerate(make_reader(stream).iter_messages(topics=[m.TOPIC_DETECTED])):
-                typename = schema.name if schema else ""
-                if typename != m.SEGMENT_LABELS:
-                    raise InputError(
-                        path, f"message {index} on {m.TOPIC_DETECTED}", f"type {typename!r}", m.SEGMENT_LABELS
-                    )
+            for index, (schema, _, message) in enumerate(make_reader(stream).iter_messages(topics=[topic])):
+                found = schema.name if schema else ""
+                if found != typename:
+                    raise InputError(path, f"message {index} on {topic}", f"type {found!r}", typename)
                 try:
-                    out.append(labeling_from_message(m.deserialize(message.data, typename)))
+                    out.append(m.deserialize(message.data, typename))
                 except Exception as exc:  # rosbags raises several types for bad CDR
-                    raise InputError(
-                        path, f"message {index} on {m.TOPIC_DETECTED}", f"cannot decode {typename}: {exc}"
-                    ) from None
+                    raise InputError(path, f"message {index} on {topic}", f"cannot decode {typename}: {exc}") from None
     except (McapError, OSError, ValueError, KeyError, EOFError, struct.error) as exc:
         raise InputError(path, None, f"not a readable MCAP file: {exc}") from None
     return out
+
+
+def read_detected_labelings(path: Path) -> list[Labeling]:
+    """The `/labels/detected` labelings of an (annotated) MCAP, in file order; [] when it has none."""
+    return [labeling_from_message(msg) for msg in read_topic(path, m.TOPIC_DETECTED, m.SEGMENT_LABELS)]
+
+
+def read_anticipations(path: Path) -> list[Any]:
+    """The `/anticipation` messages (atcrf_msgs/Anticipation) of an annotated MCAP, in file order."""
+    return read_topic(path, m.TOPIC_ANTICIPATION, m.ANTICIPATION)

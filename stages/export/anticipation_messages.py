@@ -1,0 +1,354 @@
+"""The `/anticipation` topic: anticipation tables to atcrf_msgs/Anticipation messages and back.
+
+One message per (method, segmentation, fold, anticipation point, horizon) of a session, stamped
+with the observed-until frame's stamp (log time = header stamp). Several methods share the topic,
+each message naming its method and segmentation; messages come in order of (observed-until
+position, method, segmentation, fold, horizon), their hypotheses in order of rank.
+
+The tables (schemas.anticipation_tables) cut a hypothesis' frames into runs over which both its
+label and the truth stay the same, separately for the sub-activity and for each object. A
+message carries no truth: its runs are the longest stretches over which the sub-activity and
+every object's affordance all stay the same (a hypothesis' truth-split runs merged back).
+The inverse, `anticipations_from_messages`, gives the tables back with each row the longest
+run of its own label and the truth null.
+
+Positions are 0-based over the session's frames at the nominal rate; the stamp of a future
+position past the session's end is extrapolated at `rate_hz` from the last frame's stamp.
+Trajectories are part 2's: part 1 writes every run with moved_object -1 and no positions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from schemas import messages as m
+from schemas.anticipation_tables import ANTICIPATIONS_SCHEMA, OBJECT_ANTICIPATIONS_SCHEMA
+
+HYPOTHESIS_KEYS = ("observed_until_frame", "method", "segmentation", "fold", "horizon_s", "rank")
+"""What names one hypothesis of a session, in the order messages and hypotheses are sorted by."""
+NO_MOVED_OBJECT = -1
+
+
+def _check_table(table: pa.Table, name: str, columns: Sequence[str]) -> None:
+    missing = [c for c in columns if c not in table.column_names]
+    if missing:
+        raise ValueError(
+            f"the {name} table lacks columns {missing} (expected the columns of schemas.anticipation_tables)"
+        )
+    with_nulls = [c for c in columns if table.column(c).null_count]
+    if with_nulls:
+        raise ValueError(f"the {name} table has nulls in {with_nulls}: only truth may be null")
+
+
+def _numpy(table: pa.Table, column: str) -> np.ndarray:
+    return table.column(column).to_numpy()
+
+
+def _codes(columns: Sequence[pa.ChunkedArray]) -> tuple[np.ndarray, np.ndarray]:
+    """(codes, values): the values of `columns`, one after the other, as indices into their
+    distinct values in ascending order."""
+    whole = pa.chunked_array([c for col in columns for c in col.chunks], columns[0].type).combine_chunks()
+    encoded = pc.dictionary_encode(whole)
+    values = encoded.dictionary.to_numpy(zero_copy_only=False)
+    order = np.argsort(values, kind="stable")
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    return rank[encoded.indices.to_numpy().astype(np.int64)], values[order]
+
+
+def _describe(keys: dict[str, np.ndarray], h: int) -> str:
+    return ", ".join(f"{k} {keys[k][h]}" for k in HYPOTHESIS_KEYS)
+
+
+def _expand(first: np.ndarray, last: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """(row, position) of every frame of runs first..last (inclusive)."""
+    lengths = last - first + 1
+    if (lengths < 1).any():
+        bad = int(np.flatnonzero(lengths < 1)[0])
+        raise ValueError(f"{what} row {bad}: last_frame {last[bad]} before first_frame {first[bad]}")
+    row = np.repeat(np.arange(len(first)), lengths)
+    start_of_row = np.repeat(np.cumsum(lengths) - lengths, lengths)
+    return row, first[row] + np.arange(int(lengths.sum())) - start_of_row
+
+
+def _run_starts(group: np.ndarray, values: Sequence[np.ndarray]) -> np.ndarray:
+    """Indices where a run starts: the group or any value (a column of a 2-D array) changes."""
+    change = np.ones(len(group), dtype=bool)
+    change[1:] = group[1:] != group[:-1]
+    for v in values:
+        differs = v[1:] != v[:-1]
+        change[1:] |= differs.reshape(len(differs), -1).any(axis=1)
+    return np.flatnonzero(change)
+
+
+def _run_ends(starts: np.ndarray, n: int) -> np.ndarray:
+    """The last index of each run that starts at `starts`, of n indices."""
+    return np.append(starts[1:], n)[: len(starts)] - 1
+
+
+class _Hypotheses:
+    """Every hypothesis of the tables with its labels per future frame, sorted by HYPOTHESIS_KEYS
+    then position; checks that the tables describe whole, consistent hypotheses. Labels are
+    codes into `sub_activities` and `affordances`."""
+
+    def __init__(self, anticipations: pa.Table, object_anticipations: pa.Table, object_ids: Sequence[int]):
+        keys = [*HYPOTHESIS_KEYS, "session_id", "weight", "first_frame", "last_frame"]
+        _check_table(anticipations, "anticipations", [*keys, "sub_activity"])
+        _check_table(object_anticipations, "object_anticipations", [*keys, "object_index", "object_id", "affordance"])
+        tables = (anticipations, object_anticipations)
+        sessions = {s for t in tables for s in t.column("session_id").unique().to_pylist()}
+        if len(sessions) > 1:
+            raise ValueError(
+                f"the anticipation tables hold several sessions {sorted(sessions)}: give one session's rows"
+            )
+        key = np.zeros(sum(t.num_rows for t in tables), dtype=np.int64)
+        distinct: dict[str, np.ndarray] = {}
+        for k in HYPOTHESIS_KEYS:  # one integer per key combination, ordered as the keys are
+            codes, distinct[k] = _codes([t.column(k) for t in tables])
+            key = key * len(distinct[k]) + codes
+        unique, first_row, hypothesis = np.unique(key, return_index=True, return_inverse=True)
+        hypothesis = hypothesis.ravel()
+        self.message_key = unique // len(distinct["rank"])
+        self.keys: dict[str, np.ndarray] = {}
+        rest = unique
+        for k in reversed(HYPOTHESIS_KEYS):
+            self.keys[k] = distinct[k][rest % len(distinct[k])]
+            rest = rest // len(distinct[k])
+        weights = np.concatenate([_numpy(t, "weight") for t in tables])
+        self.keys["weight"] = weights[first_row]
+        differs = ~np.isclose(weights, self.keys["weight"][hypothesis], rtol=1e-12, atol=0.0)
+        if differs.any():
+            h = int(hypothesis[differs][0])
+            raise ValueError(f"hypothesis ({_describe(self.keys, h)}) has rows with different weights")
+        n_sub = anticipations.num_rows
+        self._sub_frames(anticipations, hypothesis[:n_sub])
+        self._object_frames(object_anticipations, hypothesis[n_sub:], np.asarray(object_ids, dtype=np.int64))
+
+    def _sub_frames(self, table: pa.Table, hypothesis: np.ndarray) -> None:
+        row, position = _expand(_numpy(table, "first_frame"), _numpy(table, "last_frame"), "anticipations")
+        of = hypothesis[row]
+        order = np.lexsort((position, of))
+        self.hypothesis, self.position = of[order], position[order]
+        codes, self.sub_activities = _codes([table.column("sub_activity")])
+        self.sub_activity = codes[row[order]]
+        n = len(self.keys["weight"])
+        self.n_frames = np.bincount(self.hypothesis, minlength=n)
+        self.offset = np.cumsum(self.n_frames) - self.n_frames
+        self.start = self.keys["observed_until_frame"].astype(np.int64) + 1
+        if (self.n_frames == 0).any():
+            h = int(np.flatnonzero(self.n_frames == 0)[0])
+            raise ValueError(f"hypothesis ({_describe(self.keys, h)}) has object rows but no sub-activity rows")
+        expected = self.start[self.hypothesis] + np.arange(len(self.hypothesis)) - self.offset[self.hypothesis]
+        if (self.position != expected).any():
+            h = int(self.hypothesis[self.position != expected][0])
+            raise ValueError(
+                f"hypothesis ({_describe(self.keys, h)}): its sub-activity runs do not cover the frames from "
+                f"observed_until_frame + 1 on, each once"
+            )
+
+    def _object_frames(self, table: pa.Table, hypothesis: np.ndarray, object_ids: np.ndarray) -> None:
+        n, k = len(self.hypothesis), len(object_ids)
+        self.affordance = np.zeros((n, k), dtype=np.int64)
+        self.affordances = np.zeros(0, dtype=object)
+        if not k:
+            if table.num_rows:
+                raise ValueError("object_anticipations has rows but the session has no objects")
+            return
+        index, ident = _numpy(table, "object_index").astype(np.int64), _numpy(table, "object_id").astype(np.int64)
+        bad = (index < 0) | (index >= k)
+        bad[~bad] = ident[~bad] != object_ids[index[~bad]]
+        if bad.any():
+            r = int(np.flatnonzero(bad)[0])
+            raise ValueError(
+                f"object_anticipations row {r}: object_index {index[r]}, object_id {ident[r]} is not an object "
+                f"of the session (ids {object_ids.tolist()} by index)"
+            )
+        row, position = _expand(_numpy(table, "first_frame"), _numpy(table, "last_frame"), "object_anticipations")
+        of = hypothesis[row]
+        step = position - self.start[of]
+        outside = (step < 0) | (step >= self.n_frames[of])
+        cell = (self.offset[of] + step) * k + index[row]
+        counts = np.bincount(cell[~outside], minlength=n * k)
+        if outside.any() or (counts != 1).any():
+            h = int(of[outside][0]) if outside.any() else int(self.hypothesis[np.flatnonzero(counts != 1)[0] // k])
+            raise ValueError(
+                f"hypothesis ({_describe(self.keys, h)}): its object rows do not give each object's affordance "
+                f"once per frame of its sub-activity runs"
+            )
+        codes, self.affordances = _codes([table.column("affordance")])
+        self.affordance.reshape(-1)[cell] = codes[row]
+
+
+def future_stamps(positions: np.ndarray, stamps_ns: np.ndarray, rate_hz: float) -> np.ndarray:
+    """The stamps of session positions; those past the last frame extrapolated at `rate_hz`."""
+    positions = np.asarray(positions, dtype=np.int64)
+    last = len(stamps_ns) - 1
+    beyond = np.maximum(positions - last, 0)
+    known = np.asarray(stamps_ns, dtype=np.int64)[np.minimum(positions, last)]
+    return known + np.rint(beyond * (1e9 / rate_hz)).astype(np.int64)
+
+
+def anticipation_messages(
+    anticipations: pa.Table,
+    object_anticipations: pa.Table,
+    stamps_ns: np.ndarray,
+    object_ids: Sequence[int],
+    *,
+    rate_hz: float,
+) -> list[tuple[int, Any]]:
+    """(log time, atcrf_msgs/Anticipation) of every anticipation of one session's table rows.
+
+    `stamps_ns` are the stamps of the session's frames at `rate_hz` (the positions the tables
+    count), `object_ids` its objects in order. ValueError when the rows do not describe whole
+    hypotheses of this session (the message names the hypothesis)."""
+    if rate_hz <= 0:
+        raise ValueError(f"rate_hz must be positive, got {rate_hz}")
+    if anticipations.num_rows == 0 and object_anticipations.num_rows == 0:
+        return []
+    h = _Hypotheses(anticipations, object_anticipations, object_ids)
+    stamps_ns = np.asarray(stamps_ns, dtype=np.int64)
+    observed = h.keys["observed_until_frame"].astype(np.int64)
+    if len(stamps_ns) == 0 or observed.max() >= len(stamps_ns) or observed.min() < 0:
+        raise ValueError(
+            f"anticipations observed until positions {observed.min()}..{observed.max()}, "
+            f"the session has {len(stamps_ns)} frames"
+        )
+    starts = _run_starts(h.hypothesis, [h.sub_activity, h.affordance])
+    ends = _run_ends(starts, len(h.hypothesis))
+    first_stamps = future_stamps(h.position[starts], stamps_ns, rate_hz)
+    last_stamps = future_stamps(h.position[ends], stamps_ns, rate_hz)
+    run_bounds = np.searchsorted(h.hypothesis[starts], np.arange(len(observed) + 1))
+
+    Message, Hypothesis, Run = (m.msg_class(t) for t in (m.ANTICIPATION, m.ANTICIPATION_HYPOTHESIS, m.ANTICIPATED_RUN))
+    no_positions = np.zeros(0, dtype=np.float64)
+    object_ids_msg = np.asarray(object_ids, dtype=np.uint32)
+
+    sub_activities = h.sub_activities[h.sub_activity[starts]].tolist()
+    affordances = h.affordances[h.affordance[starts]].tolist()
+    runs = [
+        Run(
+            first_position=first,
+            last_position=last,
+            first_stamp=m.time(first_stamp),
+            last_stamp=m.time(last_stamp),
+            sub_activity=sub_activity,
+            affordances=affordance,
+            moved_object=NO_MOVED_OBJECT,
+            moved_object_positions=no_positions,
+        )
+        for first, last, first_stamp, last_stamp, sub_activity, affordance in zip(
+            h.position[starts].tolist(),
+            h.position[ends].tolist(),
+            first_stamps.tolist(),
+            last_stamps.tolist(),
+            sub_activities,
+            affordances,
+        )
+    ]
+
+    new_message = np.ones(len(observed), dtype=bool)
+    new_message[1:] = h.message_key[1:] != h.message_key[:-1]
+    bounds = [*np.flatnonzero(new_message).tolist(), len(observed)]
+    out = []
+    for first, end in zip(bounds[:-1], bounds[1:]):
+        stamp = int(stamps_ns[observed[first]])
+        out.append(
+            (
+                stamp,
+                Message(
+                    header=m.header(stamp),
+                    observed_until_stamp=m.time(stamp),
+                    observed_until_position=int(observed[first]),
+                    rate_hz=float(rate_hz),
+                    horizon_s=float(h.keys["horizon_s"][first]),
+                    method=str(h.keys["method"][first]),
+                    segmentation=str(h.keys["segmentation"][first]),
+                    fold=str(h.keys["fold"][first]),
+                    object_ids=object_ids_msg,
+                    hypotheses=[
+                        Hypothesis(
+                            rank=int(h.keys["rank"][g]),
+                            weight=float(h.keys["weight"][g]),
+                            runs=runs[run_bounds[g] : run_bounds[g + 1]],
+                        )
+                        for g in range(first, end)
+                    ],
+                ),
+            )
+        )
+    return out
+
+
+def anticipations_from_messages(messages: Sequence[Any], session_id: str, subject: str) -> tuple[pa.Table, pa.Table]:
+    """The (anticipations, object_anticipations) tables of decoded atcrf_msgs/Anticipation
+    messages of one session: each row the longest run of its own label, truth null."""
+    object_ids = {tuple(int(i) for i in msg.object_ids) for msg in messages}
+    if len(object_ids) > 1:
+        raise ValueError(
+            f"the anticipation messages name different objects {sorted(object_ids)}: one session's, please"
+        )
+    ids = np.array(next(iter(object_ids), ()), dtype=np.int64)
+    keys: dict[str, list] = {k: [] for k in (*HYPOTHESIS_KEYS, "weight")}
+    run_of: list[int] = []  # per run: its hypothesis
+    first, last, sub, affordance = [], [], [], []
+    for msg in messages:
+        for hyp in msg.hypotheses:
+            for k, v in zip(
+                (*HYPOTHESIS_KEYS, "weight"),
+                (
+                    msg.observed_until_position,
+                    msg.method,
+                    msg.segmentation,
+                    msg.fold,
+                    msg.horizon_s,
+                    hyp.rank,
+                    hyp.weight,
+                ),
+            ):
+                keys[k].append(v)
+            for run in hyp.runs:
+                if len(run.affordances) != len(ids):
+                    raise ValueError(
+                        f"anticipation message of {msg.method}/{msg.segmentation} at position "
+                        f"{msg.observed_until_position}: a run has {len(run.affordances)} affordances "
+                        f"for {len(ids)} objects"
+                    )
+                run_of.append(len(keys["rank"]) - 1)
+                first.append(run.first_position)
+                last.append(run.last_position)
+                sub.append(run.sub_activity)
+                affordance.append(list(run.affordances))
+    hyp_of = np.array(run_of, dtype=np.int64)
+    firsts, lasts = np.array(first, dtype=np.int64), np.array(last, dtype=np.int64)
+    affordances = np.array(affordance, dtype=object).reshape(len(run_of), len(ids))
+
+    def rows(starts: np.ndarray, labels: np.ndarray, schema: pa.Schema, extra: dict[str, Any]) -> pa.Table:
+        ends = _run_ends(starts, len(hyp_of))
+        of = hyp_of[starts]
+        columns: dict[str, Any] = {k: np.array(keys[k], dtype=object)[of].tolist() for k in keys}
+        columns |= {"subject": [subject] * len(starts), "session_id": [session_id] * len(starts)}
+        columns |= {"first_frame": firsts[starts], "last_frame": lasts[ends], "truth": [None] * len(starts)}
+        columns |= {name: [value] * len(starts) for name, value in extra.items()}
+        label = "sub_activity" if schema is ANTICIPATIONS_SCHEMA else "affordance"
+        columns[label] = labels[starts].tolist()
+        return pa.table({f.name: pa.array(columns[f.name], f.type) for f in schema}, schema=schema)
+
+    subs = np.array(sub, dtype=object)
+    anticipations = rows(_run_starts(hyp_of, [subs]), subs, ANTICIPATIONS_SCHEMA, {})
+    per_object = [
+        rows(
+            _run_starts(hyp_of, [affordances[:, o]]),
+            affordances[:, o],
+            OBJECT_ANTICIPATIONS_SCHEMA,
+            {"object_index": o, "object_id": int(ids[o])},
+        )
+        for o in range(len(ids))
+    ]
+    objects = pa.concat_tables(per_object) if per_object else OBJECT_ANTICIPATIONS_SCHEMA.empty_table()
+    order = [(k, "ascending") for k in (*HYPOTHESIS_KEYS, "object_index", "first_frame")]
+    return anticipations, objects.sort_by(order)
