@@ -1,8 +1,9 @@
 """`atcrf replay TARGET`: the Rerun recording of one session, to a file or into a viewer.
 
-TARGET is an MCAP file (a session MCAP, or an annotated MCAP whose `/labels/detected` then shows
-as well) or the id of a session of a workspace: its annotated MCAP (the annotate step's) when
-there is one, else its session MCAP (the convert step's) without detections, with a note.
+TARGET is an MCAP file (a session MCAP, or an annotated MCAP whose `/labels/detected` and
+`/anticipation`, one method at one horizon, then show as well) or the id of a session of a
+workspace: its annotated MCAP (the annotate step's) when there is one, else its session MCAP
+(the convert step's) without detections, with a note.
 """
 
 from __future__ import annotations
@@ -47,6 +48,17 @@ def register(subparsers) -> None:
         metavar="MM",
         help="millimetres per depth PNG unit (default: the workspace's convert setting, else 1; "
         "the CAD-120 scale is not settled)",
+    )
+    p.add_argument(
+        "--anticipation",
+        metavar="METHOD[/SEGMENTATION]",
+        help="whose /anticipation to show (default: the first in the recording)",
+    )
+    p.add_argument(
+        "--horizon",
+        type=positive(float),
+        metavar="S",
+        help="the anticipation horizon to show, seconds (default: 3 when the recording has it, else its shortest)",
     )
     options.add_json(p)
     p.set_defaults(func=run)
@@ -133,8 +145,8 @@ def find_target(args: argparse.Namespace) -> Target:
 
 
 def read_mcap(path: Path):
-    """(session, detected labelings) of a session or annotated MCAP."""
-    from stages.export.annotate import read_detected_labelings
+    """(session, detected labelings, /anticipation messages) of a session or annotated MCAP."""
+    from stages.export.annotate import read_anticipations, read_detected_labelings
     from stages.export.frame_labels import labeling_problem
     from stages.session_mcap import read_session_mcap
 
@@ -144,7 +156,7 @@ def read_mcap(path: Path):
         problem = labeling_problem(labeling, session)
         if problem:
             raise InputError(path, f"/labels/detected message {index}", problem)
-    return session, detections
+    return session, detections, read_anticipations(path)
 
 
 def depth_source(folder: Path | None, given: bool):
@@ -160,7 +172,7 @@ def depth_source(folder: Path | None, given: bool):
 
 
 def run(args: argparse.Namespace) -> int:
-    from stages.export.rerun_replay import spawn_replay, write_rrd
+    from stages.export.rerun_replay import choose_anticipations, spawn_replay, write_rrd
     from stages.ingest.cad120 import DEFAULT_DEPTH_SCALE
 
     if args.spawn and not has_display():
@@ -173,18 +185,24 @@ def run(args: argparse.Namespace) -> int:
     depth_scale = args.depth_scale or target.depth_scale or DEFAULT_DEPTH_SCALE
     for note in target.notes:
         print(f"note: {note}", file=sys.stderr)
-    session, detections = read_mcap(target.mcap)
+    session, detections, anticipations = read_mcap(target.mcap)
+    anticipations = choose_anticipations(anticipations, args.anticipation, args.horizon)
     if args.spawn:
-        notes = spawn_replay(session, detections, depth_frames, depth_scale)
+        notes = spawn_replay(session, detections, depth_frames, depth_scale, anticipations)
         where = "the Rerun viewer"
     else:
         out = args.out or target.default_out
-        notes = write_rrd(out, session, detections, depth_frames, depth_scale)
+        notes = write_rrd(out, session, detections, depth_frames, depth_scale, anticipations)
         where = str(out)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
     if args.json:
-        doc = {"session": session.info.session_id, "frames": session.n_frames, "detected_labelings": len(detections)}
+        doc = {
+            "session": session.info.session_id,
+            "frames": session.n_frames,
+            "detected_labelings": len(detections),
+            "anticipations": len(anticipations),
+        }
         print(json.dumps(doc | {"out": None if args.spawn else where, "spawned": args.spawn}))
         return 0
     print(

@@ -18,6 +18,12 @@ when the stamps are wall-clock times of a robot log):
 - `labels/ground_truth`, `labels/detected/<method>/<segmentation>`: one rr.StateChange (the
   timeline strip, with a static rr.StateConfiguration colouring the 10 sub-activities) and one
   rr.TextLog per segment, at its first frame;
+- `labels/anticipated/<method>/<segmentation>/<horizon>s/top<r>` (from /anticipation messages,
+  one method and horizon as chosen by `choose_anticipations`): at each anticipation point, one
+  rr.StateChange per rank r = 1, 2, 3: the sub-activity the r-th best hypothesis anticipates for
+  the horizon's end (`-` where it has no r-th), beside the detected strips; and on
+  `labels/anticipated/<method>/<segmentation>/<horizon>s` an rr.TextLog per point with each
+  hypothesis' weight and its sub-activities with their durations;
 - `labels/current`: rr.TextDocument per frame with the current sub-activity of every labeling;
 - `notes`: rr.TextLog of layers left out (no depth, no detections), also logged with `logging`.
 A default blueprint lays out the 3D view, the image, the labels and the state timeline.
@@ -32,16 +38,18 @@ from __future__ import annotations
 
 import logging
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from itertools import groupby
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from schemas import messages as m
 from schemas.vocab import AFFORDANCES, BONES, JOINTS, SUB_ACTIVITIES
+from stages.errors import UsageError
 from stages.export.annotate import check_detections, visual_arrays
-from stages.export.frame_labels import current_label_text
+from stages.export.frame_labels import NO_LABEL, current_label_text
 from stages.export.palette import AFFORDANCE_RGBA, SUB_ACTIVITY_RGBA, packed_rgba, rgba_lookup
 from stages.fileio import atomic_output
 from stages.geometry import CX, CY, FX, FY, IMAGE_HEIGHT, IMAGE_WIDTH
@@ -60,6 +68,7 @@ JOINT_RADIUS_M = 0.03
 CAMERA = "world/camera"
 # The camera's axes (right, down, forward) in the canonical frame (x forward, y left, z up), as columns.
 CAMERA_RDF_IN_WORLD = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+DEFAULT_HORIZON_S = 3.0  # Table 2's horizon: the one a replay shows unless told
 
 DepthFrames = Callable[[int], "np.ndarray | bytes | None"]
 """Source frame number -> the depth image of that frame: a 16-bit array (480 x 640) or the bytes
@@ -86,6 +95,39 @@ def cad120_depth_frames(folder: Path) -> DepthFrames | None:
 
 def detected_entity(labeling: Labeling) -> str:
     return f"labels/detected/{labeling.method}/{labeling.segmentation}"
+
+
+def anticipated_entity(method: str, segmentation: str, horizon_s: float) -> str:
+    return f"labels/anticipated/{method}/{segmentation}/{horizon_s:g}s"
+
+
+def choose_anticipations(
+    messages: Sequence[Any], method: str | None = None, horizon_s: float | None = None
+) -> list[Any]:
+    """The /anticipation messages of one (method, segmentation) and horizon, for a replay.
+
+    `method` is `M` or `M/SEGMENTATION` (default: the first message's method and segmentation;
+    M alone: its first segmentation in the messages); `horizon_s` defaults to DEFAULT_HORIZON_S
+    when present, else the shortest. UsageError naming what there is when the choice is absent."""
+    if not messages:
+        if method is not None or horizon_s is not None:
+            raise UsageError("the recording has no /anticipation messages to choose a method or horizon from")
+        return []
+    names = list(dict.fromkeys(f"{msg.method}/{msg.segmentation}" for msg in messages))
+    wanted = names[0] if method is None else method
+    name = next((n for n in names if wanted in (n, n.split("/")[0])), None)
+    if name is None:
+        raise UsageError(f"no anticipations of {wanted!r}: the recording has {', '.join(names)}")
+    of_method = [msg for msg in messages if f"{msg.method}/{msg.segmentation}" == name]
+    horizons = sorted({float(msg.horizon_s) for msg in of_method})
+    horizon = (
+        horizon_s if horizon_s is not None else DEFAULT_HORIZON_S if DEFAULT_HORIZON_S in horizons else horizons[0]
+    )
+    if horizon not in horizons:
+        raise UsageError(
+            f"no anticipations of {name} at {horizon:g} s: it has {', '.join(f'{h:g} s' for h in horizons)}"
+        )
+    return [msg for msg in of_method if float(msg.horizon_s) == horizon]
 
 
 def default_blueprint() -> rrb.Blueprint:
@@ -258,13 +300,17 @@ class _Replay:
             text += f" score {seg.score:.3g}"
         return text
 
-    def labeling(self, entity: str, labeling: Labeling) -> None:
-        rr = self.rr
+    def state_configuration(self, entity: str) -> None:
+        """The sub-activity colours of a state strip."""
         self.rec.log(
             entity,
-            rr.StateConfiguration(values=list(SUB_ACTIVITIES), colors=packed_rgba(SUB_ACTIVITY_RGBA[:-1])),
+            self.rr.StateConfiguration(values=list(SUB_ACTIVITIES), colors=packed_rgba(SUB_ACTIVITY_RGBA[:-1])),
             static=True,
         )
+
+    def labeling(self, entity: str, labeling: Labeling) -> None:
+        rr = self.rr
+        self.state_configuration(entity)
         starts = [
             (self.frame_index[seg.start_frame], seg) for seg in labeling.segments if seg.start_frame in self.frame_index
         ]
@@ -281,6 +327,47 @@ class _Replay:
                 *rr.TextLog.columns(text=text),
             ],
         )
+
+    def anticipation_text(self, msg: Any) -> str:
+        rate = float(msg.rate_hz)
+        frame = int(self.s.frames[msg.observed_until_position])
+        lines = [f"observed until frame {frame}, {float(msg.horizon_s):g} s ahead:"]
+        for r, hyp in enumerate(msg.hypotheses, start=1):
+            frames = [
+                (sub, sum(run.last_position - run.first_position + 1 for run in runs))
+                for sub, runs in groupby(hyp.runs, key=lambda run: run.sub_activity)
+            ]
+            lines.append(f"{r}. ({hyp.weight:.2f}) " + ", ".join(f"{sub} {n / rate:.1f} s" for sub, n in frames))
+        return "\n".join(lines)
+
+    def anticipations(self, messages: Sequence[Any]) -> None:
+        """The anticipation strips of each (method, segmentation, horizon) among `messages`."""
+        groups: dict[tuple[str, str, float], list[Any]] = {}
+        for msg in messages:
+            groups.setdefault((msg.method, msg.segmentation, float(msg.horizon_s)), []).append(msg)
+        for key, group in groups.items():
+            entity = anticipated_entity(*key)
+            shown = [msg for msg in group if msg.observed_until_position < self.s.n_frames]
+            if len(shown) < len(group):
+                self.note(f"{entity}: {len(group) - len(shown)} anticipations after the session's last frame left out")
+            if not shown:
+                continue
+            rows = np.array([msg.observed_until_position for msg in shown], dtype=np.int64)
+            for r in range(max(len(msg.hypotheses) for msg in shown)):
+                self.state_configuration(f"{entity}/top{r + 1}")
+                at_horizon = [
+                    msg.hypotheses[r].runs[-1].sub_activity if r < len(msg.hypotheses) else NO_LABEL for msg in shown
+                ]
+                self.rec.send_columns(
+                    f"{entity}/top{r + 1}",
+                    indexes=self.indexes(rows),
+                    columns=self.rr.StateChange.columns(state=at_horizon),
+                )
+            self.rec.send_columns(
+                entity,
+                indexes=self.indexes(rows),
+                columns=self.rr.TextLog.columns(text=[self.anticipation_text(msg) for msg in shown]),
+            )
 
     def current(self) -> None:
         text = current_label_text(self.visuals.labels, self.s.n_frames, separator="  \n").astype(str)
@@ -306,11 +393,14 @@ def log_session(
     detections: list[Labeling],
     depth_frames: DepthFrames | None = None,
     depth_scale: float = DEFAULT_DEPTH_SCALE,
+    anticipations: Sequence[Any] = (),
 ) -> list[str]:
     """Log every layer of `session` into `rec`; return the notes on layers left out.
 
     `depth_scale`: millimetres per unit of the depth images (CAD-120's is not settled; the
-    convert step's `depth_scale` setting)."""
+    convert step's `depth_scale` setting). `anticipations`: decoded /anticipation messages
+    (stages.export.annotate.read_anticipations), usually one method's at one horizon
+    (`choose_anticipations`)."""
     session.validate()
     check_detections(session, detections)
     replay = _Replay(rec, session, detections)
@@ -326,6 +416,9 @@ def log_session(
         replay.labeling(detected_entity(d), d)
     if not detections:
         replay.note("no detected labelings given: detected label layer absent")
+    replay.anticipations(anticipations)
+    if not anticipations:
+        replay.note("no anticipations given: anticipated label layer absent")
     replay.current()
     replay.write_notes()
     return replay.notes
@@ -345,13 +438,14 @@ def write_rrd(
     detections: list[Labeling],
     depth_frames: DepthFrames | None = None,
     depth_scale: float = DEFAULT_DEPTH_SCALE,
+    anticipations: Sequence[Any] = (),
 ) -> list[str]:
     """Write the Rerun recording of `session` to `out` (atomically); return the notes."""
     with atomic_output(Path(out)) as tmp:
         rec = new_recording(session)
         rec.save(tmp, default_blueprint=default_blueprint())
         try:
-            notes = log_session(rec, session, detections, depth_frames, depth_scale)
+            notes = log_session(rec, session, detections, depth_frames, depth_scale, anticipations)
             rec.flush()
         finally:
             rec.disconnect()
@@ -363,10 +457,11 @@ def spawn_replay(
     detections: list[Labeling],
     depth_frames: DepthFrames | None = None,
     depth_scale: float = DEFAULT_DEPTH_SCALE,
+    anticipations: Sequence[Any] = (),
 ) -> list[str]:
     """Open a Rerun viewer and stream the recording of `session` into it; return the notes."""
     rec = new_recording(session)
     rec.spawn(default_blueprint=default_blueprint())
-    notes = log_session(rec, session, detections, depth_frames, depth_scale)
+    notes = log_session(rec, session, detections, depth_frames, depth_scale, anticipations)
     rec.flush()
     return notes
