@@ -10,10 +10,11 @@ import sys
 import types
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import pytest
 from export_data import detected, synthetic_session
-from test_export_rerun import chunks, column
+from test_export_rerun import chunks, column, rerun_cli
 
 from schemas import messages as m
 from schemas.anticipation_tables import ANTICIPATIONS_SCHEMA, OBJECT_ANTICIPATIONS_SCHEMA
@@ -210,7 +211,40 @@ def rosbags_messages(path: Path) -> list:
         return [reader.deserialize(raw, conn.msgtype) for conn, _, raw in reader.messages(connections=conns)]
 
 
-@pytest.mark.parametrize("read", [embedded_schema_messages, rosbags_messages, read_anticipations])
+def namespace(value):
+    """Decoded dicts and lists as objects with attributes, as the other decoders give them."""
+    if isinstance(value, dict):
+        return types.SimpleNamespace(**{k: namespace(v) for k, v in value.items()})
+    return [namespace(v) for v in value] if isinstance(value, list) else value
+
+
+def rerun_reflection_messages(path: Path) -> list:
+    """/anticipation decoded by Rerun's own ROS 2 decoder, from the schema the file embeds."""
+    from rerun.chunk import RrdReader
+
+    out = path.with_name("reflected.rrd")
+    subprocess.run(
+        [rerun_cli(), "mcap", "convert", str(path), "-d", "ros2_reflection", "-y", f"^{m.TOPIC_ANTICIPATION}$"]
+        + ["-o", str(out)],
+        capture_output=True,
+        timeout=60,
+        check=True,
+    )
+    rows = [
+        (time, message)
+        for c in RrdReader(out).stream().to_chunks()
+        if c.entity_path == m.TOPIC_ANTICIPATION and not c.is_static
+        for b in [c.to_record_batch()]
+        for time, (message,) in zip(
+            b.column("message_log_time").to_pylist(), b.column("atcrf_msgs.msg.Anticipation:message").to_pylist()
+        )
+    ]
+    return [namespace(message) for _, message in sorted(rows, key=lambda row: row[0])]
+
+
+@pytest.mark.parametrize(
+    "read", [embedded_schema_messages, rosbags_messages, rerun_reflection_messages, read_anticipations]
+)
 def test_round_trip_through_the_annotated_mcap(annotated: Path, read) -> None:
     back = anticipations_from_messages(read(annotated), SID, SUBJECT)
     expected = expected_tables()
@@ -321,3 +355,83 @@ def test_the_replay_shows_the_top3_beside_the_detections(annotated: Path, tmp_pa
     (text,) = column(chunks(out, "/labels/anticipated/markov/ground_truth/1s"), "TextLog:text")
     assert text[0].splitlines()[1:] == ["1. (0.60) reaching 0.4 s, moving 0.6 s", "2. (0.30) placing 1.0 s"]
     assert column(chunks(out, "/labels/anticipated/markov/ground_truth/1s/top2"), "StateChange:state") == [["placing"]]
+
+
+def per_frame(anticipations: pa.Table, object_anticipations: pa.Table) -> dict:
+    """(hypothesis keys, position, object index or None) -> label, frame by frame."""
+    out = {}
+    for table, label in ((anticipations, "sub_activity"), (object_anticipations, "affordance")):
+        for r in table.to_pylist():
+            key = (
+                r["observed_until_frame"],
+                r["method"],
+                r["horizon_s"],
+                r["rank"],
+                r["weight"],
+                r.get("object_index"),
+            )
+            for position in range(r["first_frame"], r["last_frame"] + 1):
+                assert (key, position) not in out
+                out[key, position] = r[label]
+    return out
+
+
+def random_runs(rng: np.random.Generator, future: np.ndarray, labels: tuple[str, ...]) -> list:
+    """Runs over positions `future` with random labels, cut at random places (as a truth would
+    cut them: neighbours often have the same label)."""
+    cuts = np.flatnonzero(rng.random(len(future) - 1) < 0.3) + 1
+    bounds = [0, *cuts.tolist(), len(future)]
+    return [
+        (int(future[a]), int(future[b - 1]), labels[int(rng.integers(len(labels)))], None)
+        for a, b in zip(bounds[:-1], bounds[1:])
+    ]
+
+
+def test_random_runs_come_back_frame_for_frame() -> None:
+    rng = np.random.default_rng(7)
+    hypotheses = []
+    for observed in (0, 9, 29):
+        for method in ("markov", "nn_exemplar"):
+            for rank in (1, 2, 3):
+                future = np.arange(observed + 1, observed + 1 + int(rng.integers(1, 40)))
+                hypotheses.append(
+                    hypothesis(
+                        method,
+                        observed,
+                        1.0,
+                        rank,
+                        1.0 / rank,
+                        random_runs(rng, future, ("reaching", "moving", "placing")),
+                        [
+                            random_runs(rng, future, ("movable", "stationary")),
+                            random_runs(rng, future, ("reachable", "placeable")),
+                        ],
+                    )
+                )
+    given = tables(*hypotheses)
+    msgs = [msg for _, msg in anticipation_messages(*given, SESSION.stamps_ns, (1, 2), rate_hz=14.0)]
+    back = anticipations_from_messages(msgs, SID, SUBJECT)
+    assert per_frame(*back) == per_frame(*given)
+    runs = [run for msg in msgs for h in msg.hypotheses for run in h.runs]
+    assert all(
+        (a.sub_activity, a.affordances) != (b.sub_activity, b.affordances)
+        for a, b in zip(runs, runs[1:])
+        if a.last_position + 1 == b.first_position
+    )
+    assert len(back[0]) < len(given[0]) and len(back[1]) < len(given[1])  # the truth's cuts are merged away
+
+
+def test_a_session_without_objects_has_runs_of_sub_activities_only() -> None:
+    a, _ = tables(MARKOV_2)
+    ((_, msg),) = anticipation_messages(
+        a, OBJECT_ANTICIPATIONS_SCHEMA.empty_table(), SESSION.stamps_ns, (), rate_hz=14.0
+    )
+    assert [(r.first_position, r.last_position, r.sub_activity, r.affordances) for r in msg.hypotheses[0].runs] == [
+        (21, 34, "placing", [])
+    ]
+    back = anticipations_from_messages([msg], SID, SUBJECT)
+    assert back[0]["sub_activity"].to_pylist() == ["placing"] and back[1].num_rows == 0
+    assert anticipations_from_messages([], SID, SUBJECT) == (
+        ANTICIPATIONS_SCHEMA.empty_table(),
+        OBJECT_ANTICIPATIONS_SCHEMA.empty_table(),
+    )

@@ -82,7 +82,7 @@ def _run_starts(group: np.ndarray, values: Sequence[np.ndarray]) -> np.ndarray:
     change[1:] = group[1:] != group[:-1]
     for v in values:
         differs = v[1:] != v[:-1]
-        change[1:] |= differs.reshape(len(differs), -1).any(axis=1)
+        change[1:] |= differs.any(axis=1) if differs.ndim == 2 else differs
     return np.flatnonzero(change)
 
 
@@ -286,31 +286,21 @@ def anticipation_messages(
 
 def anticipations_from_messages(messages: Sequence[Any], session_id: str, subject: str) -> tuple[pa.Table, pa.Table]:
     """The (anticipations, object_anticipations) tables of decoded atcrf_msgs/Anticipation
-    messages of one session: each row the longest run of its own label, truth null."""
+    messages of one session: each row the longest run of its own label, truth null, rows in
+    order of HYPOTHESIS_KEYS (then object, then first frame)."""
     object_ids = {tuple(int(i) for i in msg.object_ids) for msg in messages}
     if len(object_ids) > 1:
         raise ValueError(
             f"the anticipation messages name different objects {sorted(object_ids)}: one session's, please"
         )
     ids = np.array(next(iter(object_ids), ()), dtype=np.int64)
-    keys: dict[str, list] = {k: [] for k in (*HYPOTHESIS_KEYS, "weight")}
+    hypotheses: list[tuple] = []  # per hypothesis: its HYPOTHESIS_KEYS and weight
     run_of: list[int] = []  # per run: its hypothesis
     first, last, sub, affordance = [], [], [], []
     for msg in messages:
+        point = (msg.observed_until_position, msg.method, msg.segmentation, msg.fold, msg.horizon_s)
         for hyp in msg.hypotheses:
-            for k, v in zip(
-                (*HYPOTHESIS_KEYS, "weight"),
-                (
-                    msg.observed_until_position,
-                    msg.method,
-                    msg.segmentation,
-                    msg.fold,
-                    msg.horizon_s,
-                    hyp.rank,
-                    hyp.weight,
-                ),
-            ):
-                keys[k].append(v)
+            hypotheses.append((*point, hyp.rank, hyp.weight))
             for run in hyp.runs:
                 if len(run.affordances) != len(ids):
                     raise ValueError(
@@ -318,37 +308,37 @@ def anticipations_from_messages(messages: Sequence[Any], session_id: str, subjec
                         f"{msg.observed_until_position}: a run has {len(run.affordances)} affordances "
                         f"for {len(ids)} objects"
                     )
-                run_of.append(len(keys["rank"]) - 1)
+                run_of.append(len(hypotheses) - 1)
                 first.append(run.first_position)
                 last.append(run.last_position)
                 sub.append(run.sub_activity)
                 affordance.append(list(run.affordances))
+    if not run_of:
+        return ANTICIPATIONS_SCHEMA.empty_table(), OBJECT_ANTICIPATIONS_SCHEMA.empty_table()
+    keys = dict(zip((*HYPOTHESIS_KEYS, "weight"), (np.array(v, dtype=object) for v in zip(*hypotheses))))
     hyp_of = np.array(run_of, dtype=np.int64)
     firsts, lasts = np.array(first, dtype=np.int64), np.array(last, dtype=np.int64)
     affordances = np.array(affordance, dtype=object).reshape(len(run_of), len(ids))
 
-    def rows(starts: np.ndarray, labels: np.ndarray, schema: pa.Schema, extra: dict[str, Any]) -> pa.Table:
-        ends = _run_ends(starts, len(hyp_of))
-        of = hyp_of[starts]
-        columns: dict[str, Any] = {k: np.array(keys[k], dtype=object)[of].tolist() for k in keys}
-        columns |= {"subject": [subject] * len(starts), "session_id": [session_id] * len(starts)}
-        columns |= {"first_frame": firsts[starts], "last_frame": lasts[ends], "truth": [None] * len(starts)}
-        columns |= {name: [value] * len(starts) for name, value in extra.items()}
-        label = "sub_activity" if schema is ANTICIPATIONS_SCHEMA else "affordance"
+    def rows(schema: pa.Schema, label: str, labels: np.ndarray, extra: dict[str, Any]) -> pa.Table:
+        """One row per longest run of `labels` (per run of a message) within a hypothesis."""
+        starts = _run_starts(hyp_of, [labels])
+        n = len(starts)
+        columns: dict[str, Any] = {k: v[hyp_of[starts]].tolist() for k, v in keys.items()}
+        columns |= {"subject": [subject] * n, "session_id": [session_id] * n, "truth": [None] * n}
+        columns |= {"first_frame": firsts[starts], "last_frame": lasts[_run_ends(starts, len(hyp_of))]}
+        columns |= {name: [value] * n for name, value in extra.items()}
         columns[label] = labels[starts].tolist()
         return pa.table({f.name: pa.array(columns[f.name], f.type) for f in schema}, schema=schema)
 
-    subs = np.array(sub, dtype=object)
-    anticipations = rows(_run_starts(hyp_of, [subs]), subs, ANTICIPATIONS_SCHEMA, {})
+    anticipations = rows(ANTICIPATIONS_SCHEMA, "sub_activity", np.array(sub, dtype=object), {})
     per_object = [
-        rows(
-            _run_starts(hyp_of, [affordances[:, o]]),
-            affordances[:, o],
-            OBJECT_ANTICIPATIONS_SCHEMA,
-            {"object_index": o, "object_id": int(ids[o])},
-        )
-        for o in range(len(ids))
+        rows(OBJECT_ANTICIPATIONS_SCHEMA, "affordance", affordances[:, o], {"object_index": o, "object_id": int(i)})
+        for o, i in enumerate(ids)
     ]
     objects = pa.concat_tables(per_object) if per_object else OBJECT_ANTICIPATIONS_SCHEMA.empty_table()
-    order = [(k, "ascending") for k in (*HYPOTHESIS_KEYS, "object_index", "first_frame")]
-    return anticipations, objects.sort_by(order)
+    order = [(k, "ascending") for k in HYPOTHESIS_KEYS]
+    return (
+        anticipations.sort_by([*order, ("first_frame", "ascending")]),
+        objects.sort_by([*order, ("object_index", "ascending"), ("first_frame", "ascending")]),
+    )
