@@ -1,9 +1,10 @@
 """Building catalog.duckdb.
 
 Parquet results are views (read at query time, hive partitions restored): sessions, frames,
-object_frames. The ledger is copied into tables: runs, steps. The file is built beside the
-workspace's state and renamed into place, so a reader never sees a half-built catalog and two
-runs finishing at once simply replace each other's (equal) catalogs.
+object_frames, predictions, fold_metrics, anticipations (runs of anticipated future frames with
+their truth), object_anticipations, next_segment. The ledger is copied into tables: runs, steps. The
+file is built beside the workspace's state and renamed into place, so a reader never sees a
+half-built catalog and two runs finishing at once simply replace each other's (equal) catalogs.
 """
 
 from __future__ import annotations
@@ -21,6 +22,13 @@ PARQUET_VIEWS: dict[str, tuple[str, str, bool]] = {
     "predictions": ("predictions/*.parquet", "schemas.detection_tables:PREDICTIONS_SCHEMA", False),
     "segment_predictions": ("segment_predictions/*.parquet", "schemas.detection_tables:PREDICTIONS_SCHEMA", False),
     "fold_metrics": ("metrics/*.parquet", "schemas.detection_tables:METRICS_SCHEMA", False),
+    "anticipations": ("anticipations/*.parquet", "schemas.anticipation_tables:ANTICIPATIONS_SCHEMA", False),
+    "object_anticipations": (
+        "object_anticipations/*.parquet",
+        "schemas.anticipation_tables:OBJECT_ANTICIPATIONS_SCHEMA",
+        False,
+    ),
+    "next_segment": ("next_segment/*.parquet", "schemas.anticipation_tables:NEXT_SEGMENT_SCHEMA", False),
 }
 
 

@@ -13,6 +13,16 @@ NAMED_QUERIES: dict[str, str] = {
         "from metrics where subject not in (select subject from sessions where source = 'rosbag') "
         "group by all order by task, target, segmentation, method, metric, horizon_s"
     ),
+    # anticipation top-3 per subject (= per fold), e.g. at 3 s for one method:
+    # select subject, top3 from anticipation_top3 where method = 'markov' and horizon_s = 3
+    #   and target = 'sub_activity' and segmentation = 'ground_truth'
+    "anticipation_top3": (
+        "select run_id, method, segmentation, target, horizon_s, subject, fold, "
+        "max(value) filter (where metric = 'top3') as top3, "
+        "max(value) filter (where metric = 'top3_non_null') as top3_non_null, "
+        "max(n) filter (where metric = 'top3') as frames from metrics where task = 'anticipation' "
+        "group by all order by method, segmentation, target, horizon_s, subject"
+    ),
     # the failures of the latest run (a failure is never cached, so each run tries it again);
     # `steps` keeps every run's
     "failed_steps": (

@@ -45,3 +45,21 @@ OBJECT_ANTICIPATIONS_SCHEMA = pa.schema(
 
 ANTICIPATION_METRICS = ("micro_pr", "macro_precision", "macro_recall", "macro_f1", "top3")
 NON_NULL_SUFFIX = "_non_null"
+
+# The later literature's protocol (S-RNN, CVPR 2016): with the ground-truth segmentation, at the
+# end of each segment but the last, the labels of the next one. `segment` is the index of the
+# predicted segment (1..S-1) in the session's ground truth; object_index is -1 for the
+# sub-activity row and the object's index in the session's object order for its affordance.
+NEXT_SEGMENT_SCHEMA = pa.schema(
+    [
+        ("method", pa.string()),
+        ("fold", pa.string()),
+        ("subject", pa.string()),
+        ("session_id", pa.string()),
+        ("segment", pa.int32()),
+        ("target", pa.string()),
+        ("object_index", pa.int32()),
+        ("predicted", pa.string()),
+        ("truth", pa.string()),
+    ]
+)

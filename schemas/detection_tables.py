@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-TASKS = ("detection", "anticipation")
+TASKS = ("detection", "anticipation", "next_segment")
 TARGETS = ("sub_activity", "affordance", "activity", "segmentation")
 DETECTION_METRICS = ("micro_pr", "macro_precision", "macro_recall", "macro_f1")
 

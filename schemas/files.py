@@ -1,7 +1,7 @@
 """The names of the files that one step writes and another step or a stage reads back: the convert
-step's session MCAP and the features step's tables. They live here because schemas/ is the one
-layer that both pipeline/ (the steps writing them) and stages/ (stages.detection.store reading
-a features folder) may import.
+step's session MCAP, the features step's tables and the anticipate step's tables. They live here
+because schemas/ is the one layer that both pipeline/ (the steps writing them) and stages/
+(stages.detection.store reading a features folder) may import.
 """
 
 from __future__ import annotations
@@ -19,3 +19,8 @@ def feature_file(kind: str) -> str:
 FEATURE_FILES = tuple(feature_file(kind) for kind in KINDS)
 SEGMENTS_FILE = "segments.parquet"  # the ground truth of each segment the features describe
 SESSION_FILE = "session.json"  # object ids and types, activity, `labelled`
+
+# the anticipate step's tables (schemas.anticipation_tables), which evaluate_anticipation scores
+ANTICIPATIONS_FILE = "anticipations.parquet"
+OBJECT_ANTICIPATIONS_FILE = "object_anticipations.parquet"
+NEXT_SEGMENT_FILE = "next_segment.parquet"

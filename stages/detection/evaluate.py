@@ -14,8 +14,9 @@ from stages.evaluation.metrics import classification_scores
 VOCABULARY = {"sub_activity": SUB_ACTIVITIES, "affordance": AFFORDANCES, "activity": ACTIVITIES}
 
 
-def detection_metrics(predictions, fold: str, subject: str) -> dict[str, list]:
-    """Metric columns (schemas.detection_tables.METRICS_SCHEMA) from an Arrow predictions table."""
+def detection_metrics(predictions, fold: str, subject: str, task: str = "detection") -> dict[str, list]:
+    """Metric columns (schemas.detection_tables.METRICS_SCHEMA) from an Arrow predictions table (or
+    any table with its method, segmentation, target, predicted and truth columns), rows of `task`."""
     cols: dict[str, list] = {
         n: []
         for n in ("method", "task", "target", "segmentation", "fold", "subject", "horizon_s", "metric", "value", "n")
@@ -31,7 +32,7 @@ def detection_metrics(predictions, fold: str, subject: str) -> dict[str, list]:
         scores = classification_scores(truth, predicted, len(index)).as_dict()
         for metric, value in scores.items():
             for name, v in zip(
-                cols, (method, "detection", target, segmentation, fold, subject, None, metric, float(value), len(rows))
+                cols, (method, task, target, segmentation, fold, subject, None, metric, float(value), len(rows))
             ):
                 cols[name].append(v)
     return cols
