@@ -55,6 +55,7 @@ GROUND_TRUTH = "ground_truth"
 _MISSING = -2  # label of a rank an anticipation does not have (fewer hypotheses than k)
 _NULL = "null"
 _STRING = pa.string()
+_DENSE_BELOW = 2**31  # row codes past this are renumbered densely, so that code x frame fits in int64
 
 
 def _runs(labels: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -184,13 +185,17 @@ def anticipation_tables(
     return pa.concat_tables([p[0] for p in parts]), pa.concat_tables([p[1] for p in parts])
 
 
-def _codes(*columns: np.ndarray) -> np.ndarray:
-    """A dense integer per row for the combination of the columns' values."""
-    code = np.zeros(len(columns[0]), dtype=np.int64)
-    for column in columns:
-        _, inverse = np.unique(column, return_inverse=True)
-        _, code = np.unique(code * (int(inverse.max(initial=0)) + 1) + inverse.ravel(), return_inverse=True)
-    return code.ravel()
+def _codes(table: pa.Table, names: Sequence[str]) -> np.ndarray:
+    """An integer per row, equal for rows with equal values in the named columns and different
+    otherwise (each column hash-encoded, the codes combined; not dense)."""
+    code = np.zeros(table.num_rows, dtype=np.int64)
+    for name in names:
+        encoded = pc.dictionary_encode(table.column(name).combine_chunks())
+        size = len(encoded.dictionary)
+        if (int(code.max(initial=0)) + 1) * size > _DENSE_BELOW:
+            code = np.unique(code, return_inverse=True)[1].ravel()
+        code = code * size + encoded.indices.to_numpy()
+    return code
 
 
 def _column(table: pa.Table, name: str) -> np.ndarray:
@@ -254,8 +259,7 @@ def anticipation_metrics(
     tables = {"sub_activity": anticipations, "affordance": object_anticipations}
     keys = ("method", "segmentation", "session_id", "observed_until_frame", "horizon_s")
     # one id per anticipation, shared by both tables, and a stretch of a line for each
-    joint = {name: np.concatenate([_column(t, name) for t in tables.values()]) for name in keys}
-    anticipation = _codes(*joint.values()) if len(joint["method"]) else np.zeros(0, dtype=np.int64)
+    anticipation = _codes(pa.concat_tables([t.select(keys) for t in tables.values()]), keys)
     frames = np.concatenate([_column(t, c) for t in tables.values() for c in ("first_frame", "last_frame")])
     stride = int(frames.max(initial=0)) + 2
     offset = dict(zip(tables, np.split(anticipation * stride, [len(anticipations)])))
@@ -280,9 +284,11 @@ def anticipation_metrics(
         first, last = _column(table, "first_frame"), _column(table, "last_frame")
         line_offset = offset[target][scored]
         obj = _column(table, "object_index").astype(np.int64) if target == "affordance" else np.zeros_like(first)
-        group_columns = [_column(table, c) for c in ("method", "segmentation", "horizon_s")]
-        group = _codes(*group_columns)
-        n_groups = int(group.max()) + 1
+        _, first_row, group = np.unique(
+            _codes(table, ("method", "segmentation", "horizon_s")), return_index=True, return_inverse=True
+        )
+        group = group.ravel()
+        n_groups = len(first_row)
         length = last - first + 1
         weights = {"": length, NON_NULL_SUFFIX: length - null.within(line_offset + first, line_offset + last)}
         # top-k: the union of the hit runs of ranks 0..k-1, per anticipation and object
@@ -298,13 +304,14 @@ def anticipation_metrics(
                 piece_group, piece_length - null.within(piece_first + back, piece_last + back), n_groups
             ),
         }
-        best = rank == 0
+        best = np.flatnonzero(rank == 0)
+        best = best[np.argsort(group[best], kind="stable")]
+        best_of = np.split(best, np.cumsum(np.bincount(group[best], minlength=n_groups))[:-1])
         c = len(vocabulary)
-        for g in range(n_groups):
-            where = np.flatnonzero(best & (group == g))
-            if not where.size:
-                continue
-            method, segmentation, horizon = (column[where[0]] for column in group_columns)
+        named = table.select(["method", "segmentation", "horizon_s"]).take(first_row).to_pylist()
+        for g in sorted(range(n_groups), key=lambda g: tuple(named[g].values())):
+            method, segmentation, horizon = named[g].values()
+            where = best_of[g]
             for suffix, weight in weights.items():
                 confusion = np.bincount(truth[where] * c + label[where], weight[where], c * c).reshape(c, c)
                 scores = scores_from_confusion(np.rint(confusion).astype(np.int64))
