@@ -246,10 +246,6 @@ def _union(line_first: np.ndarray, line_last: np.ndarray) -> tuple[np.ndarray, n
     return order[new], start[new], last[new]
 
 
-def _metric_columns() -> dict[str, list]:
-    return {name: [] for name in METRICS_SCHEMA.names}
-
-
 def anticipation_metrics(
     anticipations: pa.Table, object_anticipations: pa.Table, fold: str, subject: str
 ) -> dict[str, list]:
@@ -269,7 +265,7 @@ def anticipation_metrics(
         (offset["sub_activity"] + _column(anticipations, "first_frame"))[null_runs],
         (offset["sub_activity"] + _column(anticipations, "last_frame"))[null_runs],
     )
-    cols = _metric_columns()
+    cols: dict[str, list] = {name: [] for name in METRICS_SCHEMA.names}
     for target, table in tables.items():
         vocabulary = SUB_ACTIVITIES if target == "sub_activity" else AFFORDANCES
         label_column = "sub_activity" if target == "sub_activity" else "affordance"
