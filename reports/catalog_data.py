@@ -73,3 +73,8 @@ def data_facts(con) -> DataFacts:
 def has_relation(con, name: str) -> bool:
     """Whether the catalog has a table or view of that name (older catalogs lack the newer ones)."""
     return bool(query_rows(con, "select 1 from information_schema.tables where table_name = ?", (name,)))
+
+
+def has_rows(con, name: str) -> bool:
+    """Whether the catalog has that table or view and it holds a row (views over no files are empty)."""
+    return has_relation(con, name) and bool(query_rows(con, f"select 1 from {name} limit 1"))

@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path
 
 from reports.anticipation_figures import observed_time_scores, write_horizon_figures, write_observed_time_figure
-from reports.catalog_data import DataFacts, data_facts, has_relation
+from reports.catalog_data import DataFacts, data_facts, has_rows
 from reports.comparison import Footnotes, header_lines, markdown_row, published_cells, published_label
 from reports.confusion import write_confusion_figures
 from reports.next_segment_table import load_next_segment_cells, next_segment_markdown
@@ -274,7 +274,7 @@ def build_report(con, out_dir: Path, workspace: Path, sessions_glob: str | None 
             if sessions_glob
             else "No session with sub-activity predictions.",
         ),
-        reproduce_section(workspace, next(iter(timelines), "SESSION"), has_relation(con, "anticipations")),
+        reproduce_section(workspace, next(iter(timelines), "SESSION"), has_rows(con, "anticipations")),
     ]
     path = out_dir / REPORT_FILE
     path.write_text("\n".join(parts))

@@ -344,20 +344,6 @@ def write_anticipation_results(results: Path, robot: bool) -> None:
         )
 
 
-def add_anticipations_view(catalog: Path, results: Path) -> None:
-    """The `anticipations` view over results/anticipations, where the catalog does not make one itself."""
-    import duckdb
-
-    from catalog.build import parquet_view
-
-    con = duckdb.connect(str(catalog))
-    try:
-        if not con.execute("select 1 from information_schema.tables where table_name = 'anticipations'").fetchall():
-            parquet_view(con, "anticipations", results, "anticipations/*.parquet", ANTICIPATIONS_SCHEMA, False)
-    finally:
-        con.close()
-
-
 def build_fake_catalog(
     root: Path,
     simulated: bool = True,
@@ -378,7 +364,4 @@ def build_fake_catalog(
     ledger.start("atcrf run", "serial", 1, "test").finish(
         "finished", {"steps": 1, "ran": 1, "cached": 0, "failed": 0, "seconds": 1.0}
     )
-    catalog = build_catalog(root / "catalog.duckdb", results, ledger, root / "tmp")
-    if anticipation:
-        add_anticipations_view(catalog, results)
-    return catalog
+    return build_catalog(root / "catalog.duckdb", results, ledger, root / "tmp")

@@ -179,14 +179,12 @@ def test_report_without_anticipation_results_says_so_in_one_line_each(tmp_path):
 
 
 def test_an_empty_anticipations_view_draws_no_fig12(tmp_path):
-    from catalog.build import create_empty
     from reports.anticipation_figures import observed_time_scores
-    from schemas.anticipation_tables import ANTICIPATIONS_SCHEMA
 
-    catalog = build_fake_catalog(tmp_path)
+    catalog = build_fake_catalog(tmp_path)  # the catalog's view over no files: empty
     connection = duckdb.connect(str(catalog))
     try:
-        create_empty(connection, "anticipations", ANTICIPATIONS_SCHEMA)
+        assert connection.execute("select count(*) from anticipations").fetchall() == [(0,)]
         assert observed_time_scores(connection) == []
     finally:
         connection.close()
