@@ -46,6 +46,7 @@ STAGES_LAYERS = (
     {"features"},
     {"detection"},
     {"segmentation"},
+    {"anticipation"},
     {"export"},
 )
 

@@ -1,0 +1,150 @@
+"""The online loop: anticipation points over a session, the past observed at each, the methods run.
+
+Points: every `every_s` of observed time (rounded to whole frames at `rate_hz`) from the end of
+the first segment to the session's last frame, the same for both segmentations: the end of the
+first ground-truth segment where the session is labelled; for an unlabelled session, the first
+frame at which the heuristic segmentation of the prefix (stages.anticipation.observe) has closed
+a first segment. Where the points fall is the protocol's choice; what is anticipated at a point
+reads positions 0..t only (stages.anticipation.observe), and its randomness is seeded by
+(seed, session, method, point) alone, so it does not depend on which points ran before.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from stages.anticipation.hypotheses import Anticipation, horizon_frames
+from stages.anticipation.methods import METHODS, anticipate
+from stages.anticipation.models import AnticipationModel, thresholds_digest
+from stages.anticipation.observe import (
+    DEFAULT_HEURISTIC_THRESHOLD,
+    HEURISTIC_EDGE,
+    SEGMENTATIONS,
+    observe,
+    truncate_session,
+)
+from stages.detection.label import session_seed
+from stages.detection.model import DetectionModel
+from stages.features.frame import frame_quantities
+from stages.resample import at_rate
+from stages.segmentation.heuristic import DEFAULT_MIN_LENGTH, graph_segmentation
+from stages.session import Session
+
+
+def first_point(session: Session, heuristic_threshold: float = DEFAULT_HEURISTIC_THRESHOLD) -> int:
+    """The position where anticipation starts (module docstring)."""
+    truth = session.ground_truth
+    if truth is not None and truth.segments:
+        end = int(np.searchsorted(session.frames, truth.segments[0].end_frame))
+        return min(end, session.n_frames - 1)
+    for t in range(2 * DEFAULT_MIN_LENGTH - 1, session.n_frames):
+        joints = frame_quantities(truncate_session(session, t + 1)).joints_rel_head
+        if len(graph_segmentation(joints, HEURISTIC_EDGE, heuristic_threshold)) > 1:
+            return t
+    return session.n_frames - 1
+
+
+def anticipation_points(session: Session, every_s: float = 0.5, rate_hz: float = 14.0) -> list[int]:
+    """Positions of the anticipation points of `session` (module docstring)."""
+    step = max(1, int(round(every_s * rate_hz)))
+    return list(range(first_point(session), session.n_frames, step))
+
+
+def point_seed(seed: int, session_id: str, method: str, t: int) -> int:
+    return session_seed(session_id, f"{seed}:{method}:{t}")
+
+
+def check_inputs(
+    session: Session,
+    detection: DetectionModel,
+    model: AnticipationModel,
+    methods: Sequence[str],
+    segmentation: str,
+    rate_hz: float,
+) -> None:
+    sid = session.info.session_id
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ValueError(f"unknown anticipation methods {unknown} (expected some of {METHODS})")
+    if segmentation not in SEGMENTATIONS:
+        raise ValueError(f"segmentation must be one of {SEGMENTATIONS}, got {segmentation!r}")
+    if not at_rate(session, rate_hz) or abs(model.rate_hz - rate_hz) > 1e-6 * rate_hz:
+        raise ValueError(
+            f"session {sid} is at {session.info.rate_hz:g} Hz and the model at {model.rate_hz:g} Hz, expected "
+            f"{rate_hz:g} Hz (resample the session first: stages.resample.resample_session)"
+        )
+    if model.thresholds_digest != thresholds_digest(detection.thresholds):
+        raise ValueError("the anticipation model was fitted with other bin thresholds than the detection model's")
+
+
+def anticipate_methods(
+    session: Session,
+    detection: DetectionModel,
+    model: AnticipationModel,
+    methods: Sequence[str],
+    segmentation: str,
+    horizons_s: Sequence[float] = (1.0, 3.0, 10.0),
+    every_s: float = 0.5,
+    rate_hz: float = 14.0,
+    seed: int = 0,
+    at: Sequence[int] | None = None,
+    n_hypotheses: int = 10,
+) -> dict[str, list[Anticipation]]:
+    """`anticipate_session` for several methods, the past observed once per point."""
+    check_inputs(session, detection, model, methods, segmentation, rate_hz)
+    sid = session.info.session_id
+    points = anticipation_points(session, every_s, rate_hz) if at is None else [int(t) for t in at]
+    n_future = [horizon_frames(h, rate_hz) for h in horizons_s]
+    out: dict[str, list[Anticipation]] = {m: [] for m in methods}
+    for t in points:
+        past = observe(session, t, segmentation, detection, model.stride, model.contact_m)
+        for method in methods:
+            rng = np.random.default_rng(point_seed(seed, sid, method, t))
+            found = anticipate(method, past, model, detection, n_future, rng, n_hypotheses)
+            out[method] += [
+                Anticipation(sid, method, segmentation, t, float(h), hypotheses)
+                for h, hypotheses in zip(horizons_s, found)
+            ]
+    return out
+
+
+def anticipate_session(
+    session: Session,
+    detection: DetectionModel,
+    model: AnticipationModel,
+    method: str,
+    segmentation: str,
+    horizons_s: Sequence[float] = (1.0, 3.0, 10.0),
+    every_s: float = 0.5,
+    rate_hz: float = 14.0,
+    seed: int = 0,
+    at: Sequence[int] | None = None,
+    n_hypotheses: int = 10,
+) -> list[Anticipation]:
+    """One Anticipation per (point, horizon), points in order (`at`: exactly those positions)."""
+    return anticipate_methods(
+        session, detection, model, [method], segmentation, horizons_s, every_s, rate_hz, seed, at, n_hypotheses
+    )[method]
+
+
+def next_segment_predictions(
+    session: Session, detection: DetectionModel, model: AnticipationModel, method: str, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """The later literature's protocol: with the ground-truth segmentation, at the end of each
+    segment i (0..S-2), knowing it is complete, the best hypothesis' labels of segment i + 1:
+    sub-activities (S-1,) and affordances (S-1, K)."""
+    check_inputs(session, detection, model, [method], "ground_truth", model.rate_hz)
+    truth = session.ground_truth
+    if truth is None or len(truth.segments) < 2:
+        raise ValueError(f"session {session.info.session_id}: next-segment anticipation needs two labelled segments")
+    sub = np.zeros(len(truth.segments) - 1, dtype=np.int64)
+    aff = np.zeros((len(sub), session.n_objects), dtype=np.int64)
+    for i, segment in enumerate(truth.segments[:-1]):
+        t = int(np.searchsorted(session.frames, segment.end_frame))
+        past = observe(session, t, "ground_truth", detection, model.stride, model.contact_m)
+        rng = np.random.default_rng(point_seed(seed, session.info.session_id, method, t))
+        (hypotheses,) = anticipate(method, past, model, detection, [1], rng, current_ends=True)
+        sub[i], aff[i] = hypotheses[0].sub_activity[0], hypotheses[0].affordance[0]
+    return sub, aff

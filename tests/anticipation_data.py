@@ -1,0 +1,79 @@
+"""Simulated sessions in memory (no depth rendering: objects at their true centroids) and the
+detection and anticipation models of a small fold, for the anticipation tests and bench."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+
+from schemas.vocab import N_JOINTS, N_ORIENTED_JOINTS
+from stages.anticipation.models import AnticipationModel, fit_anticipation_model
+from stages.detection.examples import SessionFeatures, labels_of
+from stages.detection.model import DetectionModel, fit_detection_model
+from stages.features.segment import raw_features
+from stages.geometry import openni_mm_to_canonical
+from stages.ingest.simulate import SimulationConfig, simulate_video
+from stages.session import Labeling, Session, SessionInfo, empty_object_arrays
+
+CONFIG = SimulationConfig(seed=3, depth=False)
+STRIDE = 2
+TRAIN = [(s, a) for s in (1, 3, 4) for a in ("making_cereal", "arranging_objects", "taking_food")]
+TEST = [(5, "making_cereal"), (5, "arranging_objects")]
+
+
+@cache
+def simulated_session(subject: int, activity: str, index: int = 0) -> Session:
+    """The simulated video as a session: the tracker's joints, true object centroids (NaN where the
+    object tracker failed), the video's ground truth."""
+    v = simulate_video(CONFIG, subject, activity, index)
+    n, k = v.n_frames, len(v.object_ids)
+    objects = empty_object_arrays(n, k)
+    centroids = openni_mm_to_canonical(v.true_object_centroids_mm)
+    centroids[v.tracker_failed] = np.nan
+    objects["object_centroids"] = centroids
+    objects["object_boxes"] = v.tracked_boxes.astype(np.float64)
+    objects["object_transforms"] = v.transforms.astype(np.float64)
+    info = SessionInfo(
+        v.video_id,
+        f"Subject{subject}",
+        activity,
+        tuple(v.object_ids),
+        tuple(v.object_types),
+        "simulated-cad120",
+        "0" * 64,
+        CONFIG.rate_hz,
+        simulated=True,
+    )
+    return Session(
+        info=info,
+        frames=np.arange(1, n + 1, dtype=np.int64),
+        stamps_ns=np.rint(np.arange(n) * 1e9 / CONFIG.rate_hz).astype(np.int64),
+        tracked=np.ones(n, dtype=bool),
+        joint_positions=openni_mm_to_canonical(v.noisy_joints_mm),
+        joint_confidence=np.ones((n, N_JOINTS)),
+        joint_orientations=np.zeros((n, N_ORIENTED_JOINTS, 9)),
+        orientation_confidence=np.ones((n, N_ORIENTED_JOINTS)),
+        ground_truth=Labeling("ground_truth", "ground_truth", activity, tuple(v.object_ids), tuple(v.segments)),
+        **objects,
+    )
+
+
+def session_features(session: Session) -> SessionFeatures:
+    features = raw_features(session, stride=STRIDE)
+    assert session.ground_truth is not None
+    return SessionFeatures(features, session.info.activity, labels_of(session.ground_truth, session.n_objects))
+
+
+@cache
+def training_features() -> tuple[SessionFeatures, ...]:
+    return tuple(session_features(simulated_session(s, a)) for s, a in TRAIN)
+
+
+@cache
+def fold_models() -> tuple[DetectionModel, AnticipationModel]:
+    """The detection model (few cutting-plane iterations) and anticipation model of the fold
+    trained on TRAIN."""
+    train = list(training_features())
+    detection, _ = fit_detection_model(train, max_iterations=15)
+    return detection, fit_anticipation_model(train, detection.thresholds)
