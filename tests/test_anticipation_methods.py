@@ -1,0 +1,128 @@
+"""The five methods: well-formed distinct hypotheses that never hold null, chance's distinct
+draws, the beam's chains, and ATCRF-discrete's energy against the CRF energy of the past graph
+explicitly augmented with repeated-last-frame future segments."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from stages.anticipation.augmented import FutureEnergy, repeat_last_frame
+from stages.anticipation.hypotheses import NULL_SUB_ACTIVITY
+from stages.anticipation.methods import METHODS, Chain, Proposal, anticipate, quantile_values
+from stages.anticipation.observe import observe
+from stages.crf.energy import energy
+from stages.crf.graph import Labels
+from stages.detection.examples import session_graph
+from stages.features.segment import features_for_segments
+from stages.features.stride import SampledSegments
+from tests.anticipation_data import TEST, fold_models, simulated_session
+
+
+@pytest.fixture(scope="module")
+def setting():
+    detection, model = fold_models()
+    session = simulated_session(*TEST[1])
+    pasts = [
+        observe(session, t, seg, detection, model.stride) for t in (60, 200) for seg in ("ground_truth", "heuristic")
+    ]
+    return detection, model, pasts
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_hypotheses_are_distinct_ordered_and_never_null(setting, method) -> None:
+    detection, model, pasts = setting
+    for past in pasts:
+        found = anticipate(method, past, model, detection, [14, 42, 140], np.random.default_rng(0), n_hypotheses=6)
+        for n, hypotheses in zip([14, 42, 140], found):
+            assert 1 <= len(hypotheses) <= 6
+            assert abs(sum(h.weight for h in hypotheses) - 1) < 1e-12
+            keys = {h.sub_activity.tobytes() + h.affordance.tobytes() for h in hypotheses}
+            assert len(keys) == len(hypotheses)
+            for h in hypotheses:
+                assert h.sub_activity.shape == (n,) and h.affordance.shape == (n, past.n_objects)
+                assert (h.sub_activity != NULL_SUB_ACTIVITY).all()
+
+
+def test_chance_top3_are_three_distinct_uniform_draws(setting) -> None:
+    detection, model, pasts = setting
+    draws = []
+    for seed in range(40):
+        (hypotheses,) = anticipate("chance", pasts[0], model, detection, [5], np.random.default_rng(seed))
+        top = [int(h.sub_activity[0]) for h in hypotheses[:3]]
+        assert len(set(top)) == 3 and all(h.weight == pytest.approx(1 / 9) for h in hypotheses)
+        draws += top
+    assert set(draws) == set(range(10)) - {NULL_SUB_ACTIVITY}
+
+
+def test_quantile_values_and_chain_frames() -> None:
+    assert quantile_values(np.array([0.5, 0.0, 0.5]), np.array([1, 2, 3]), 2).tolist() == [1, 3]
+    assert quantile_values(np.array([0.2, 0.6, 0.2]), np.array([1, 2, 3]), 3).tolist() == [1, 2, 3]
+    chain = Chain(2, (4, 6), ((1, 2), (3, 4)), (1, 5), 0.5)
+    sub, aff = chain.frames((0, np.array([7, 8])), 5)
+    assert sub.tolist() == [0, 0, 4, 6, 6] and aff.tolist() == [[7, 8], [7, 8], [1, 2], [3, 4], [3, 4]]
+
+
+def test_the_beam_covers_the_horizon_best_first(setting) -> None:
+    _, model, pasts = setting
+    past = pasts[0]
+    chains = Proposal(past, model, order=2, n_lengths=3).chains(past, 140, current_ends=False)
+    assert all(c.covered() >= 140 for c in chains)
+    probabilities = [c.probability for c in chains]
+    assert probabilities == sorted(probabilities, reverse=True)
+    ended = Proposal(past, model, order=1, n_lengths=1).chains(past, 1, current_ends=True)
+    assert all(c.remaining == 0 and len(c.subs) == 1 for c in ended)
+    assert len({c.subs for c in ended}) == len(ended) == 4
+
+
+def test_future_energy_is_the_augmented_crf_energy(setting) -> None:
+    detection, model, pasts = setting
+    past = pasts[2]  # ground truth at 200: several segments
+    t = past.observed_until
+    weights = detection.weights["full"]
+    chains = [
+        Chain(3, (1, 6), ((0, 1) * 3, (1, 8) * 3), (10, 20), 1.0),
+        Chain(0, (2,), ((3, 0) * 3,), (33,), 1.0),
+        Chain(12, (5, 7, 1), ((1,) * 6, (2,) * 6, (0,) * 6), (4, 4, 9), 1.0),
+    ]
+    k = past.n_objects
+    chains = [replace(c, affs=tuple(a[:k] for a in c.affs)) for c in chains]
+    future = FutureEnergy(past, detection.thresholds, weights, extent=40)
+    starts = np.array([t + 1 + c.remaining for c in chains])
+    lengths = np.array([c.lengths[0] for c in chains])
+    potentials = future.potentials(future.first_middles(starts, lengths))
+    got = future.energies(np.arange(3), [c.subs for c in chains], [c.affs for c in chains], potentials)
+    frames = repeat_last_frame(past.frames, 40)
+    numbers = frames.frame_numbers
+    expected = []
+    for c in chains:
+        segments = [(int(numbers[a]), int(numbers[b])) for a, b in zip(past.starts, past.ends)]
+        position = t + 1 + c.remaining
+        for length in c.lengths:
+            segments.append((int(numbers[position]), int(numbers[position + length - 1])))
+            position += length
+        graph = session_graph(
+            features_for_segments(frames, segments, past.features.stride), detection.thresholds, False
+        )
+        labels = Labels(
+            np.r_[past.labels.sub_activity, c.subs].astype(np.int64),
+            np.vstack([past.labels.affordance, np.array(c.affs)]).astype(np.int64),
+        )
+        expected.append(energy(graph, weights, labels))
+    # equal up to the past's own terms, the same constant for every future
+    assert np.allclose(np.diff(got), np.diff(expected))
+    assert future.current_middle == SampledSegments.of(past.starts[-1:], np.array([t]), past.features.stride).middles[0]
+
+
+def test_atcrf_discrete_at_infinite_temperature_is_markov(setting) -> None:
+    detection, model, pasts = setting
+    hot = replace(model, temperature=float("inf"))
+    rng = np.random.default_rng(0)
+    markov = anticipate("markov", pasts[1], model, detection, [42], rng)[0]
+    atcrf = anticipate("atcrf_discrete", pasts[1], hot, detection, [42], rng)[0]
+    assert [h.sub_activity.tolist() for h in markov] == [h.sub_activity.tolist() for h in atcrf]
+    assert [h.weight for h in markov] == pytest.approx([h.weight for h in atcrf])
+    cold = anticipate("atcrf_discrete", pasts[1], model, detection, [42], rng)[0]
+    assert [h.weight for h in cold] != pytest.approx([h.weight for h in markov])
