@@ -113,7 +113,10 @@ def test_future_energy_is_the_augmented_crf_energy(setting) -> None:
         expected.append(energy(graph, weights, labels))
     # equal up to the past's own terms, the same constant for every future
     assert np.allclose(np.diff(got), np.diff(expected))
-    assert future.current_middle == SampledSegments.of(past.starts[-1:], np.array([t]), past.features.stride).middles[0]
+    assert (
+        future.origin + future.current_middle
+        == SampledSegments.of(past.starts[-1:], np.array([t]), past.features.stride).middles[0]
+    )
 
 
 def test_atcrf_discrete_at_infinite_temperature_is_markov(setting) -> None:

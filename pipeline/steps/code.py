@@ -24,3 +24,11 @@ MODEL = (
 FEATURES = ("stages.features.binning", "stages.features.frame", "stages.features.segment", "stages.features.stride")
 # reading and writing session MCAPs at the nominal rate
 SESSION_IO = ("stages.fileio", "stages.mcap_chunk_writer", "stages.resample", "stages.session_mcap")
+# anticipation (paper sections 4-5): the learnt model, the observed past, the methods, the online loop
+ANTICIPATION = (
+    "stages.anticipation",
+    "stages.detection.label",
+    "stages.resample",
+    "stages.segmentation.heuristic",
+    "stages.segments",
+)

@@ -27,33 +27,36 @@ from stages.features.segment import RawBlocks, SegmentFeatureBuilder, features_f
 from stages.features.stride import SampledSegments
 
 
-def repeat_last_frame(frames: FrameQuantities, n: int) -> FrameQuantities:
-    """`frames` followed by `n` copies of its last frame (numbered on after it)."""
+def repeat_last_frame(frames: FrameQuantities, n: int, start: int = 0) -> FrameQuantities:
+    """`frames` from position `start` on, followed by `n` copies of the last frame (numbered on
+    after it)."""
     out = {}
     for f in fields(frames):
         value = getattr(frames, f.name)
         if isinstance(value, np.ndarray):
-            value = np.concatenate([value, np.repeat(value[-1:], n, axis=0)])
+            value = np.concatenate([value[start:], np.repeat(value[-1:], n, axis=0)])
         out[f.name] = value
-    out["frame_numbers"] = np.concatenate([frames.frame_numbers, frames.frame_numbers[-1] + 1 + np.arange(n)])
+    numbers = frames.frame_numbers
+    out["frame_numbers"] = np.concatenate([numbers[start:], numbers[-1] + 1 + np.arange(n)])
     return FrameQuantities(**out)
 
 
 class FutureEnergy:
     """Energies of futures after one observed past: per future, the first future segment's start
-    and length fix its middle frame, hence the temporal edge into it."""
+    and length fix its middle frame, hence the temporal edge into it. Only the frames from the
+    current segment's start on are needed (positions here are relative to it)."""
 
     def __init__(self, past: ObservedPast, thresholds: BinThresholds, weights: Weights, extent: int):
-        t = past.observed_until
-        self.t = t
-        self.frames = repeat_last_frame(past.frames, max(extent, 2))
+        self.origin = int(past.starts[-1])
+        self.now = past.observed_until - self.origin  # the last observed frame, relative
+        self.frames = repeat_last_frame(past.frames, max(extent, 2), self.origin)
         self.stride = past.features.stride
         numbers = self.frames.frame_numbers
-        segments = [(int(numbers[past.starts[-1]]), int(numbers[t])), (int(numbers[t + 1]),) * 2]
-        segments.append((int(numbers[t + 2]),) * 2)
+        segments = [(int(numbers[0]), int(numbers[self.now]))]
+        segments += [(int(numbers[self.now + 1]),) * 2, (int(numbers[self.now + 2]),) * 2]
         self.base = features_for_segments(self.frames, segments, self.stride)
         self.builder = SegmentFeatureBuilder(self.frames, self.stride)
-        self.current_middle = int(SampledSegments.of(past.starts[-1:], np.array([t]), self.stride).middles[0])
+        self.current_middle = int(SampledSegments.of(np.array([0]), np.array([self.now]), self.stride).middles[0])
         self.thresholds = thresholds
         self.weights = weights
         self.current = (int(past.labels.sub_activity[-1]), past.labels.affordance[-1])
@@ -69,8 +72,8 @@ class FutureEnergy:
         p = len(middles)
         b = self.base.arrays
         rows = np.r_[0, np.ones(p + 1, dtype=np.int64)]
-        earlier = np.r_[np.full(p, self.current_middle), self.t + 1]
-        later = np.r_[middles, self.t + 2]
+        earlier = np.r_[np.full(p, self.current_middle), self.now + 1]
+        later = np.r_[np.asarray(middles) - self.origin, self.now + 2]
         arrays = RawBlocks(
             object=b.object[rows],
             skeleton=b.skeleton[rows],
