@@ -89,7 +89,7 @@ def with_steps(tmp_path: Path, step: str, values: dict) -> Path:
         ("annotate", {"methods": "full"}, "[steps.annotate] methods = 'full': expected a list"),
         ("annotate", {"methods": [1]}, "[steps.annotate] methods = [1]: expected a list (a string each)"),
         ("fitt", {"C": 1.0}, "[steps.fitt]: unknown step (expected one of simulate, convert,"),
-        ("fit", {"CC": 1.0}, "[steps.fit]: unknown parameter CC (expected one of C, epsilon, loss,"),
+        ("fit", {"CC": 1.0}, "[steps.fit]: unknown parameter CC (expected one of C, anticipation_contact_m,"),
         ("simulate", {"seed": 1}, "[steps.simulate]: the simulate step's parameters are those of the simulated"),
     ],
 )
