@@ -12,7 +12,13 @@ import pytest
 from stages.anticipation.hypotheses import NULL_SUB_ACTIVITY, Anticipation
 from stages.anticipation.methods import METHODS
 from stages.anticipation.observe import truncate_session
-from stages.anticipation.online import anticipate_methods, anticipate_session, anticipation_points, first_point
+from stages.anticipation.online import (
+    all_objects_placed,
+    anticipate_methods,
+    anticipate_session,
+    anticipation_points,
+    first_point,
+)
 from stages.session import Session
 from tests.anticipation_data import TEST, fold_models, simulated_session
 
@@ -132,3 +138,14 @@ def test_a_session_at_another_rate_is_refused(models, session) -> None:
         anticipate_session(other, detection, model, "markov", "ground_truth", at=[50])
     with pytest.raises(ValueError, match="unknown anticipation methods"):
         anticipate_session(session, detection, model, "oracle", "ground_truth", at=[50])
+
+
+def test_anticipation_starts_once_every_object_has_been_seen_in_3d():
+    session = simulated_session(*TEST[0])
+    centroids = session.object_centroids.copy()
+    centroids[:, 1] = np.nan
+    centroids[200:, 1] = session.object_centroids[200:, 1]  # the second object first seen at position 200
+    late = replace(session, object_centroids=centroids)
+    assert all_objects_placed(late) == max(all_objects_placed(session), 200)
+    assert first_point(late) == max(first_point(session), all_objects_placed(late))
+    assert first_point(late) > first_point(session)

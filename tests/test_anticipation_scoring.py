@@ -330,6 +330,23 @@ def test_next_segment_rows_and_metrics_by_hand():
     assert values[("affordance", "micro_pr")] == (pytest.approx(4 / 6), 6)
 
 
+def test_a_segment_not_anticipated_gets_no_next_segment_rows():
+    labeling = Labeling(
+        "ground_truth",
+        "ground_truth",
+        "a",
+        (4,),
+        tuple(SegmentLabel(5 * i + 1, 5 * i + 5, "reaching", ("reachable",)) for i in range(3)),
+    )
+    table = next_segment_rows(
+        labeling, np.array([-1, 0]), np.array([[-1], [2]]), method="markov", session_id="s1", fold="1", subject="S"
+    )
+    assert [(r["segment"], r["target"], r["predicted"]) for r in table.to_pylist()] == [
+        (2, "sub_activity", "reaching"),
+        (2, "affordance", "reachable"),
+    ]
+
+
 def test_next_segment_rows_refuse_a_wrong_count():
     labeling = Labeling(
         "ground_truth", "ground_truth", "a", (4,), (SegmentLabel(1, 5, "reaching", ("reachable",)),) * 3

@@ -14,7 +14,8 @@ import pytest
 from test_export_rerun import chunks, latest_at, rerun_cli
 from workspaces import atcrf, simulated_workspace, sql
 
-from stages.export.annotate import read_detected_labelings
+from schemas.files import ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE
+from stages.export.annotate import read_anticipations, read_detected_labelings
 
 MODEL_METHODS = ("full", "additive")
 
@@ -111,6 +112,31 @@ def test_a_workspace_session_replays_with_its_detections(workspace: Path, capsys
     assert chunks(tmp_path / "r.rrd", "/world/camera/depth")
 
 
+def anticipation_tables_of(session, session_ids):
+    """One markov anticipation at position 9 (1 s ahead, all reaching) per session id, as the
+    anticipate step writes them."""
+    import numpy as np
+    import pyarrow as pa
+
+    from stages.anticipation.hypotheses import Anticipation, Hypothesis
+    from stages.anticipation.scoring import anticipation_tables
+
+    k = session.n_objects
+    future = Hypothesis(1.0, np.zeros(14, dtype=np.int64), np.zeros((14, k), dtype=np.int64))
+    parts = [
+        anticipation_tables(
+            [Anticipation(sid, "markov", "ground_truth", 9, 1.0, (future,))],
+            np.zeros(session.n_frames, dtype=np.int64),
+            np.zeros((session.n_frames, k), dtype=np.int64),
+            "1",
+            session.info.subject,
+            session.info.object_ids,
+        )
+        for sid in session_ids
+    ]
+    return pa.concat_tables([a for a, _ in parts]), pa.concat_tables([o for _, o in parts])
+
+
 def test_the_step_takes_the_model_methods_of_its_session(tmp_path: Path) -> None:
     """The step function alone, on a synthetic session and a predictions table of two sessions."""
     import pyarrow.parquet as pq
@@ -132,7 +158,17 @@ def test_the_step_takes_the_model_methods_of_its_session(tmp_path: Path) -> None
     segmented = detected(session, "full", "dp", seed=5)  # the segment step's labels over detected segments
     (tmp_path / "segment").mkdir()
     pq.write_table(predictions_table(prediction_rows_of(sid, segmented)), tmp_path / "segment" / "predictions.parquet")
-    inputs = {"session": tmp_path / "convert", "predictions": tmp_path / "label", "segmented": tmp_path / "segment"}
+    (tmp_path / "anticipate").mkdir()
+    for name, table in zip(
+        (ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE), anticipation_tables_of(session, (sid, "other"))
+    ):
+        pq.write_table(table, tmp_path / "anticipate" / name)
+    inputs = {
+        "session": tmp_path / "convert",
+        "predictions": tmp_path / "label",
+        "segmented": tmp_path / "segment",
+        "anticipations": tmp_path / "anticipate",
+    }
 
     def run(methods: list[str], out: str):
         ctx = StepContext("annotate", sid, {**annotate.STEP.params, "methods": methods}, inputs, tmp_path / out)
@@ -140,6 +176,9 @@ def test_the_step_takes_the_model_methods_of_its_session(tmp_path: Path) -> None
 
     facts = run(annotate.STEP.params["methods"], "a")
     assert facts["detected"] == ["full/ground_truth", "full/dp", "additive/ground_truth"]
+    assert facts["anticipation_rows"] == 1  # this session's, not the other's
+    (message,) = read_anticipations(tmp_path / "a" / annotate.ANNOTATED_MCAP)
+    assert (message.method, message.observed_until_position, message.horizon_s) == ("markov", 9, 1.0)
     got = read_detected_labelings(tmp_path / "a" / annotate.ANNOTATED_MCAP)
     expected = [made["full"], segmented, made["additive"]]
     assert [[s.sub_activity for s in d.segments] for d in got] == [

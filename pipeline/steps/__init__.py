@@ -11,8 +11,10 @@ from __future__ import annotations
 from pipeline.engine.step import SessionRef, Step
 from pipeline.steps import (
     annotate,
+    anticipate,
     convert,
     evaluate,
+    evaluate_anticipation,
     evaluate_segmentation,
     features,
     fit,
@@ -32,6 +34,8 @@ PIPELINE: tuple[Step, ...] = (
     evaluate.STEP,
     segment.STEP,
     evaluate_segmentation.STEP,
+    anticipate.STEP,
+    evaluate_anticipation.STEP,
     annotate.STEP,
 )
 

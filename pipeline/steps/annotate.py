@@ -12,6 +12,7 @@ colours the object boxes, so the order of `methods` matters.
 
 Another source of predictions (e.g. a segmentation step's labels over detected segments) is
 one more entry in PREDICTION_SOURCES, and one more input.
+The fold's anticipations (the anticipate step's top-3 of every method) go in as /anticipation.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from typing import Any
 from pipeline.engine.step import Input, Step, StepContext
 from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
+from schemas.files import ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE
 
 ANNOTATED_MCAP = "annotated.mcap"
 
@@ -65,23 +67,30 @@ def run(ctx: StepContext) -> dict[str, Any]:
             "rows of the session for a method in [steps.annotate] methods",
         )
     detections.sort(key=lambda d: methods.index(d.method))  # stable: each source's segmentations stay in order
-    write_annotated_mcap(ctx.output(ANNOTATED_MCAP), session, detections)
+    folder = ctx.inputs["anticipations"]
+    only_this = [("session_id", "=", sid)]
+    anticipations = tuple(
+        pq.read_table(folder / name, filters=only_this) for name in (ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE)
+    )
+    write_annotated_mcap(ctx.output(ANNOTATED_MCAP), session, detections, anticipations)
     return {
         "subject": session.info.subject,
         "activity": session.info.activity,
         "detected": [labeling_name(d) for d in detections],
+        "anticipation_rows": anticipations[0].num_rows,
     }
 
 
 STEP = Step(
     name="annotate",
-    version=3,
+    version=4,
     expand="session",
     func=run,
     params={"methods": ["full", "additive"], "rate_hz": NOMINAL_RATE_HZ},
     inputs=(
         Input("session", "convert"),
         *(Input(name, step, sessions="fold") for name, (step, _) in PREDICTION_SOURCES.items()),
+        Input("anticipations", "anticipate", sessions="fold"),
     ),
     outputs=(ANNOTATED_MCAP,),
     publish={ANNOTATED_MCAP: "annotated/{session_id}.mcap"},

@@ -47,6 +47,8 @@ STEP = Step(
         "stages.anticipation.hypotheses",
         "stages.detection.evaluate",
         "stages.evaluation",
+        "stages.segments",
+        "stages.session",
     ),
     doc="per horizon: micro P/R, macro precision, recall, F1 and top-3 of the anticipations; next-segment P/R/F1",
 )

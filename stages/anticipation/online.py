@@ -4,9 +4,11 @@ Points: every `every_s` of observed time (rounded to whole frames at `rate_hz`) 
 the first segment to the session's last frame, the same for both segmentations: the end of the
 first ground-truth segment where the session is labelled; for an unlabelled session, the first
 frame at which the heuristic segmentation of the prefix (stages.anticipation.observe) has closed
-a first segment. Where the points fall is the protocol's choice; what is anticipated at a point
-reads positions 0..t only (stages.anticipation.observe), and its randomness is seeded by
-(seed, session, method, point) alone, so it does not depend on which points ran before.
+a first segment; in either case not before every object has been seen in 3D at least once
+(`all_objects_placed`: an object not yet seen has no features). Where the points fall is the
+protocol's choice; what is anticipated at a point reads positions 0..t only
+(stages.anticipation.observe), and its randomness is seeded by (seed, session, method, point)
+alone, so it does not depend on which points ran before.
 """
 
 from __future__ import annotations
@@ -33,13 +35,26 @@ from stages.segmentation.heuristic import DEFAULT_MIN_LENGTH, graph_segmentation
 from stages.session import Session
 
 
+def all_objects_placed(session: Session) -> int:
+    """The first position by which every object has had a 3D centroid (before it, an object's
+    whereabouts are unknown and no feature of it can be computed); 0 without objects, and the
+    session's length when an object is never placed."""
+    known = np.isfinite(session.object_centroids).all(axis=2)  # (N, K)
+    if known.shape[1] == 0:
+        return 0
+    first = np.where(known.any(axis=0), known.argmax(axis=0), session.n_frames)
+    return int(first.max())
+
+
 def first_point(session: Session, heuristic_threshold: float = DEFAULT_HEURISTIC_THRESHOLD) -> int:
-    """The position where anticipation starts (module docstring)."""
+    """The position where anticipation starts (module docstring), not before every object has
+    been placed."""
+    placed = min(all_objects_placed(session), session.n_frames - 1)
     truth = session.ground_truth
     if truth is not None and truth.segments:
         end = int(np.searchsorted(session.frames, truth.segments[0].end_frame))
-        return min(end, session.n_frames - 1)
-    for t in range(2 * DEFAULT_MIN_LENGTH - 1, session.n_frames):
+        return max(min(end, session.n_frames - 1), placed)
+    for t in range(max(2 * DEFAULT_MIN_LENGTH - 1, placed), session.n_frames):
         joints = frame_quantities(truncate_session(session, t + 1)).joints_rel_head
         if len(graph_segmentation(joints, HEURISTIC_EDGE, heuristic_threshold)) > 1:
             return t
@@ -134,15 +149,19 @@ def next_segment_predictions(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The later literature's protocol: with the ground-truth segmentation, at the end of each
     segment i (0..S-2), knowing it is complete, the best hypothesis' labels of segment i + 1:
-    sub-activities (S-1,) and affordances (S-1, K)."""
+    sub-activities (S-1,) and affordances (S-1, K); -1 after a segment that ended before every
+    object had been seen in 3D (nothing can be said of an unseen object's features)."""
     check_inputs(session, detection, model, [method], "ground_truth", model.rate_hz)
     truth = session.ground_truth
     if truth is None or len(truth.segments) < 2:
         raise ValueError(f"session {session.info.session_id}: next-segment anticipation needs two labelled segments")
-    sub = np.zeros(len(truth.segments) - 1, dtype=np.int64)
-    aff = np.zeros((len(sub), session.n_objects), dtype=np.int64)
+    sub = np.full(len(truth.segments) - 1, -1, dtype=np.int64)
+    aff = np.full((len(sub), session.n_objects), -1, dtype=np.int64)
+    placed = all_objects_placed(session)
     for i, segment in enumerate(truth.segments[:-1]):
         t = int(np.searchsorted(session.frames, segment.end_frame))
+        if t < placed:
+            continue
         past = observe(session, t, "ground_truth", detection, model.stride, model.contact_m)
         rng = np.random.default_rng(point_seed(seed, session.info.session_id, method, t))
         (hypotheses,) = anticipate(method, past, model, detection, [1], rng, current_ends=True)

@@ -333,7 +333,8 @@ def next_segment_rows(
 ) -> pa.Table:
     """NEXT_SEGMENT_SCHEMA rows of one method on one session: predicted_sub (S-1,) and
     predicted_aff (S-1, K) hold, as vocabulary indices, what was anticipated at the end of ground-
-    truth segment s for segment s + 1 (S segments, K objects in `truth`)."""
+    truth segment s for segment s + 1 (S segments, K objects in `truth`); a segment predicted -1
+    (not anticipated) gets no rows."""
     segments = truth.segments
     n_objects = len(truth.object_ids)
     predicted_sub = np.asarray(predicted_sub, dtype=np.int64)
@@ -344,10 +345,13 @@ def next_segment_rows(
             f"{method} next-segment labels of {session_id}: shapes {predicted_sub.shape} and {predicted_aff.shape}, "
             f"expected ({expected},) and ({expected}, {n_objects}) for {len(segments)} ground-truth segments"
         )
-    later = segments[1:]
+    predicted = predicted_sub >= 0  # -1: not predicted (stages.anticipation.online.next_segment_predictions)
+    later = [s for s, kept in zip(segments[1:], predicted) if kept]
+    predicted_sub, predicted_aff = predicted_sub[predicted], predicted_aff[predicted]
     true_sub = [s.sub_activity for s in later]
     true_aff = [a for s in later for a in s.affordances]
-    segment = np.arange(1, len(segments), dtype=np.int32)
+    segment = np.arange(1, len(segments), dtype=np.int32)[predicted]
+    expected = len(later)
     count = expected * (1 + n_objects)
     return pa.table(
         {

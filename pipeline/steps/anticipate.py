@@ -1,0 +1,134 @@
+"""anticipate: one fold's test sessions anticipated online by every method (paper section 8.3;
+../shared/ANTICIPATION.md's protocol), with the past segmented by the ground truth up to the
+observed frame (labelled sessions) and by the heuristic segmentation of the observed prefix.
+
+Reads the fold's detection and anticipation models (`fit`) and the test sessions' MCAPs
+(`convert`, at the model's nominal rate like the features step). Writes the top-3 hypotheses of
+every anticipation as runs with their truth (anticipations, object_anticipations), and the
+next-segment protocol's predictions of the labelled sessions (next_segment), for
+evaluate_anticipation. An unlabelled session has no ground-truth segmentation: it is anticipated
+over the heuristic one only, its truth null.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pipeline.engine.step import Input, Step, StepContext
+from pipeline.steps import code
+from pipeline.steps.frames import NOMINAL_RATE_HZ
+from schemas.files import ANTICIPATIONS_FILE, NEXT_SEGMENT_FILE, OBJECT_ANTICIPATIONS_FILE, SESSION_MCAP
+
+METHODS = ["chance", "nn_exemplar", "co_occurrence", "markov", "atcrf_discrete"]
+SEGMENTATIONS = ["ground_truth", "heuristic"]
+
+
+def run(ctx: StepContext) -> dict[str, Any]:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from schemas.anticipation_tables import ANTICIPATIONS_SCHEMA, NEXT_SEGMENT_SCHEMA, OBJECT_ANTICIPATIONS_SCHEMA
+    from stages.anticipation.models import AnticipationModel
+    from stages.anticipation.online import anticipate_methods, next_segment_predictions
+    from stages.anticipation.scoring import anticipation_tables, next_segment_rows
+    from stages.anticipation.truth import frame_truth
+    from stages.detection.model import DetectionModel
+    from stages.detection.store import has_ground_truth
+    from stages.resample import resample_session
+    from stages.session_mcap import read_session_mcap
+
+    p = ctx.params
+    detection = DetectionModel.load(ctx.inputs["model"])
+    model = AnticipationModel.load(ctx.inputs["model"])
+    fold = ctx.fold.number
+    tables: list[pa.Table] = []
+    object_tables: list[pa.Table] = []
+    next_tables: list[pa.Table] = []
+    points = 0
+    for _, path in sorted(ctx.inputs["test"].items()):
+        session = resample_session(read_session_mcap(path / SESSION_MCAP), p["rate_hz"])
+        info = session.info
+        labelled = has_ground_truth(session)
+        truth_sub, truth_aff = frame_truth(session.ground_truth, session.frames, session.n_objects)
+        anticipations = []
+        for segmentation in p["segmentations"]:
+            if segmentation == "ground_truth" and not labelled:
+                continue
+            by_method = anticipate_methods(
+                session,
+                detection,
+                model,
+                p["methods"],
+                segmentation,
+                horizons_s=p["horizons_s"],
+                every_s=p["every_s"],
+                rate_hz=p["rate_hz"],
+                seed=p["seed"],
+                n_hypotheses=p["n_hypotheses"],
+            )
+            for method in p["methods"]:
+                anticipations.extend(by_method[method])
+        points += len(anticipations)
+        table, object_table = anticipation_tables(
+            anticipations, truth_sub, truth_aff, fold, info.subject, info.object_ids, k=p["top_k"]
+        )
+        tables.append(table)
+        object_tables.append(object_table)
+        if labelled and session.ground_truth is not None:
+            for method in p["methods"]:
+                sub, aff = next_segment_predictions(session, detection, model, method, seed=p["seed"])
+                next_tables.append(
+                    next_segment_rows(
+                        session.ground_truth,
+                        sub,
+                        aff,
+                        method=method,
+                        session_id=info.session_id,
+                        fold=fold,
+                        subject=info.subject,
+                    )
+                )
+    for name, parts, schema in (
+        (ANTICIPATIONS_FILE, tables, ANTICIPATIONS_SCHEMA),
+        (OBJECT_ANTICIPATIONS_FILE, object_tables, OBJECT_ANTICIPATIONS_SCHEMA),
+        (NEXT_SEGMENT_FILE, next_tables, NEXT_SEGMENT_SCHEMA),
+    ):
+        table = pa.concat_tables(parts) if parts else schema.empty_table()
+        pq.write_table(table.cast(schema), ctx.output(name), compression="zstd")
+    return {"test_sessions": len(ctx.inputs["test"]), "anticipations": points}
+
+
+STEP = Step(
+    name="anticipate",
+    version=1,
+    expand="fold",
+    func=run,
+    params={
+        "methods": METHODS,
+        "segmentations": SEGMENTATIONS,
+        "horizons_s": [1.0, 3.0, 10.0],
+        "every_s": 0.5,
+        "n_hypotheses": 10,
+        "top_k": 3,
+        "seed": 0,
+        "rate_hz": NOMINAL_RATE_HZ,
+    },
+    inputs=(Input("model", "fit"), Input("test", "convert", sessions="test")),
+    outputs=(ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE, NEXT_SEGMENT_FILE),
+    publish={
+        ANTICIPATIONS_FILE: "anticipations/{target}.parquet",
+        OBJECT_ANTICIPATIONS_FILE: "object_anticipations/{target}.parquet",
+        NEXT_SEGMENT_FILE: "next_segment/{target}.parquet",
+    },
+    code=(
+        "pipeline.steps.anticipate",
+        *code.MODEL,
+        *code.FEATURES,
+        *code.SESSION_IO,
+        *code.ANTICIPATION,
+        "stages.detection.evaluate",
+        "stages.detection.store",
+        "stages.evaluation",
+    ),
+    doc="every anticipation method's top-3 futures of the fold's test sessions, every 0.5 s, at 1, 3 and 10 s",
+)
