@@ -19,7 +19,20 @@ import sys
 from pipeline.commands.options import finish
 from stages.errors import EXIT_USAGE, AtcrfError
 
-COMMANDS = ("simulate", "convert", "inspect", "replay", "init", "run", "status", "sessions", "sql", "gc", "report")
+COMMANDS = (
+    "simulate",
+    "convert",
+    "inspect",
+    "replay",
+    "anticipate",
+    "init",
+    "run",
+    "status",
+    "sessions",
+    "sql",
+    "gc",
+    "report",
+)
 EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE  # what a shell reports for a writer killed by SIGPIPE
 
 

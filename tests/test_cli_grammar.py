@@ -16,7 +16,7 @@ from pipeline.commands import options
 from pipeline.commands.run import choose_executor
 from stages.errors import UsageError
 
-INPUT_POSITIONALS = {"root", "path", "file", "target", "query"}  # what positionals may name: inputs only
+INPUT_POSITIONALS = {"root", "path", "file", "target", "query", "log"}  # what positionals may name: inputs only
 PRINTS_RESULTS = {
     "simulate cad120",
     "simulate robot",
@@ -29,6 +29,7 @@ PRINTS_RESULTS = {
     "gc",
     "report",
     "replay",
+    "anticipate",
     "sessions",
     "sql",
 }
