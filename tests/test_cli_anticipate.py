@@ -207,7 +207,7 @@ def test_a_robot_log_in_no_fold_gets_the_model_of_every_labelled_subject(tmp_pat
 
 def test_at_prints_the_top3_that_anticipate_session_gives(fitted: Fitted, tmp_path: Path, capsys) -> None:
     at = 60
-    doc = anticipate_json(capsys, fitted, fitted.subject1, "--at", at, "--horizon", "1", "10")
+    doc = anticipate_json(capsys, fitted, fitted.subject1, "--at", at, "--horizon", "1", "10", "1")
     detection, model = fitted.model("fold-Subject1")
     session = read_session_mcap(fitted.subject1)
     expected = anticipate_session(session, detection, model, "atcrf_discrete", "ground_truth", (1.0, 10.0), at=[at])

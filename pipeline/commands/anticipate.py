@@ -121,6 +121,8 @@ def choose_model(ws: Workspace, subject: str, fold_spec: str | None) -> ChosenMo
         every = next((f for f in folds if training and set(f.train) == training), None)
         if own is not None:
             fold, why = own, f"its test subject is the session's ({subject}): trained without it"
+            if own is every:
+                why += ", on every labelled subject"
         elif every is not None:
             fold, why = (
                 every,
@@ -128,9 +130,8 @@ def choose_model(ws: Workspace, subject: str, fold_spec: str | None) -> ChosenMo
             )
         else:
             raise UsageError(
-                f"no fold of {ws.root} holds out subject {subject or '(unknown)'} and none is trained on every "
-                f"labelled subject (an evaluation-only fold, made by a robot log source, is): choose one with "
-                f"--fold N ({names})"
+                f"no fold of {ws.root} holds out subject {subject or '(unknown)'}, and it has no model of every "
+                f"labelled subject (a robot log source adds one, fold-robot): choose a fold with --fold N ({names})"
             )
     entry = workflow.current_entries(ws, graph).get(("fit", fold.name))
     if entry is None:
@@ -232,7 +233,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("atcrf anticipate: --out FILE.mcap is required unless --at FRAME is given")
     ws = workspace.load(args.workspace)
     params = anticipate_params(ws)
-    horizons = [float(h) for h in (args.horizon or params["horizons_s"])]
+    horizons = list(dict.fromkeys(float(h) for h in (args.horizon or params["horizons_s"])))  # each once
     source = read_session_mcap(args.log)
     info = source.info
     segmentation = choose_segmentation(source, args.segmentation, args.log)
