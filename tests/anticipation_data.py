@@ -3,6 +3,7 @@ detection and anticipation models of a small fold, for the anticipation tests an
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import cache
 
 import numpy as np
@@ -23,10 +24,10 @@ TEST = [(5, "making_cereal"), (5, "arranging_objects")]
 
 
 @cache
-def simulated_session(subject: int, activity: str, index: int = 0) -> Session:
-    """The simulated video as a session: the tracker's joints, true object centroids (NaN where the
-    object tracker failed), the video's ground truth."""
-    v = simulate_video(CONFIG, subject, activity, index)
+def simulated_session(subject: int, activity: str, index: int = 0, seed: int = CONFIG.seed) -> Session:
+    """The simulated video (CONFIG with simulator seed `seed`) as a session: the tracker's joints,
+    true object centroids (NaN where the object tracker failed), the video's ground truth."""
+    v = simulate_video(replace(CONFIG, seed=seed), subject, activity, index)
     n, k = v.n_frames, len(v.object_ids)
     objects = empty_object_arrays(n, k)
     centroids = openni_mm_to_canonical(v.true_object_centroids_mm)

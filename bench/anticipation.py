@@ -1,0 +1,189 @@
+"""Anticipation speed (issue 14): anticipation points and observed frames per second, one core.
+
+Setting: simulated sessions in memory (tests/anticipation_data.py: the simulator without depth,
+objects at their true centroids), simulator seed `--seed`. The fold is trained on subjects 1, 3
+and 4, one video of every activity, with a detection model of `--iterations` cutting-plane
+iterations (few: enough for timing, not for accuracy) and the anticipation model fitted on the
+same sessions; the test sessions are `--sessions` videos of subject 5 (the activities in turn).
+The anticipation points and seeds are the online loop's (stages.anticipation.online), horizons
+1, 3 and 10 s, 10 hypotheses.
+
+Per segmentation ('ground_truth', 'heuristic') it times observing the past at every point
+(stages.anticipation.observe: truncation, frame quantities, segment features, the CRF's labels),
+the part every method shares, and per method the anticipation from the observed pasts. Figures:
+- observe: points per second of observing alone;
+- per method, "method alone": points per second of the method given the observed pasts;
+- per method, "points/s": points per second of observing and the method together, what
+  `anticipate_session` costs for one method;
+- per method, "frames/s" (observed frames per second): session frames covered per second of
+  compute, i.e. the sessions' total length in frames over the time to anticipate every one of
+  them at every point (observing included). At 14 Hz with a point every 0.5 s, 14 frames/s is
+  keeping up with the recording.
+Times are CPU seconds of this process (one thread: the BLAS and OpenMP pools are set to one
+thread before numpy is imported), so that other jobs on a shared machine weigh less; wall
+seconds are in the JSON too. Each measurement is repeated `--repeats` times and the best kept.
+The load average before and after is printed.
+
+Usage: .venv/bin/python bench/anticipation.py [--sessions N] [--seed S] [--iterations I]
+                                               [--repeats R] [--json]
+Prints a table, then one JSON object as its last line (only the JSON with --json).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+for _pool in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_pool] = "1"  # one core: set before numpy is imported
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+import numpy as np  # noqa: E402
+
+from schemas.vocab import ACTIVITIES  # noqa: E402
+from stages.anticipation.hypotheses import horizon_frames  # noqa: E402
+from stages.anticipation.methods import METHODS, anticipate  # noqa: E402
+from stages.anticipation.models import fit_anticipation_model  # noqa: E402
+from stages.anticipation.observe import SEGMENTATIONS, observe  # noqa: E402
+from stages.anticipation.online import anticipation_points, point_seed  # noqa: E402
+from stages.detection.model import fit_detection_model  # noqa: E402
+from tests.anticipation_data import session_features, simulated_session  # noqa: E402
+
+TRAIN_SUBJECTS = (1, 3, 4)
+TEST_SUBJECT = 5
+HORIZONS_S = (1.0, 3.0, 10.0)
+RATE_HZ = 14.0
+N_HYPOTHESES = 10
+
+
+class Clock:
+    """CPU (this process) and wall seconds of a block."""
+
+    def __enter__(self) -> Clock:
+        self.cpu, self.wall = -time.process_time(), -time.perf_counter()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.cpu += time.process_time()
+        self.wall += time.perf_counter()
+
+
+def best_of(repeats: int, run) -> tuple[float, float, object]:
+    """The smallest CPU and wall seconds of `repeats` runs of `run()`, and its last result."""
+    cpu, wall, result = [], [], None
+    for _ in range(repeats):
+        with Clock() as clock:
+            result = run()
+        cpu.append(clock.cpu)
+        wall.append(clock.wall)
+    return min(cpu), min(wall), result
+
+
+def machine() -> dict:
+    model = ""
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file():
+        model = next(
+            (line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines() if "model name" in line), ""
+        )
+    return {"cpu": model, "cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__}
+
+
+def fold(seed: int, iterations: int):
+    train = [session_features(simulated_session(s, a, seed=seed)) for s in TRAIN_SUBJECTS for a in ACTIVITIES]
+    detection, _ = fit_detection_model(train, max_iterations=iterations)
+    return detection, fit_anticipation_model(train, detection.thresholds, RATE_HZ)
+
+
+def test_sessions(n: int, seed: int) -> list:
+    return [
+        simulated_session(TEST_SUBJECT, ACTIVITIES[i % len(ACTIVITIES)], i // len(ACTIVITIES), seed) for i in range(n)
+    ]
+
+
+def measure(sessions: list, detection, model, repeats: int, seed: int) -> dict:
+    n_future = [horizon_frames(h, RATE_HZ) for h in HORIZONS_S]
+    points = [(s, t) for s in sessions for t in anticipation_points(s, 0.5, RATE_HZ)]
+    frames = sum(s.n_frames for s in sessions)
+    out: dict = {"points": len(points), "frames": frames, "observe": {}, "methods": {m: {} for m in METHODS}}
+    for segmentation in SEGMENTATIONS:
+        cpu, wall, pasts = best_of(
+            repeats, lambda: [observe(s, t, segmentation, detection, model.stride, model.contact_m) for s, t in points]
+        )
+        out["observe"][segmentation] = {"cpu_s": cpu, "wall_s": wall, "points_per_s": len(points) / cpu}
+        for method in METHODS:
+
+            def run() -> None:
+                for (s, t), past in zip(points, pasts):
+                    rng = np.random.default_rng(point_seed(seed, s.info.session_id, method, t))
+                    anticipate(method, past, model, detection, n_future, rng, N_HYPOTHESES)
+
+            m_cpu, m_wall, _ = best_of(repeats, run)
+            out["methods"][method][segmentation] = {
+                "cpu_s": m_cpu,
+                "wall_s": m_wall,
+                "method_points_per_s": len(points) / m_cpu,
+                "points_per_s": len(points) / (cpu + m_cpu),
+                "frames_per_s": frames / (cpu + m_cpu),
+            }
+    return out
+
+
+def table(result: dict) -> str:
+    rows = [
+        f"{result['sessions']} simulated test sessions (seed {result['seed']}), {result['points']} points, "
+        f"{result['frames']} frames; detection model of {result['iterations']} SSVM iterations; one thread, CPU "
+        f"seconds, best of {result['repeats']}; load average before {result['load_before']}, after "
+        f"{result['load_after']}",
+        f"{'':16s}" + "".join(f"{seg:>44s}" for seg in SEGMENTATIONS),
+        f"{'':16s}" + f"{'method alone':>16s}{'points/s':>14s}{'frames/s':>14s}" * len(SEGMENTATIONS),
+    ]
+    observe_row = "".join(f"{result['observe'][seg]['points_per_s']:16.1f}{'':>28s}" for seg in SEGMENTATIONS)
+    rows.append(f"{'observe':16s}{observe_row}")
+    for method in METHODS:
+        cells = "".join(
+            f"{r['method_points_per_s']:16.1f}{r['points_per_s']:14.1f}{r['frames_per_s']:14.1f}"
+            for r in (result["methods"][method][seg] for seg in SEGMENTATIONS)
+        )
+        rows.append(f"{method:16s}{cells}")
+    return "\n".join(rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sessions", type=int, default=4, help="simulated test sessions (subject 5)")
+    parser.add_argument("--seed", type=int, default=3, help="simulator seed (and the anticipation seed)")
+    parser.add_argument("--iterations", type=int, default=15, help="SSVM iterations of the detection model")
+    parser.add_argument("--repeats", type=int, default=2, help="runs of each measurement, the best kept")
+    parser.add_argument("--json", action="store_true", help="print only the JSON object")
+    args = parser.parse_args()
+    if args.sessions < 1 or args.repeats < 1 or args.iterations < 1:
+        parser.error("--sessions, --repeats and --iterations must be at least 1")
+    load_before = [round(x, 2) for x in os.getloadavg()]
+    detection, model = fold(args.seed, args.iterations)
+    measured = measure(test_sessions(args.sessions, args.seed), detection, model, args.repeats, args.seed)
+    result = {
+        "sessions": args.sessions,
+        "seed": args.seed,
+        "iterations": args.iterations,
+        "repeats": args.repeats,
+        "horizons_s": list(HORIZONS_S),
+        "machine": machine(),
+        "load_before": load_before,
+        "load_after": [round(x, 2) for x in os.getloadavg()],
+        **measured,
+    }
+    if not args.json:
+        print(table(result))
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
