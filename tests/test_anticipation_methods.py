@@ -89,7 +89,7 @@ def test_future_energy_is_the_augmented_crf_energy(setting) -> None:
     ]
     k = past.n_objects
     chains = [replace(c, affs=tuple(a[:k] for a in c.affs)) for c in chains]
-    future = FutureEnergy(past, detection.thresholds, weights, extent=40)
+    future = FutureEnergy(past, detection.thresholds, weights)
     starts = np.array([t + 1 + c.remaining for c in chains])
     lengths = np.array([c.lengths[0] for c in chains])
     potentials = future.potentials(future.first_middles(starts, lengths))

@@ -19,7 +19,6 @@ import numpy as np
 
 from stages.anticipation.observe import ObservedPast
 from stages.crf.energy import Potentials, Weights, compute_potentials
-from stages.crf.graph import Labels
 from stages.detection.examples import session_graph
 from stages.features.binning import BinThresholds
 from stages.features.frame import FrameQuantities
@@ -27,35 +26,40 @@ from stages.features.segment import RawBlocks, SegmentFeatureBuilder, features_f
 from stages.features.stride import SampledSegments
 
 
-def repeat_last_frame(frames: FrameQuantities, n: int, start: int = 0) -> FrameQuantities:
-    """`frames` from position `start` on, followed by `n` copies of the last frame (numbered on
-    after it)."""
+def frames_at(frames: FrameQuantities, positions: np.ndarray) -> FrameQuantities:
+    """The quantities of `frames` at `positions`, a position past the last frame being a copy of
+    the last frame numbered on after it (the future of `repeat_last_frame`)."""
+    positions = np.asarray(positions, dtype=np.int64)
+    index = np.minimum(positions, frames.n_frames - 1)
     out = {}
     for f in fields(frames):
         value = getattr(frames, f.name)
-        if isinstance(value, np.ndarray):
-            value = np.concatenate([value[start:], np.repeat(value[-1:], n, axis=0)])
-        out[f.name] = value
-    numbers = frames.frame_numbers
-    out["frame_numbers"] = np.concatenate([numbers[start:], numbers[-1] + 1 + np.arange(n)])
+        out[f.name] = value[index] if isinstance(value, np.ndarray) else value
+    out["frame_numbers"] = frames.frame_numbers[index] + (positions - index)
     return FrameQuantities(**out)
+
+
+def repeat_last_frame(frames: FrameQuantities, n: int, start: int = 0) -> FrameQuantities:
+    """`frames` from position `start` on, followed by `n` copies of the last frame (numbered on
+    after it)."""
+    return frames_at(frames, np.arange(start, frames.n_frames + n))
 
 
 class FutureEnergy:
     """Energies of futures after one observed past: per future, the first future segment's start
     and length fix its middle frame, hence the temporal edge into it. Only the frames from the
-    current segment's start on are needed (positions here are relative to it)."""
+    current segment's start on are needed (positions here are relative to it), and of the future
+    only two frames (the node templates) and the frame numbers of the first segments' middles."""
 
-    def __init__(self, past: ObservedPast, thresholds: BinThresholds, weights: Weights, extent: int):
+    def __init__(self, past: ObservedPast, thresholds: BinThresholds, weights: Weights):
         self.origin = int(past.starts[-1])
         self.now = past.observed_until - self.origin  # the last observed frame, relative
-        self.frames = repeat_last_frame(past.frames, max(extent, 2), self.origin)
+        self.frames = repeat_last_frame(past.frames, 2, self.origin)
         self.stride = past.features.stride
         numbers = self.frames.frame_numbers
         segments = [(int(numbers[0]), int(numbers[self.now]))]
         segments += [(int(numbers[self.now + 1]),) * 2, (int(numbers[self.now + 2]),) * 2]
         self.base = features_for_segments(self.frames, segments, self.stride)
-        self.builder = SegmentFeatureBuilder(self.frames, self.stride)
         self.current_middle = int(SampledSegments.of(np.array([0]), np.array([self.now]), self.stride).middles[0])
         self.thresholds = thresholds
         self.weights = weights
@@ -74,13 +78,17 @@ class FutureEnergy:
         rows = np.r_[0, np.ones(p + 1, dtype=np.int64)]
         earlier = np.r_[np.full(p, self.current_middle), self.now + 1]
         later = np.r_[np.asarray(middles) - self.origin, self.now + 2]
+        # A temporal edge reads its two frames only: a builder over just those frames (edge i
+        # between frames i and p + 1 + i) gives the edges of the whole repeated-frame future.
+        ends = SegmentFeatureBuilder(frames_at(self.frames, np.r_[earlier, later]), self.stride)
+        edges = np.arange(p + 1)
         arrays = RawBlocks(
             object=b.object[rows],
             skeleton=b.skeleton[rows],
             object_object=b.object_object[rows],
             skeleton_object=b.skeleton_object[rows],
-            temporal_object=self.builder.temporal_object_edges(earlier, later),
-            temporal_skeleton=self.builder.temporal_skeleton_edges(earlier, later),
+            temporal_object=ends.temporal_object_edges(edges, edges + p + 1),
+            temporal_skeleton=ends.temporal_skeleton_edges(edges, edges + p + 1),
         )
         keys = {
             name: getattr(self.base, name)[rows]
@@ -97,24 +105,33 @@ class FutureEnergy:
         pot: Potentials,
     ) -> np.ndarray:
         """Energy of each future (its segments' sub-activities and affordances; `first_index` its
-        row among the potentials' first temporal edges) over the chain current -> future segments."""
+        row among the potentials' first temporal edges) over the chain current -> future segments:
+        `Potentials.score` of each chain, computed for all futures of the same number of segments
+        at once (the same terms, summed over the same trailing axes, so the same floats)."""
         p = pot.temp_s.shape[0] - 1
+        first_index = np.asarray(first_index, dtype=np.int64).reshape(-1)
+        k = len(self.current[1])
+        counts = np.array([len(s) for s in subs], dtype=np.int64)
         out = np.zeros(len(subs))
-        for n, (row, sub, aff) in enumerate(zip(first_index, subs, affs)):
-            m = len(sub)
-            nodes = np.r_[0, np.ones(m, dtype=np.int64)]
-            temporal = np.r_[row, np.full(max(m - 1, 0), p)].astype(np.int64)[:m]
-            chain = Potentials(
-                pot.node_o[nodes],
-                pot.node_s[nodes],
-                pot.pair_oo[nodes],
-                pot.pair_so[nodes],
-                pot.temp_o[temporal],
-                pot.temp_s[temporal],
-            )
-            labels = Labels(
-                np.array([self.current[0], *sub], dtype=np.int64),
-                np.vstack([self.current[1], np.asarray(aff, dtype=np.int64).reshape(m, len(self.current[1]))]),
-            )
-            out[n] = chain.score(labels)
+        for m in np.unique(counts):
+            chosen = np.flatnonzero(counts == m)
+            g, s = len(chosen), int(m) + 1
+            sub = np.empty((g, s), dtype=np.int64)
+            sub[:, 0] = self.current[0]
+            sub[:, 1:] = np.array([subs[i] for i in chosen], dtype=np.int64).reshape(g, s - 1)
+            aff = np.empty((g, s, k), dtype=np.int64)
+            aff[:, 0] = self.current[1]
+            aff[:, 1:] = np.array([affs[i] for i in chosen], dtype=np.int64).reshape(g, s - 1, k)
+            node = np.minimum(np.arange(s), 1)[None, :]  # (1, s): row 0 the current segment
+            temporal = np.full((g, s - 1), p, dtype=np.int64)
+            temporal[:, :1] = first_index[chosen, None]
+            obj = np.arange(k)
+            total = pot.node_s[node, sub].sum(axis=1) + pot.node_o[node[..., None], obj, aff].sum(axis=(1, 2))
+            total += pot.pair_so[node[..., None], obj, aff, sub[..., None]].sum(axis=(1, 2))
+            total += pot.pair_oo[
+                node[..., None, None], obj[:, None], obj[None, :], aff[..., :, None], aff[..., None, :]
+            ].sum(axis=(1, 2, 3))
+            total += pot.temp_o[temporal[..., None], obj, aff[:, :-1], aff[:, 1:]].sum(axis=(1, 2))
+            total += pot.temp_s[temporal, sub[:, :-1], sub[:, 1:]].sum(axis=1)
+            out[chosen] = total
         return out

@@ -228,8 +228,7 @@ def atcrf_discrete(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses
     firsts = [(t + 1 + c.remaining, c.lengths[0]) if c.subs else (t + 1, 1) for c in chains]
     pairs = np.array(firsts, dtype=np.int64)
     distinct, index = np.unique(pairs, axis=0, return_inverse=True)
-    extent = int((distinct[:, 0] + distinct[:, 1]).max()) - t
-    energy = FutureEnergy(past, ctx.detection.thresholds, ctx.detection.weights["full"], extent)
+    energy = FutureEnergy(past, ctx.detection.thresholds, ctx.detection.weights["full"])
     potentials = energy.potentials(energy.first_middles(distinct[:, 0], distinct[:, 1]))
     e = energy.energies(index.ravel(), [c.subs for c in chains], [c.affs for c in chains], potentials)
     log_weight = np.log([c.probability for c in chains]) + e / ctx.model.temperature
