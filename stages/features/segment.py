@@ -146,14 +146,16 @@ class SegmentFeatureBuilder:
 
     def _hand_height_percentiles(self, seg: SampledSegments) -> np.ndarray:
         """(P, 4): 10th and 90th percentiles of the left, then right hand height over the sampled
-        frames, from a NaN-padded (P, max n, 2) gather."""
+        frames, one np.percentile per number of sampled frames (the same lanes, hence the same
+        floats, as np.nanpercentile over a NaN-padded gather, in fewer calls)."""
         n = seg.n_sampled
-        width = int(n.max())
-        rank = np.arange(width)
+        rank = np.arange(int(n.max()))
         frames = np.minimum(seg.starts[:, None] + rank * seg.stride, seg.ends[:, None])
-        heights = self.frames.hand_height_rel_head[frames]
-        heights[rank[None, :] >= n[:, None]] = np.nan
-        pct = np.nanpercentile(heights, [10, 90], axis=1)  # (2 percentiles, P, 2 hands)
+        heights = self.frames.hand_height_rel_head[frames]  # (P, max n, 2 hands)
+        pct = np.empty((2, len(n), heights.shape[2]))  # (2 percentiles, P, 2 hands)
+        for count in np.unique(n):
+            rows = np.flatnonzero(n == count)
+            pct[:, rows] = np.percentile(heights[rows, :count], [10, 90], axis=1)
         return pct.transpose(1, 2, 0).reshape(len(n), 4)
 
     @staticmethod
