@@ -71,6 +71,20 @@ class Chain:
         return sub, aff.astype(np.int64)
 
 
+def extended(probability: float, chain: Chain, extension: tuple[int, np.ndarray, int] | None) -> Chain:
+    """`chain` with one more future segment (sub-activity, affordances, length) of this probability."""
+    if extension is None:
+        return chain
+    sub, affs, length = extension
+    return Chain(
+        chain.remaining,
+        (*chain.subs, sub),
+        (*chain.affs, tuple(int(x) for x in affs)),
+        (*chain.lengths, length),
+        probability,
+    )
+
+
 def quantile_values(probabilities: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
     """The medians of `n` equal-mass parts of a discrete distribution over `values`."""
     cdf = np.cumsum(probabilities) / probabilities.sum()
@@ -127,29 +141,21 @@ class Proposal:
         current_aff = tuple(int(a) for a in past.labels.affordance[-1])
         beam = [Chain(int(r), (), (), (), 1.0 / len(rests)) for r in rests]
         while any(c.covered() < n_future for c in beam):
-            grown: list[Chain] = []
+            # candidates as (probability, chain, extension or None); Chains built for the kept only
+            grown: list[tuple[float, Chain, tuple[int, np.ndarray, int] | None]] = []
             for c in beam:
                 if c.covered() >= n_future:
-                    grown.append(c)
+                    grown.append((c.probability, c, None))
                     continue
                 last = c.subs[-1] if c.subs else current
                 previous = c.subs[-2] if len(c.subs) > 1 else (current if c.subs else before)
                 affs = self.affordances(c.affs[-1] if c.affs else current_aff)
                 for s, p in zip(*self.next_subs(previous, last)):
                     lengths = self.lengths(int(s))
-                    a = tuple(int(x) for x in affs[s])
-                    grown += [
-                        Chain(
-                            c.remaining,
-                            (*c.subs, int(s)),
-                            (*c.affs, a),
-                            (*c.lengths, int(n)),
-                            c.probability * float(p) / len(lengths),
-                        )
-                        for n in lengths
-                    ]
-            order = sorted(range(len(grown)), key=lambda i: -grown[i].probability)
-            beam = [grown[i] for i in order[:BEAM_WIDTH]]
+                    probability = c.probability * float(p) / len(lengths)
+                    grown += [(probability, c, (int(s), affs[s], int(n))) for n in lengths]
+            order = sorted(range(len(grown)), key=lambda i: -grown[i][0])
+            beam = [extended(*grown[i]) for i in order[:BEAM_WIDTH]]
         return beam
 
 
