@@ -4,7 +4,9 @@ Future frames repeat the last observed frame (`repeat_last_frame`), so every fut
 the same node and within-segment edge features (those of a one-frame segment at t + 1), two
 consecutive future segments the same temporal edge, and only the temporal edge from the current
 segment into the first future one depends on the future (through the frames elapsed between
-their middle frames). Features come from the same code as observed ones (stages.features.segment)
+their middle frames). So only the frames the features read are built (`frames_at`): the current
+segment, two future frames for the node templates, and the two ends of each temporal edge.
+Features come from the same code as observed ones (stages.features.segment)
 and are binned with the fold's thresholds (stages.detection.examples.session_graph); potentials
 come from stages.crf.energy. The past's labels are fixed, so the past's own terms are the same
 for every hypothesis: the energy of a future is that of the chain current segment -> future
@@ -22,7 +24,7 @@ from stages.crf.energy import Potentials, Weights, compute_potentials
 from stages.detection.examples import session_graph
 from stages.features.binning import BinThresholds
 from stages.features.frame import FrameQuantities
-from stages.features.segment import RawBlocks, SegmentFeatureBuilder, features_for_segments
+from stages.features.segment import FeatureSet, RawBlocks, SegmentFeatureBuilder, features_for_segments
 from stages.features.stride import SampledSegments
 
 
@@ -70,7 +72,11 @@ class FutureEnergy:
         return SampledSegments.of(first_starts, first_starts + first_lengths - 1, self.stride).middles
 
     def potentials(self, middles: np.ndarray) -> Potentials:
-        """Potentials of a synthetic chain: node rows 0 = current segment, 1.. = future template;
+        """Potentials of the synthetic chain of `synthetic_features`."""
+        return compute_potentials(session_graph(self.synthetic_features(middles), self.thresholds, False), self.weights)
+
+    def synthetic_features(self, middles: np.ndarray) -> FeatureSet:
+        """Raw features of a synthetic chain: node rows 0 = current segment, 1.. = future template;
         temporal rows 0..P-1 = current -> a first future segment with these middles, row P =
         future -> future."""
         p = len(middles)
@@ -94,8 +100,7 @@ class FutureEnergy:
             name: getattr(self.base, name)[rows]
             for name in ("start_frames", "end_frames", "middle_frames", "n_sampled", "centroid_imputed_fraction")
         }
-        synthetic = replace(self.base, arrays=arrays, **keys)
-        return compute_potentials(session_graph(synthetic, self.thresholds, additive=False), self.weights)
+        return replace(self.base, arrays=arrays, **keys)
 
     def energies(
         self,
