@@ -6,9 +6,9 @@ consecutive future segments the same temporal edge, and only the temporal edge f
 segment into the first future one depends on the future (through the frames elapsed between
 their middle frames). So only the frames the features read are built (`frames_at`): the current
 segment, two future frames for the node templates, and the two ends of each temporal edge.
-Features come from the same code as observed ones (stages.features.segment)
-and are binned with the fold's thresholds (stages.detection.examples.session_graph); potentials
-come from stages.crf.energy. The past's labels are fixed, so the past's own terms are the same
+Features come from the same code as observed ones (stages.features.segment) and are binned with
+the fold's thresholds (stages.detection.examples.session_graph); potentials come from
+stages.crf.energy. The past's labels are fixed, so the past's own terms are the same
 for every hypothesis: the energy of a future is that of the chain current segment -> future
 segments, which differs from the whole augmented graph's by a constant.
 """
