@@ -68,7 +68,9 @@ def test_fit_leaves_out_and_label_skips_unlabelled_sessions(folders: dict[str, P
     model_dir = tmp_path / "fit"
     model_dir.mkdir()
     train = {sid: folders[sid] for sid in ("labelled_a", "unlabelled")}
-    facts = fit.STEP.func(StepContext("fit", "fold-robot", params, {"train": train}, model_dir))
+    sessions = {sid: folder.parent / "convert" for sid, folder in train.items()}
+    inputs = {"train": train, "train_sessions": sessions}
+    facts = fit.STEP.func(StepContext("fit", "fold-robot", params, inputs, model_dir))
     assert facts["training_sessions"] == 1
 
     fold = Fold("fold-robot", "robot", ("labelled_a",), ("labelled_b", "unlabelled"))

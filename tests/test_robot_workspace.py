@@ -90,7 +90,9 @@ def test_workspace_rosbag_sources_are_evaluation_only_robot_sessions(tmp_path: P
     assert {(s.subject, s.evaluation_only) for sid, s in found.items() if s.kind == "rosbag"} == {("robot", True)}
     graph = build_graph(ws)
     fit = graph.instances[("fit", "fold-robot")]
-    assert sorted(sid for _, sid in fit.deps) == sorted(sid for sid, s in found.items() if s.kind == "simulated")
+    simulated = sorted(sid for sid, s in found.items() if s.kind == "simulated")
+    assert sorted(sid for step, sid in fit.deps if step == "features") == simulated
+    assert sorted(sid for step, sid in fit.deps if step == "convert") == simulated  # the temperature's sessions
     label = graph.instances[("label", "fold-robot")]
     assert {sid for step, sid in label.deps if step == "features"} == {"a", "ros2_log"}
     assert graph.instances[("frames", "a")].params["rate_hz"] == 14.0

@@ -1,15 +1,23 @@
 """fit: one fold's detection model and anticipation model from its training sessions' features
 (never its test sessions, never an unlabelled session: it has no ground truth to learn from).
 The anticipation model (stages.anticipation.models) bins its exemplars with the detection
-model's thresholds and is saved beside it, in the same folder."""
+model's thresholds and is saved beside it, in the same folder. Its temperature is chosen on the labelled ones of
+`anticipation_tuning_sessions` training sessions (evenly spaced in session-id order;
+stages.anticipation.tuning) unless `anticipation_temperature` gives one."""
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
 
 from pipeline.engine.step import Input, Step, StepContext
 from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
+from schemas.files import SESSION_MCAP
+
+if TYPE_CHECKING:
+    from stages.anticipation.models import AnticipationModel
+    from stages.detection.model import DetectionModel
 
 
 def run(ctx: StepContext) -> dict[str, Any]:
@@ -31,19 +39,46 @@ def run(ctx: StepContext) -> dict[str, Any]:
         max_iterations=ctx.params["max_iterations"],
     )
     model.save(ctx.out_dir)
-    fit_anticipation_model(
+    anticipation = fit_anticipation_model(
         train,
         model.thresholds,
         rate_hz=ctx.params["rate_hz"],
         smoothing=ctx.params["anticipation_smoothing"],
         contact_m=ctx.params["anticipation_contact_m"],
-        temperature=ctx.params["anticipation_temperature"],
-    ).save(ctx.out_dir)
+    )
+    anticipation, tuning = tuned(anticipation, model, ctx)
+    anticipation.save(ctx.out_dir)
     return {
         "training_sessions": len(train),
+        **tuning,
         **{f"{name}_iterations": r.iterations for name, r in results.items()},
         **{f"{name}_converged": r.converged for name, r in results.items()},
         **{f"{name}_seconds": round(r.seconds, 3) for name, r in results.items()},
+    }
+
+
+def tuned(
+    anticipation: AnticipationModel, detection: DetectionModel, ctx: StepContext
+) -> tuple[AnticipationModel, dict]:
+    """The anticipation model with its temperature given or chosen, and the facts of the choice."""
+    from stages.anticipation.tuning import choose_temperature
+    from stages.detection.store import has_ground_truth
+    from stages.resample import resample_session
+    from stages.session_mcap import read_session_mcap
+    from stages.subsets import evenly_spaced
+
+    given = ctx.params["anticipation_temperature"]
+    if given != "auto":
+        return replace(anticipation, temperature=float(given)), {"anticipation_temperature": float(given)}
+    folders = evenly_spaced(sorted(ctx.inputs["train_sessions"].items()), ctx.params["anticipation_tuning_sessions"])
+    sessions = [resample_session(read_session_mcap(path / SESSION_MCAP), ctx.params["rate_hz"]) for _, path in folders]
+    labelled = [s for s in sessions if has_ground_truth(s)]
+    choice = choose_temperature(labelled, detection, anticipation)
+    return replace(anticipation, temperature=choice.temperature), {
+        "anticipation_temperature": choice.temperature,
+        "anticipation_temperature_scores": dict(zip([str(t) for t in choice.grid], choice.scores)),
+        "anticipation_tuning_sessions": len(labelled),
+        "anticipation_tuning_points": choice.points,
     }
 
 
@@ -54,19 +89,20 @@ def model_files() -> tuple[str, ...]:
     return MODEL_FILES + ANTICIPATION_MODEL_FILES
 
 
-def anticipation_params() -> dict[str, float]:
-    from stages.anticipation.models import DEFAULT_CONTACT_M, DEFAULT_SMOOTHING, DEFAULT_TEMPERATURE
+def anticipation_params() -> dict[str, float | int | str]:
+    from stages.anticipation.models import DEFAULT_CONTACT_M, DEFAULT_SMOOTHING
 
     return {
         "anticipation_smoothing": DEFAULT_SMOOTHING,
         "anticipation_contact_m": DEFAULT_CONTACT_M,
-        "anticipation_temperature": DEFAULT_TEMPERATURE,
+        "anticipation_temperature": "auto",  # or a number
+        "anticipation_tuning_sessions": 12,
     }
 
 
 STEP = Step(
     name="fit",
-    version=2,
+    version=3,
     expand="fold",
     func=run,
     params={
@@ -77,8 +113,16 @@ STEP = Step(
         "rate_hz": NOMINAL_RATE_HZ,
         **anticipation_params(),
     },
-    inputs=(Input("train", "features", sessions="train"),),
+    inputs=(Input("train", "features", sessions="train"), Input("train_sessions", "convert", sessions="train")),
     outputs=model_files(),
-    code=("pipeline.steps.fit", *code.MODEL, *code.FEATURES, "stages.detection.store", "stages.anticipation.models"),
+    code=(
+        "pipeline.steps.fit",
+        *code.MODEL,
+        *code.FEATURES,
+        *code.SESSION_IO,
+        *code.ANTICIPATION,
+        "stages.detection.store",
+        "stages.subsets",
+    ),
     doc="bin thresholds, CRF weights (full, additive), activity classifier, anticipation model of one fold",
 )

@@ -112,6 +112,7 @@ STEP = Step(
         "stages.features",
         "stages.segmentation",
         "stages.segments",
+        "stages.subsets",
     ),
     doc="test sessions segmented (DP, moves, heuristics, vote) and labelled by the full model",
 )

@@ -228,16 +228,25 @@ def markov(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: int) -
     return chain_futures(chains, np.array([c.probability for c in chains]), past, n_future)
 
 
-def atcrf_discrete(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: int) -> list:
-    chains = Proposal(past, ctx.model, order=2, n_lengths=3).chains(past, n_future, ctx.current_ends)
+def discrete_scores(
+    past: ObservedPast, model: AnticipationModel, detection: DetectionModel, n_future: int, current_ends: bool
+) -> tuple[list[Chain], np.ndarray, np.ndarray]:
+    """ATCRF-discrete's candidates: the markov chains, their log proposal probabilities and the
+    CRF energies of the past augmented with each (weights: exp(log q + E / temperature))."""
+    chains = Proposal(past, model, order=2, n_lengths=3).chains(past, n_future, current_ends)
     t = past.observed_until
     firsts = [(t + 1 + c.remaining, c.lengths[0]) if c.subs else (t + 1, 1) for c in chains]
     pairs = np.array(firsts, dtype=np.int64)
     distinct, index = np.unique(pairs, axis=0, return_inverse=True)
-    energy = FutureEnergy(past, ctx.detection.thresholds, ctx.detection.weights["full"])
+    energy = FutureEnergy(past, detection.thresholds, detection.weights["full"])
     potentials = energy.potentials(energy.first_middles(distinct[:, 0], distinct[:, 1]))
     e = energy.energies(index.ravel(), [c.subs for c in chains], [c.affs for c in chains], potentials)
-    log_weight = np.log([c.probability for c in chains]) + e / ctx.model.temperature
+    return chains, np.log([c.probability for c in chains]), e
+
+
+def atcrf_discrete(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: int) -> list:
+    chains, log_q, e = discrete_scores(past, ctx.model, ctx.detection, n_future, ctx.current_ends)
+    log_weight = log_q + e / ctx.model.temperature
     return chain_futures(chains, np.exp(log_weight - log_weight.max()), past, n_future)
 
 

@@ -24,8 +24,8 @@
   per-frame labels from there on (sub-activity, and per object type the affordance of the
   session's first object of that type, -1 where it has none), null frames replaced by the
   nearest earlier non-null label (a session's leading null frames by its first non-null one).
-- Temperature of the ATCRF-discrete weights exp(energy / temperature): a documented default
-  (not chosen on the fold yet), a fit parameter.
+- Temperature of the ATCRF-discrete weights exp(energy / temperature): chosen on the training
+  fold by stages.anticipation.tuning (the fit step), or given.
 
 Saved as a JSON file and .npy arrays whose bytes depend only on the inputs and parameters.
 """

@@ -19,14 +19,7 @@ from stages.resample import resample_session
 from stages.segmentation.candidates import SegmentationParams, choose_scorer_terms, choose_vote_weights
 from stages.session import Labeling
 from stages.session_mcap import read_session_mcap
-
-
-def evenly_spaced(items: Sequence, count: int) -> list:
-    """`count` items spread over `items` (all of them when there are fewer)."""
-    if count >= len(items):
-        return list(items)
-    step = len(items) / count
-    return [items[int(i * step)] for i in range(count)]
+from stages.subsets import evenly_spaced
 
 
 def labelled_sessions(mcaps: Sequence[Path], rate_hz: float) -> list[tuple[FrameQuantities, Labeling]]:
