@@ -18,6 +18,9 @@ Binned sizes are 10 x raw (`N_BINS`). Each feature column carries field metadata
 
 The skeleton joints are the paper's list (section 6: neck, torso, both shoulders, both hands),
 taken relative to the head; the original code used other lists (FEATURES_SPEC 1.2 and 10.9).
+Columns name the hands (and the shoulder and foot on each side) by role, not by side:
+`active_*` is the hand that acts or holds and the limbs on its side, `other_*` the rest
+(stages.features.frame decides the active hand online and mirrors the scene where it is the left).
 The definitions of every column are in stages/features/segment.py.
 """
 
@@ -44,8 +47,24 @@ FEATURE_CLASSES = (ADDITIVE, NON_ADDITIVE, SINGLE_FRAME)
   percentile); needs a pass over the segment or is not a sum. The additive-only model drops them.
 """
 
-FEATURE_JOINTS: tuple[str, ...] = ("NECK", "TORSO", "LEFT_SHOULDER", "RIGHT_SHOULDER", "LEFT_HAND", "RIGHT_HAND")
-"""The paper's skeleton joints (section 6), in feature order; schemas.vocab.JOINTS names."""
+FEATURE_JOINTS: tuple[str, ...] = ("NECK", "TORSO", "RIGHT_SHOULDER", "LEFT_SHOULDER", "RIGHT_HAND", "LEFT_HAND")
+"""The paper's skeleton joints (section 6), in feature order; schemas.vocab.JOINTS names. The
+right-side joints play the active role once a scene is mirrored where the left hand is active."""
+
+FEATURE_JOINT_ROLES: tuple[str, ...] = (
+    "neck",
+    "torso",
+    "active_shoulder",
+    "other_shoulder",
+    "active_hand",
+    "other_hand",
+)
+"""The column name of each of FEATURE_JOINTS (by role: see the module docstring)."""
+
+LIMB_ROLES: tuple[str, ...] = ("active_hand", "other_hand", "active_foot", "other_foot")
+"""The body-pose limbs relative to the torso, in feature order (the foot on each hand's side)."""
+
+HAND_ROLES: tuple[str, ...] = ("active_hand", "other_hand")
 
 KINDS: tuple[str, ...] = (
     "object",
@@ -71,10 +90,6 @@ class FeatureColumn:
     unit: str
 
 
-def _joint(name: str) -> str:
-    return name.lower()
-
-
 def _columns(spec: list[tuple[str, str, str]]) -> tuple[FeatureColumn, ...]:
     return tuple(FeatureColumn(n, c, u) for n, c, u in spec)
 
@@ -89,18 +104,14 @@ def _object_columns() -> tuple[FeatureColumn, ...]:
 
 
 def _skeleton_columns() -> tuple[FeatureColumn, ...]:
-    joints = [_joint(j) for j in FEATURE_JOINTS]
+    joints = FEATURE_JOINT_ROLES
     spec = [(f"{j}_rel_head_{a}", SINGLE_FRAME, "m") for j in joints for a in "xyz"]
     spec += [(f"{j}_displacement_{a}", ADDITIVE, "m") for j in joints for a in "xyz"]
     spec += [(f"{j}_distance_moved", ADDITIVE, "m") for j in joints]
     spec += [(f"{j}_displacement_norm", NON_ADDITIVE, "m") for j in joints]
-    spec += [
-        (f"{j}_rel_torso_{a}", SINGLE_FRAME, "m")
-        for j in ("left_hand", "right_hand", "left_foot", "right_foot")
-        for a in "xyz"
-    ]
+    spec += [(f"{j}_rel_torso_{a}", SINGLE_FRAME, "m") for j in LIMB_ROLES for a in "xyz"]
     spec += [("torso_lean", SINGLE_FRAME, "deg")]
-    spec += [(f"{h}_height_rel_head_p{p}", NON_ADDITIVE, "m") for h in ("left_hand", "right_hand") for p in (10, 90)]
+    spec += [(f"{h}_height_rel_head_p{p}", NON_ADDITIVE, "m") for h in HAND_ROLES for p in (10, 90)]
     return _columns(spec)
 
 
@@ -116,7 +127,7 @@ def _object_object_columns() -> tuple[FeatureColumn, ...]:
 
 
 def _skeleton_object_columns() -> tuple[FeatureColumn, ...]:
-    joints = [_joint(j) for j in FEATURE_JOINTS]
+    joints = FEATURE_JOINT_ROLES
     spec = [(f"{at}_{j}_distance", SINGLE_FRAME, "m") for at in _AT_FRAMES for j in joints]
     spec += [(f"{ex}_{j}_distance", NON_ADDITIVE, "m") for ex in _EXTREMES for j in joints]
     return _columns(spec)
@@ -134,7 +145,7 @@ def _temporal_object_columns() -> tuple[FeatureColumn, ...]:
 
 
 def _temporal_skeleton_columns() -> tuple[FeatureColumn, ...]:
-    joints = [_joint(j) for j in FEATURE_JOINTS]
+    joints = FEATURE_JOINT_ROLES
     spec = [(f"{j}_distance", NON_ADDITIVE, "m") for j in joints]
     spec += [(f"{j}_distance_per_frame", NON_ADDITIVE, "m/frame") for j in joints]
     return _columns(spec)

@@ -49,7 +49,7 @@ def test_fewer_than_ten_values_nan_and_empty():
 def test_bits_are_a_thermometer_code():
     fitted = fit_bins([raw_features(synthetic_session(seed=1))])
     kind = fitted.kinds["skeleton"]
-    name = "right_hand_distance_moved"
+    name = "active_hand_distance_moved"
     theta = kind.thresholds[kind.columns.index(name)]
     x = np.array([[theta[0] - 1], [theta[4]], [theta[9] + 1], [np.nan]])
     bits = fitted.binarize("skeleton", [name], x)
@@ -127,7 +127,7 @@ def test_graph_arrays_full_and_additive():
     assert small.sizes.skeleton == 550 and small.sizes.temporal_skeleton == 0
     # feature-major: bits 10 i .. 10 i + 9 belong to raw column i
     raw = test.array("skeleton")
-    i = test.columns["skeleton"].index("right_hand_distance_moved")
+    i = test.columns["skeleton"].index("active_hand_distance_moved")
     theta = fitted.kinds["skeleton"].thresholds[i]
     np.testing.assert_array_equal(graph.phi_s[:, 10 * i : 10 * i + 10], (raw[:, i, None] <= theta).astype(float))
     assert list(fitted.kinds) == list(KINDS)

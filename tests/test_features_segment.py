@@ -56,32 +56,32 @@ def test_moving_hand_and_carried_object(stride):
     centroid = hand_start + [0.1, 0, 0] + middles[:, None] * HAND_VELOCITY
     np.testing.assert_allclose(obj[:, [names.index(f"centroid_{a}") for a in "xyz"]], centroid, atol=1e-12)
     assert (column(features, "object", "distance_moved")[:, 1] == 0).all()
-    # skeleton: only the right hand moves, relative to the head
+    # skeleton: only the right hand moves (the active one), relative to the head
     skel = features.array("skeleton")
     s = features.columns["skeleton"]
     np.testing.assert_allclose(
-        skel[:, [s.index(f"right_hand_displacement_{a}") for a in "xyz"]], steps * HAND_VELOCITY, atol=1e-12
+        skel[:, [s.index(f"active_hand_displacement_{a}") for a in "xyz"]], steps * HAND_VELOCITY, atol=1e-12
     )
-    np.testing.assert_allclose(skel[:, s.index("right_hand_distance_moved")], (ends - starts) * SPEED, atol=1e-12)
+    np.testing.assert_allclose(skel[:, s.index("active_hand_distance_moved")], (ends - starts) * SPEED, atol=1e-12)
     np.testing.assert_allclose(
-        skel[:, [s.index(f"right_hand_rel_head_{a}") for a in "xyz"]],
+        skel[:, [s.index(f"active_hand_rel_head_{a}") for a in "xyz"]],
         [-0.2, -0.3, -0.6] + middles[:, None] * HAND_VELOCITY,
         atol=1e-12,
     )
     np.testing.assert_allclose(
         skel[:, [s.index(f"neck_rel_head_{a}") for a in "xyz"]], np.tile([0, 0, -0.2], (3, 1)), atol=1e-12
     )
-    assert (skel[:, s.index("left_hand_distance_moved")] == 0).all()
+    assert (skel[:, s.index("other_hand_distance_moved")] == 0).all()
     np.testing.assert_allclose(skel[:, s.index("torso_lean")], 0.0, atol=1e-9)
     np.testing.assert_allclose(
-        skel[:, [s.index(f"left_hand_rel_torso_{a}") for a in "xyz"]], np.tile([-0.1, 0.3, -0.2], (3, 1)), atol=1e-12
+        skel[:, [s.index(f"other_hand_rel_torso_{a}") for a in "xyz"]], np.tile([-0.1, 0.3, -0.2], (3, 1)), atol=1e-12
     )
     # hand height: linear in t, so its percentiles over the sampled frames are those of the sampled t
     for i, (a, b) in enumerate(zip(starts, ends)):
         sampled = np.unique(np.append(np.arange(a, b + 1, stride), b))
         expected = -0.6 + np.percentile(sampled, [10, 90]) * HAND_VELOCITY[2]
         np.testing.assert_allclose(
-            skel[i, [s.index("right_hand_height_rel_head_p10"), s.index("right_hand_height_rel_head_p90")]], expected
+            skel[i, [s.index("active_hand_height_rel_head_p10"), s.index("active_hand_height_rel_head_p90")]], expected
         )
 
 
@@ -131,8 +131,8 @@ def test_temporal_edges_between_middles():
     np.testing.assert_allclose(to[:, names.index("distance_per_frame")], SPEED)
     ts = features.array("temporal_skeleton")
     t = features.columns["temporal_skeleton"]
-    np.testing.assert_allclose(ts[:, t.index("right_hand_distance")], gap * SPEED)
-    np.testing.assert_allclose(ts[:, t.index("right_hand_distance_per_frame")], SPEED)
+    np.testing.assert_allclose(ts[:, t.index("active_hand_distance")], gap * SPEED)
+    np.testing.assert_allclose(ts[:, t.index("active_hand_distance_per_frame")], SPEED)
     assert (ts[:, t.index("torso_distance")] == 0).all()
 
 

@@ -100,7 +100,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="anticipate",
-    version=1,
+    version=2,  # 2: features name hands by role (stages.features.frame)
     expand="fold",
     func=run,
     params={

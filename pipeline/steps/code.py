@@ -21,7 +21,13 @@ MODEL = (
     "stages.session",
 )
 # segment features from frames (paper section 6)
-FEATURES = ("stages.features.binning", "stages.features.frame", "stages.features.segment", "stages.features.stride")
+FEATURES = (
+    "stages.features.binning",
+    "stages.features.frame",
+    "stages.features.segment",
+    "stages.features.stride",
+    "stages.geometry",
+)
 # reading and writing session MCAPs at the nominal rate
 SESSION_IO = ("stages.fileio", "stages.mcap_chunk_writer", "stages.resample", "stages.session_mcap")
 # anticipation (paper sections 4-5): the learnt model, the observed past, the methods, the online loop

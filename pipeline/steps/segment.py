@@ -83,7 +83,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="segment",
-    version=11,
+    version=12,  # 12: features name hands by role (stages.features.frame)
     expand="fold",
     func=run,
     params={
@@ -110,6 +110,7 @@ STEP = Step(
         "stages.detection.store",
         "stages.evaluation",
         "stages.features",
+        "stages.geometry",
         "stages.segmentation",
         "stages.segments",
     ),

@@ -51,7 +51,7 @@ MODEL_FORMAT = "atcrf.anticipation_model/1"
 DEFAULT_SMOOTHING = 0.5
 DEFAULT_CONTACT_M = 0.15  # a hand this close to an object's centroid touches it
 DEFAULT_TEMPERATURE = 1.0
-HAND_DISTANCE_COLUMNS = ("last_left_hand_distance", "last_right_hand_distance")
+HAND_DISTANCE_COLUMNS = ("last_active_hand_distance", "last_other_hand_distance")
 
 ARRAYS = (
     "sub_first",

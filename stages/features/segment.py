@@ -8,6 +8,10 @@ nodes). Definitions, per kind (x = object centroid, p = joint, l = joint relativ
 
 - object: box, SIFT transform and x at the middle frame; displacement x(last) - x(first) (3);
   distance moved = summed step length over the sampled frames; |displacement|.
+Hands, and the shoulders and feet on their sides, are named by role (active, other), not by side:
+a segment whose active hand is the left (decided online at its last frame) is computed on the
+mirror image of the scene (stages.features.frame), a temporal edge on its later segment's.
+
 - skeleton, for each of the paper's joints (FEATURE_JOINTS): l at the middle frame (3),
   l(last) - l(first) (3), distance moved of l, |l(last) - l(first)|; then the Sung et al. body-pose
   and hand-position block at the middle frame: hands and feet relative to the torso (12) and the
@@ -32,7 +36,7 @@ code dropped those into the last segments, 5.2).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
@@ -47,7 +51,7 @@ from schemas.feature_tables import (
     feature_table_schema,
 )
 from stages.errors import AtcrfError
-from stages.features.frame import FrameQuantities, frame_quantities
+from stages.features.frame import FrameQuantities, frame_quantities, mirror_frames
 from stages.features.stride import DEFAULT_STRIDE, SampledSegments, StridedPathLength, check_stride
 from stages.session import Session
 
@@ -98,17 +102,12 @@ class RawBlocks:
     temporal_skeleton: np.ndarray  # (P2, Fst)
 
 
-class SegmentFeatureBuilder:
-    """Computes raw features for arbitrary segments of one session from its frame quantities.
+class _SceneFeatures:
+    """The feature computations over one orientation of a session's scene (as observed, or its
+    mirror image), with the per-frame arrays they share precomputed."""
 
-    With `additive_only=True` nothing needs a pass over a segment's frames (additive columns come
-    from prefix sums, single-frame ones by lookup), so each segment costs O(features); this is what
-    stages.features.prefix.AdditiveFeatures exposes for the segmentation DP.
-    """
-
-    def __init__(self, frames: FrameQuantities, stride: int = DEFAULT_STRIDE):
+    def __init__(self, frames: FrameQuantities, stride: int):
         self.frames = frames
-        self.stride = check_stride(stride)
         self.object_path = StridedPathLength(frames.centroids, stride)
         self.joint_path = StridedPathLength(frames.joints_rel_head, stride)
         c = frames.centroids
@@ -118,10 +117,7 @@ class SegmentFeatureBuilder:
             frames.joints[:, None, :, :] - c[:, :, None, :], axis=-1
         )  # (N, K, J)
 
-    def sample(self, starts: np.ndarray, ends: np.ndarray) -> SampledSegments:
-        return SampledSegments.of(starts, ends, self.stride)
-
-    def object_nodes(self, seg: SampledSegments, additive_only: bool = False) -> np.ndarray:
+    def object_nodes(self, seg: SampledSegments, additive_only: bool) -> np.ndarray:
         q = self.frames
         a, b, m = seg.starts, seg.ends, seg.middles
         displacement = q.centroids[b] - q.centroids[a]
@@ -130,7 +126,7 @@ class SegmentFeatureBuilder:
             blocks.append(np.linalg.norm(displacement, axis=-1)[..., None])
         return np.concatenate(blocks, axis=-1)
 
-    def skeleton_nodes(self, seg: SampledSegments, additive_only: bool = False) -> np.ndarray:
+    def skeleton_nodes(self, seg: SampledSegments, additive_only: bool) -> np.ndarray:
         q = self.frames
         a, b, m = seg.starts, seg.ends, seg.middles
         p = len(a)
@@ -145,8 +141,8 @@ class SegmentFeatureBuilder:
         return np.concatenate(blocks, axis=-1)
 
     def _hand_height_percentiles(self, seg: SampledSegments) -> np.ndarray:
-        """(P, 4): 10th and 90th percentiles of the left, then right hand height over the sampled
-        frames, from a NaN-padded (P, max n, 2) gather."""
+        """(P, 4): 10th and 90th percentiles of the active, then the other hand's height over the
+        sampled frames, from a NaN-padded (P, max n, 2) gather."""
         n = seg.n_sampled
         width = int(n.max())
         rank = np.arange(width)
@@ -167,17 +163,16 @@ class SegmentFeatureBuilder:
             blocks += [np.minimum.reduceat(sampled, offsets, axis=0), np.maximum.reduceat(sampled, offsets, axis=0)]
         return np.concatenate(blocks, axis=-1)
 
-    def object_object_edges(self, seg: SampledSegments, additive_only: bool = False) -> np.ndarray:
+    def object_object_edges(self, seg: SampledSegments, additive_only: bool) -> np.ndarray:
         out = self._at_frames_and_extremes(self.pair_offsets, seg, additive_only)
         k = self.frames.n_objects
         out[:, np.arange(k), np.arange(k)] = np.nan
         return out
 
-    def skeleton_object_edges(self, seg: SampledSegments, additive_only: bool = False) -> np.ndarray:
+    def skeleton_object_edges(self, seg: SampledSegments, additive_only: bool) -> np.ndarray:
         return self._at_frames_and_extremes(self.joint_object_distances, seg, additive_only)
 
-    def temporal_object_edges(self, earlier: np.ndarray, later: np.ndarray, additive_only: bool = False) -> np.ndarray:
-        """Edges between the middle frames `earlier` -> `later` ((P2,) positions)."""
+    def temporal_object_edges(self, earlier: np.ndarray, later: np.ndarray, additive_only: bool) -> np.ndarray:
         c = self.frames.centroids
         df = self._elapsed(earlier, later)[:, None]
         dz = c[later, :, 2] - c[earlier, :, 2]
@@ -187,9 +182,7 @@ class SegmentFeatureBuilder:
             blocks += [distance, distance / df]
         return np.stack(blocks, axis=-1)
 
-    def temporal_skeleton_edges(
-        self, earlier: np.ndarray, later: np.ndarray, additive_only: bool = False
-    ) -> np.ndarray:
+    def temporal_skeleton_edges(self, earlier: np.ndarray, later: np.ndarray, additive_only: bool) -> np.ndarray:
         if additive_only:
             return np.zeros((len(earlier), 0))
         rel = self.frames.joints_rel_head
@@ -200,18 +193,95 @@ class SegmentFeatureBuilder:
         numbers = self.frames.frame_numbers
         return np.maximum(numbers[later] - numbers[earlier], 1).astype(np.float64)
 
+
+class SegmentFeatureBuilder:
+    """Computes raw features for arbitrary segments of one session from its frame quantities.
+
+    Hands by role (stages.features.frame): a segment whose active hand at its last frame is the
+    left is described by the mirrored scene, a temporal edge by the orientation of its later
+    segment (`decided_at`, default the later middle frame).
+
+    With `additive_only=True` nothing needs a pass over a segment's frames (additive columns come
+    from prefix sums, single-frame ones by lookup), so each segment costs O(features); this is what
+    stages.features.prefix.AdditiveFeatures exposes for the segmentation DP.
+    """
+
+    def __init__(self, frames: FrameQuantities, stride: int = DEFAULT_STRIDE):
+        self.frames = frames
+        self.stride = check_stride(stride)
+        self._plain = _SceneFeatures(frames, self.stride)
+        self._mirrored = _SceneFeatures(mirror_frames(frames), self.stride) if frames.left_active.any() else None
+
+    def sample(self, starts: np.ndarray, ends: np.ndarray) -> SampledSegments:
+        return SampledSegments.of(starts, ends, self.stride)
+
+    def _by_role(
+        self, decided_at: np.ndarray, compute: Callable[[_SceneFeatures, np.ndarray], np.ndarray]
+    ) -> np.ndarray:
+        """compute(scene, rows) for the rows whose active hand at frame decided_at[row] is the
+        right on the scene as observed, for the others on its mirror image, in row order."""
+        mirrored = self.frames.left_active[np.asarray(decided_at, dtype=np.int64)]
+        rows = np.arange(len(mirrored))
+        if self._mirrored is None or not mirrored.any():
+            return compute(self._plain, rows)
+        if mirrored.all():
+            return compute(self._mirrored, rows)
+        plain = compute(self._plain, rows[~mirrored])
+        out = np.empty((len(rows),) + plain.shape[1:])
+        out[~mirrored] = plain
+        out[mirrored] = compute(self._mirrored, rows[mirrored])
+        return out
+
+    def object_nodes(self, seg: SampledSegments, additive_only: bool = False) -> np.ndarray:
+        return self._by_role(seg.ends, lambda scene, rows: scene.object_nodes(seg.take(rows), additive_only))
+
+    def skeleton_nodes(self, seg: SampledSegments, additive_only: bool = False) -> np.ndarray:
+        return self._by_role(seg.ends, lambda scene, rows: scene.skeleton_nodes(seg.take(rows), additive_only))
+
+    def object_object_edges(self, seg: SampledSegments, additive_only: bool = False) -> np.ndarray:
+        return self._by_role(seg.ends, lambda scene, rows: scene.object_object_edges(seg.take(rows), additive_only))
+
+    def skeleton_object_edges(self, seg: SampledSegments, additive_only: bool = False) -> np.ndarray:
+        return self._by_role(seg.ends, lambda scene, rows: scene.skeleton_object_edges(seg.take(rows), additive_only))
+
+    def temporal_object_edges(
+        self,
+        earlier: np.ndarray,
+        later: np.ndarray,
+        additive_only: bool = False,
+        decided_at: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Edges between the middle frames `earlier` -> `later` ((P2,) positions), oriented by the
+        active hand at `decided_at` (default `later`)."""
+        return self._by_role(
+            later if decided_at is None else decided_at,
+            lambda scene, rows: scene.temporal_object_edges(earlier[rows], later[rows], additive_only),
+        )
+
+    def temporal_skeleton_edges(
+        self,
+        earlier: np.ndarray,
+        later: np.ndarray,
+        additive_only: bool = False,
+        decided_at: np.ndarray | None = None,
+    ) -> np.ndarray:
+        return self._by_role(
+            later if decided_at is None else decided_at,
+            lambda scene, rows: scene.temporal_skeleton_edges(earlier[rows], later[rows], additive_only),
+        )
+
     def blocks(self, starts: np.ndarray, ends: np.ndarray) -> tuple[SampledSegments, RawBlocks]:
         """All columns of all six kinds for the consecutive segments [starts, ends] (temporal
         edges between neighbours in the given order)."""
         seg = self.sample(starts, ends)
-        middles = seg.middles
+        middles, later_ends = seg.middles, seg.ends[1:]
         return seg, RawBlocks(
             object=self.object_nodes(seg),
             skeleton=self.skeleton_nodes(seg),
             object_object=self.object_object_edges(seg),
             skeleton_object=self.skeleton_object_edges(seg),
-            temporal_object=self.temporal_object_edges(middles[:-1], middles[1:]),
-            temporal_skeleton=self.temporal_skeleton_edges(middles[:-1], middles[1:]),
+            temporal_object=self.temporal_object_edges(middles[:-1], middles[1:], decided_at=later_ends),
+            temporal_skeleton=self.temporal_skeleton_edges(middles[:-1], middles[1:], decided_at=later_ends),
         )
 
 

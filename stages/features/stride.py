@@ -41,6 +41,10 @@ class SampledSegments:
             raise ValueError("sampled segments need 0 <= start <= end for every segment")
         return cls(starts, ends, check_stride(stride))
 
+    def take(self, rows: np.ndarray) -> SampledSegments:
+        """The segments of index `rows`, in that order."""
+        return SampledSegments(self.starts[rows], self.ends[rows], self.stride)
+
     @property
     def n_on_grid(self) -> np.ndarray:
         """Samples a, a + s, ... that do not pass b."""
