@@ -196,4 +196,4 @@ def test_hand_height_percentiles_are_nanpercentile_of_the_padded_gather(setting)
         ]
         heights[rank[None, :] >= n[:, None]] = np.nan
         expected = np.nanpercentile(heights, [10, 90], axis=1).transpose(1, 2, 0).reshape(len(n), 4)
-        assert np.array_equal(builder._hand_height_percentiles(seg), expected)
+        assert np.array_equal(builder._plain._hand_height_percentiles(seg), expected)
