@@ -8,8 +8,8 @@ Six tables, one per node or edge kind of the ATCRF graph (paper section 6, FEATU
 | skeleton           | segment (the sub-activity node)               | 65  | 55            |
 | object_object      | (segment, ordered object pair i != j)         | 20  | 12            |
 | skeleton_object    | (segment, object)                             | 30  | 18            |
-| temporal_object    | (segment t -> t + 1, object)                  | 4   | 2             |
-| temporal_skeleton  | segment t -> t + 1                            | 12  | 0             |
+| temporal_object    | (segment t -> t + 1, object)                  | 5   | 2             |
+| temporal_skeleton  | segment t -> t + 1                            | 18  | 6             |
 
 Binned sizes are 10 x raw (`N_BINS`). Each feature column carries field metadata
 `atcrf.feature_class` = `additive` | `non_additive` | `single_frame` (see `FeatureClass`) and
@@ -36,12 +36,15 @@ NON_ADDITIVE = "non_additive"
 SINGLE_FRAME = "single_frame"
 FEATURE_CLASSES = (ADDITIVE, NON_ADDITIVE, SINGLE_FRAME)
 """`FeatureClass` values:
-- additive: a sum over the segment's sampled frames (or steps between them) of a per-frame term;
-  prefix sums give it for any segment in O(1) (stages.features.prefix);
+- additive: a sum over the segment's sampled frames (or steps between them) of a per-frame term
+  (for a temporal edge, over the steps between the two middle frames), so its value over two
+  adjacent spans is the sum of its values over each; prefix sums give it for any segment in O(1)
+  (stages.features.prefix). These are the integral-sum features of FEATURES_SPEC 3.7;
 - single_frame: a per-frame value at one frame fixed by the segment's bounds (first, middle, last),
   or a linear combination of two such values; O(1) by lookup;
 - non_additive: any other function of several frames (a norm of a displacement, min, max,
-  percentile); needs a pass over the segment or is not a sum. The additive-only model drops them.
+  percentile, a ratio of two sums such as a displacement per elapsed frame); needs a pass over
+  the segment or is not a sum. The additive-only model drops them.
 """
 
 FEATURE_JOINTS: tuple[str, ...] = ("NECK", "TORSO", "LEFT_SHOULDER", "RIGHT_SHOULDER", "LEFT_HAND", "RIGHT_HAND")
@@ -126,9 +129,10 @@ def _temporal_object_columns() -> tuple[FeatureColumn, ...]:
     return _columns(
         [
             ("vertical_displacement", ADDITIVE, "m"),
-            ("vertical_displacement_per_frame", ADDITIVE, "m/frame"),
+            ("vertical_displacement_per_frame", NON_ADDITIVE, "m/frame"),
             ("distance", NON_ADDITIVE, "m"),
             ("distance_per_frame", NON_ADDITIVE, "m/frame"),
+            ("distance_moved", ADDITIVE, "m"),
         ]
     )
 
@@ -137,6 +141,7 @@ def _temporal_skeleton_columns() -> tuple[FeatureColumn, ...]:
     joints = [_joint(j) for j in FEATURE_JOINTS]
     spec = [(f"{j}_distance", NON_ADDITIVE, "m") for j in joints]
     spec += [(f"{j}_distance_per_frame", NON_ADDITIVE, "m/frame") for j in joints]
+    spec += [(f"{j}_distance_moved", ADDITIVE, "m") for j in joints]
     return _columns(spec)
 
 

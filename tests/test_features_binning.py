@@ -119,12 +119,12 @@ def test_graph_arrays_full_and_additive():
     test = raw_features(synthetic_session(seed=9, object_positions=((2, 0, 1), (2, 1, 1), (3, 0, 1))))
     graph = to_graph_arrays(apply_bins(test, fitted))
     assert (graph.sizes.object, graph.sizes.skeleton, graph.sizes.object_object) == (180, 650, 200)
-    assert (graph.sizes.skeleton_object, graph.sizes.temporal_object, graph.sizes.temporal_skeleton) == (300, 40, 120)
-    assert graph.phi_oo.shape == (3, 3, 3, 200) and graph.phi_to.shape == (2, 3, 40)
+    assert (graph.sizes.skeleton_object, graph.sizes.temporal_object, graph.sizes.temporal_skeleton) == (300, 50, 180)
+    assert graph.phi_oo.shape == (3, 3, 3, 200) and graph.phi_to.shape == (2, 3, 50)
     assert (graph.phi_oo[:, np.arange(3), np.arange(3)] == 0).all()
     assert set(np.unique(graph.phi_s)) <= {0.0, 1.0}
     small = to_graph_arrays(apply_bins(additive_only(test), fitted))
-    assert small.sizes.skeleton == 550 and small.sizes.temporal_skeleton == 0
+    assert small.sizes.skeleton == 550 and small.sizes.temporal_skeleton == 60
     # feature-major: bits 10 i .. 10 i + 9 belong to raw column i
     raw = test.array("skeleton")
     i = test.columns["skeleton"].index("right_hand_distance_moved")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from features_synthetic import synthetic_session
 
-from schemas.feature_tables import KINDS
+from schemas.feature_tables import FEATURE_JOINTS, KINDS
 from stages.features.frame import frame_quantities
 from stages.features.prefix import AdditiveFeatures
 from stages.features.segment import additive_only, features_for_segments
@@ -47,10 +47,30 @@ def test_additive_features_equal_the_segment_features(stride):
         for kind in ("object", "skeleton", "object_object", "skeleton_object"):
             assert direct.columns[kind] == additive.columns[kind]
             np.testing.assert_allclose(getattr(batch, kind)[i], direct.array(kind)[0], rtol=1e-9, atol=1e-12)
-    # temporal edges between two consecutive candidates
-    pair = additive_only(features_for_segments(frames, [(1, 30), (31, 70)], stride))
-    first, second = additive.segment([0, 30], [29, 69]).middles
-    to, ts = additive.temporal(first, second)
-    np.testing.assert_allclose(to[0], pair.array("temporal_object")[0])
-    assert ts.shape == (1, 0) == pair.array("temporal_skeleton").shape
     assert set(additive.columns) == set(KINDS)
+
+
+@pytest.mark.parametrize("stride", [1, 2, 5])
+def test_additive_temporal_edges_equal_the_segment_features(stride):
+    """Temporal edges of random consecutive candidate pairs: prefix sums against the feature
+    tables' computation, and the distances moved against a direct sum over the sampled steps."""
+    session = synthetic_session(n_frames=90, seed=12, object_positions=((2, 0, 1), (3, 0, 1)), segments=((1, 90),))
+    frames = frame_quantities(session)
+    additive = AdditiveFeatures(frames, stride)
+    rng = np.random.default_rng(stride)
+    for _ in range(25):
+        a, b, c = np.sort(rng.choice(90, 3, replace=False))
+        pair = additive_only(features_for_segments(frames, [(a + 1, b + 1), (b + 2, c + 1)], stride))
+        first, second = additive.segment([a, b + 1], [b, c]).middles
+        to, ts = additive.temporal(first, second)
+        for kind, got in (("temporal_object", to), ("temporal_skeleton", ts)):
+            assert pair.columns[kind] == additive.columns[kind]
+            np.testing.assert_allclose(got[0], pair.array(kind)[0], rtol=1e-9, atol=1e-12)
+        sampled = np.unique(np.append(np.arange(first, second + 1, stride), second))
+        object_steps = np.linalg.norm(np.diff(frames.centroids[sampled], axis=0), axis=-1).sum(axis=0)
+        joint_steps = np.linalg.norm(np.diff(frames.joints_rel_head[sampled], axis=0), axis=-1).sum(axis=0)
+        np.testing.assert_allclose(to[0, :, additive.columns["temporal_object"].index("distance_moved")], object_steps)
+        assert additive.columns["temporal_skeleton"] == tuple(f"{j.lower()}_distance_moved" for j in FEATURE_JOINTS)
+        np.testing.assert_allclose(ts[0], joint_steps)
+        dz = frames.centroids[second, :, 2] - frames.centroids[first, :, 2]
+        np.testing.assert_allclose(to[0, :, additive.columns["temporal_object"].index("vertical_displacement")], dz)

@@ -11,7 +11,14 @@ from features_synthetic import HAND_VELOCITY, HEAD, synthetic_session
 from schemas.feature_tables import FEATURE_COLUMNS, KINDS, NON_ADDITIVE, column_names, feature_columns_of, raw_sizes
 from stages.errors import MissingInputError
 from stages.features.frame import frame_quantities
-from stages.features.segment import FeatureSet, SegmentationError, additive_only, raw_features
+from stages.features.segment import (
+    FeatureSet,
+    SegmentationError,
+    SegmentFeatureBuilder,
+    additive_only,
+    features_for_segments,
+    raw_features,
+)
 from stages.features.stride import SampledSegments
 
 SPEED = float(np.linalg.norm(HAND_VELOCITY))
@@ -119,8 +126,9 @@ def test_pair_extremes_over_a_moving_object():
     assert np.isnan(features.array("object_object")[0, 0, 0]).all()
 
 
-def test_temporal_edges_between_middles():
-    features = raw_features(synthetic_session(), stride=1)
+@pytest.mark.parametrize("stride", [1, 3])
+def test_temporal_edges_between_middles(stride):
+    features = raw_features(synthetic_session(), stride=stride)
     middles = features.middle_frames
     gap = np.diff(middles).astype(float)
     to = features.array("temporal_object")[:, 0]
@@ -129,11 +137,40 @@ def test_temporal_edges_between_middles():
     np.testing.assert_allclose(to[:, names.index("vertical_displacement_per_frame")], HAND_VELOCITY[2])
     np.testing.assert_allclose(to[:, names.index("distance")], gap * SPEED)
     np.testing.assert_allclose(to[:, names.index("distance_per_frame")], SPEED)
+    np.testing.assert_allclose(to[:, names.index("distance_moved")], gap * SPEED)  # a straight path
+    assert (features.array("temporal_object")[:, 1, names.index("distance_moved")] == 0).all()
     ts = features.array("temporal_skeleton")
     t = features.columns["temporal_skeleton"]
     np.testing.assert_allclose(ts[:, t.index("right_hand_distance")], gap * SPEED)
     np.testing.assert_allclose(ts[:, t.index("right_hand_distance_per_frame")], SPEED)
-    assert (ts[:, t.index("torso_distance")] == 0).all()
+    np.testing.assert_allclose(ts[:, t.index("right_hand_distance_moved")], gap * SPEED)
+    assert (ts[:, t.index("torso_distance")] == 0).all() and (ts[:, t.index("torso_distance_moved")] == 0).all()
+
+
+@pytest.mark.parametrize("stride", [1, 5])
+def test_temporal_distance_moved_sees_an_excursion_the_displacement_does_not(stride):
+    """Between the two middle frames m1 and m2 the second object rises 0.3 m until frame
+    position 20 (a sampled frame at both strides) and comes back down by m2: its summed steps are
+    0.6 m, its displacement 0."""
+    frames = frame_quantities(synthetic_session(segments=((1, 21), (22, 40))))
+    m1, m2 = features_for_segments(frames, [(1, 21), (22, 40)], stride).middle_frames - 1
+    assert m1 == 10 and m2 > 20
+    t = np.arange(frames.n_frames)
+    lift = 0.3 * np.clip(np.minimum((t - m1) / (20 - m1), (m2 - t) / (m2 - 20)), 0.0, None)
+    centroids = frames.centroids.copy()
+    centroids[:, 1, 2] += lift
+    edge = features_for_segments(dataclasses.replace(frames, centroids=centroids), [(1, 21), (22, 40)], stride)
+    names = edge.columns["temporal_object"]
+    row = edge.array("temporal_object")[0, 1]
+    assert row[names.index("distance_moved")] == pytest.approx(0.6, abs=1e-12)
+    assert row[names.index("vertical_displacement")] == pytest.approx(0.0, abs=1e-12)
+    assert row[names.index("distance")] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_temporal_edges_refuse_a_later_middle_before_the_earlier_one():
+    builder = SegmentFeatureBuilder(frame_quantities(synthetic_session()))
+    with pytest.raises(ValueError, match="temporal edge 1: its later middle frame 3 precedes the earlier one 9"):
+        builder.temporal_skeleton_edges(np.array([2, 9]), np.array([5, 3]))
 
 
 def test_sizes_schema_metadata_and_round_trip():
@@ -145,8 +182,8 @@ def test_sizes_schema_metadata_and_round_trip():
         "skeleton": 65,
         "object_object": 20,
         "skeleton_object": 30,
-        "temporal_object": 4,
-        "temporal_skeleton": 12,
+        "temporal_object": 5,
+        "temporal_skeleton": 18,
     }
     assert raw_sizes(additive_only=True) == {
         "object": 17,
@@ -154,7 +191,7 @@ def test_sizes_schema_metadata_and_round_trip():
         "object_object": 12,
         "skeleton_object": 18,
         "temporal_object": 2,
-        "temporal_skeleton": 0,
+        "temporal_skeleton": 6,
     }
     tables = features.tables()
     for kind in KINDS:

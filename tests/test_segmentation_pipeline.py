@@ -72,8 +72,12 @@ def model(frames) -> DetectionModel:
 
 def direct_additive_score(frames, model: DetectionModel, segments, sub_activities: np.ndarray) -> float:
     """The additive model's energy of the segments with these sub-activities, each object taking
-    its best allowed affordance, without the object-object and temporal object terms."""
+    its best allowed affordance, without the object-object and temporal object terms, and with the
+    temporal skeleton bits at their training means (bit j of each column: j / 10; the bias: 1)."""
     graph = session_graph(features_for_segments(frames, segments), model.thresholds, additive=True)
+    n_columns = (graph.phi_ts.shape[1] - 1) // 10
+    means = np.append(np.tile(np.arange(1, 11) / 10, n_columns), 1.0)
+    graph = replace(graph, phi_ts=np.broadcast_to(means, graph.phi_ts.shape).copy())
     p = compute_potentials(graph, model.weights["additive"])
     allowed = allowed_from_types(graph).affordance  # (S, K, K1)
     s = np.arange(len(segments))

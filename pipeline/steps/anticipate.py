@@ -100,7 +100,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="anticipate",
-    version=1,
+    version=2,
     expand="fold",
     func=run,
     params={

@@ -78,7 +78,7 @@ def needs_object_positions(ready: Sequence[Ready]) -> None:
 # sampled frames.
 STEP = Step(
     name="features",
-    version=4,
+    version=5,  # 5: temporal edges carry distances moved (additive); their per-frame ratios are non-additive
     expand="session",
     func=run,
     params={"stride": 2, "rate_hz": NOMINAL_RATE_HZ},

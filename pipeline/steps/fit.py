@@ -66,7 +66,7 @@ def anticipation_params() -> dict[str, float]:
 
 STEP = Step(
     name="fit",
-    version=2,
+    version=3,
     expand="fold",
     func=run,
     params={

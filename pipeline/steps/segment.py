@@ -83,7 +83,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="segment",
-    version=11,
+    version=12,
     expand="fold",
     func=run,
     params={

@@ -1,9 +1,10 @@
 """From a session's feature tables and segment labels to what the CRF consumes.
 
 The temporal skeleton edge gets one constant bias bit, in both models: it gives the CRF a
-learned sub-activity transition prior (the paper's Eq. 13 has a transition term), which the
-additive-only model would otherwise lack entirely, because every temporal skeleton feature is a
-distance and so non-additive.
+learned sub-activity transition prior (the paper's Eq. 13 has a transition term), the only
+transition term the segmentation DP can carry (the edge's features, the joints' distances moved
+between two segments' middle frames, depend on the previous segment's length, which the DP's
+state does not hold).
 """
 
 from __future__ import annotations

@@ -4,7 +4,8 @@
 After O(frames x features) precomputation (prefix sums of step lengths per stride residue,
 stages.features.stride), a candidate segment's additive columns are differences of prefix sums
 (distance moved) or of two frame values (displacement), and its single-frame columns are lookups;
-no pass over the segment's frames is made. The columns are those of
+no pass over the segment's frames is made. The temporal edges' additive columns (vertical
+displacement and distances moved between two middle frames) come from the same prefix sums. The columns are those of
 `schemas.feature_tables.column_names(kind, additive_only=True)`, equal to what
 `stages.features.segment.additive_only(raw_features(...))` gives for the same segments.
 """

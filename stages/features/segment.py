@@ -18,8 +18,12 @@ nodes). Definitions, per kind (x = object centroid, p = joint, l = joint relativ
   frames, and its component-wise min and max over the sampled frames (no FLT_MIN bug, 3.3).
 - skeleton_object: |p_j - x_o| for each joint at the first, middle and last frames, min and max.
 - temporal_object (t -> t + 1), between the middle frames m1, m2: dz = x_z(m2) - x_z(m1), dz / df,
-  |x(m2) - x(m1)|, that / df, with df = the difference of the source frame numbers of m2 and m1.
-- temporal_skeleton: |l_j(m2) - l_j(m1)| per joint, then each / df.
+  |x(m2) - x(m1)|, that / df, with df = the difference of the source frame numbers of m2 and m1;
+  then the distance moved from m1 to m2 (summed step length over m1, m1 + stride, ..., m2).
+- temporal_skeleton: |l_j(m2) - l_j(m1)| per joint, then each / df, then the distance moved of
+  each l_j from m1 to m2 as for objects.
+The additive columns (FEATURES_SPEC 3.7's integral sums) are the node displacements and distances
+moved and, on temporal edges, dz and the distances moved; the ratios over df are not additive.
 
 Where FEATURES_SPEC and the paper differ, this follows the paper: the paper's joint list and
 head-relative skeleton features (the code used 7 world joints), plain Euclidean distances (the code
@@ -177,24 +181,46 @@ class SegmentFeatureBuilder:
         return self._at_frames_and_extremes(self.joint_object_distances, seg, additive_only)
 
     def temporal_object_edges(self, earlier: np.ndarray, later: np.ndarray, additive_only: bool = False) -> np.ndarray:
-        """Edges between the middle frames `earlier` -> `later` ((P2,) positions)."""
+        """Edges between the middle frames `earlier` -> `later` ((P2,) positions, earlier <= later)."""
+        earlier, later = self._ordered(earlier, later)
         c = self.frames.centroids
-        df = self._elapsed(earlier, later)[:, None]
         dz = c[later, :, 2] - c[earlier, :, 2]
-        blocks = [dz, dz / df]
+        blocks = [dz]
         if not additive_only:
+            df = self._elapsed(earlier, later)[:, None]
             distance = np.linalg.norm(c[later] - c[earlier], axis=-1)
-            blocks += [distance, distance / df]
+            blocks += [dz / df, distance, distance / df]
+        blocks.append(self.object_path(earlier, later))
         return np.stack(blocks, axis=-1)
 
     def temporal_skeleton_edges(
         self, earlier: np.ndarray, later: np.ndarray, additive_only: bool = False
     ) -> np.ndarray:
-        if additive_only:
-            return np.zeros((len(earlier), 0))
-        rel = self.frames.joints_rel_head
-        distance = np.linalg.norm(rel[later] - rel[earlier], axis=-1)
-        return np.concatenate([distance, distance / self._elapsed(earlier, later)[:, None]], axis=-1)
+        """Edges between the middle frames `earlier` -> `later` ((P2,) positions, earlier <= later)."""
+        earlier, later = self._ordered(earlier, later)
+        blocks: list[np.ndarray] = []
+        if not additive_only:
+            rel = self.frames.joints_rel_head
+            distance = np.linalg.norm(rel[later] - rel[earlier], axis=-1)
+            blocks += [distance, distance / self._elapsed(earlier, later)[:, None]]
+        blocks.append(self.joint_path(earlier, later))
+        return np.concatenate(blocks, axis=-1)
+
+    @staticmethod
+    def _ordered(earlier: np.ndarray, later: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        earlier = np.asarray(earlier, dtype=np.int64).reshape(-1)
+        later = np.asarray(later, dtype=np.int64).reshape(-1)
+        if earlier.shape != later.shape:
+            raise ValueError(
+                f"temporal edges need as many later middle frames ({later.size}) as earlier ones ({earlier.size})"
+            )
+        backwards = np.flatnonzero(later < earlier)
+        if backwards.size:
+            i = int(backwards[0])
+            raise ValueError(
+                f"temporal edge {i}: its later middle frame {later[i]} precedes the earlier one {earlier[i]}"
+            )
+        return earlier, later
 
     def _elapsed(self, earlier: np.ndarray, later: np.ndarray) -> np.ndarray:
         numbers = self.frames.frame_numbers
@@ -401,8 +427,8 @@ def features_for_segments(
 def additive_only(features: FeatureSet) -> FeatureSet:
     """The features of the paper's additive model (Table 1): non-additive columns dropped,
     additive and single-frame ones kept (single-frame values cost O(1) per candidate segment, so
-    the segmentation DP can use them too; FEATURES_SPEC 3.7). The temporal skeleton edge then has
-    no features (all its values are distances, i.e. non-additive)."""
+    the segmentation DP can use them too; FEATURES_SPEC 3.7). The temporal edges keep their
+    summed terms: the vertical displacement and the distances moved between the middle frames."""
     arrays, columns = {}, {}
     for kind in KINDS:
         keep_names = set(column_names(kind, additive_only=True))

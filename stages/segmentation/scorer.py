@@ -10,9 +10,13 @@ with every phi the binned additive-model features of the segment (stages.feature
 per segment after prefix sums). The object-object edges (they couple the objects' affordances)
 and the temporal object edges (they couple neighbouring segments' affordances) are left out: the
 DP cannot carry them, and the full model relabels every candidate anyway. Transition score of
-k' -> k: the temporal skeleton weight of the constant bias bit that
-stages.detection.examples.with_transition_bias appends (the additive model has no other temporal
-skeleton feature; FEATURES_SPEC 3.7).
+k' -> k: the temporal skeleton potential of the constant bias bit that
+stages.detection.examples.with_transition_bias appends, plus the edge's binned features at their
+training means. Those features (the joints' distances moved between the two segments' middle
+frames) need the previous segment's length, which the DP's state does not hold; quantile binning
+makes bit j of a column 1 on about j / 10 of the training edges (stages.features.binning), so
+their expected potential is known without the data. Dropping them instead would drop most of the
+transition prior: the top bit of every column (x <= the training maximum) is a second bias bit.
 
 Boundary evidence (stages.segmentation.boundary): `with_start_scores` adds a score to every
 segment by the position it starts at (the log-odds of a boundary there times a weight), which
@@ -43,6 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from schemas.feature_tables import N_BINS
 from schemas.vocab import AFFORDANCES, TYPE_AFFORDANCES
 from stages.crf.energy import Weights
 from stages.crf.graph import K_AFFORDANCES, K_SUB_ACTIVITIES
@@ -192,9 +197,24 @@ def additive_scorer(
         )
         block = table[first : first + len(ends)]
         block[valid] = segment_node_scores(features, thresholds, weights, object_types, frame_starts, frame_ends)
-    transition = np.ascontiguousarray(weights.ts[:, :, -1])
+    transition = expected_transition(weights, thresholds, features.columns["temporal_skeleton"])
     scorer = AdditiveScorer(table, transition, np.arange(n_positions) * boundary_stride + 1, n_frames)
     return scorer if prior is None else scorer.with_prior(prior)
+
+
+def expected_transition(weights: Weights, thresholds: BinThresholds, columns: Sequence[str]) -> np.ndarray:
+    """(K2, K2) temporal skeleton potential with the raw `columns`' bits at their training means
+    (bit j of a column with fitted thresholds: j / N_BINS) and the bias bit, last, at 1."""
+    fitted = thresholds.kinds["temporal_skeleton"]
+    finite = np.isfinite(fitted.thresholds[[fitted.columns.index(c) for c in columns]]).all(axis=1)
+    means = np.where(finite[:, None], np.arange(1, N_BINS + 1) / N_BINS, 0.0).reshape(-1)
+    bits = np.append(means, 1.0)
+    if bits.shape[0] != weights.ts.shape[-1]:
+        raise ValueError(
+            f"expected_transition: {len(columns)} temporal skeleton columns and the bias make {bits.shape[0]} "
+            f"bits, the weights have {weights.ts.shape[-1]}"
+        )
+    return np.ascontiguousarray(weights.ts @ bits)
 
 
 def best_segment_count(scorer: AdditiveScorer, cost: float) -> int:
