@@ -7,8 +7,8 @@ import itertools
 import numpy as np
 import pytest
 
-from stages.crf.energy import compute_potentials
-from stages.crf.graph import AllowedLabels, FeatureSizes, Labels, allowed_from_types
+from stages.crf.energy import Weights, compute_potentials
+from stages.crf.graph import AllowedLabels, FeatureSizes, Labels, SegmentGraph, allowed_from_types
 from stages.crf.inference import choose_backend, infer, predict
 from stages.crf.inference_chain import infer_chain, segment_state_counts
 from stages.crf.inference_mip import infer_mip
@@ -18,37 +18,71 @@ from stages.crf.synthetic import random_allowed, random_graph, random_labels, ra
 TINY = FeatureSizes(3, 3, 3, 3, 3, 3)
 
 
-def brute_force(potentials, allowed: AllowedLabels) -> float:
-    """The best energy over every allowed labeling, by enumeration."""
-    s, k = potentials.n_segments, potentials.n_objects
+def labelings(allowed: AllowedLabels):
+    """Every allowed complete labeling."""
+    s, k = allowed.affordance.shape[:2]
     nodes = [np.flatnonzero(allowed.sub_activity[t]) for t in range(s)]
     nodes += [np.flatnonzero(allowed.affordance[t, i]) for t in range(s) for i in range(k)]
-    best = -np.inf
     for choice in itertools.product(*nodes):
-        labels = Labels(np.array(choice[:s]), np.array(choice[s:], dtype=np.int64).reshape(s, k))
-        best = max(best, potentials.score(labels))
-    return best
+        yield Labels(np.array(choice[:s]), np.array(choice[s:], dtype=np.int64).reshape(s, k))
+
+
+def brute_force(potentials, allowed: AllowedLabels) -> float:
+    """The best energy over every allowed labeling, by enumeration."""
+    return max(potentials.score(labels) for labels in labelings(allowed))
+
+
+def loop_energy(graph: SegmentGraph, weights: Weights, labels: Labels) -> float:
+    """w . Psi(x, y) term by term (paper Eq. 5), from the features and weights alone: no
+    potentials, no joint feature vector."""
+    sub, aff = labels.sub_activity, labels.affordance
+    s, k = aff.shape
+    total = 0.0
+    for t in range(s):
+        total += weights.s[sub[t]] @ graph.phi_s[t]
+        for i in range(k):
+            total += weights.o[aff[t, i]] @ graph.phi_o[t, i]
+            total += weights.so[aff[t, i], sub[t]] @ graph.phi_so[t, i]
+            for j in range(k):
+                if j != i:
+                    total += weights.oo[aff[t, i], aff[t, j]] @ graph.phi_oo[t, i, j]
+            if t + 1 < s:
+                total += weights.to[aff[t, i], aff[t + 1, i]] @ graph.phi_to[t, i]
+        if t + 1 < s:
+            total += weights.ts[sub[t], sub[t + 1]] @ graph.phi_ts[t]
+    return float(total)
 
 
 def random_problem(seed: int, n_segments: int, n_objects: int, max_labels: int):
+    graph, weights, allowed = random_model(seed, n_segments, n_objects, max_labels)
+    return compute_potentials(graph, weights), allowed
+
+
+def random_model(seed: int, n_segments: int, n_objects: int, max_labels: int):
     rng = np.random.default_rng(seed)
     graph = random_graph(rng, n_segments, random_object_types(rng, n_objects), TINY, density=0.5)
-    potentials = compute_potentials(graph, random_weights(rng, TINY))
-    return potentials, random_allowed(rng, graph, max_labels)
+    return graph, random_weights(rng, TINY), random_allowed(rng, graph, max_labels)
 
 
 @pytest.mark.parametrize("seed", range(50))
-def test_both_backends_equal_brute_force_on_small_graphs(seed):
+def test_both_backends_find_the_brute_force_map_of_the_energy(seed):
+    """The MAP labeling by enumeration under an energy computed term by term from the features
+    and weights, so that an error in the potentials, their score or either backend shows."""
     rng = np.random.default_rng(1000 + seed)
-    potentials, allowed = random_problem(seed, int(rng.integers(1, 4)), int(rng.integers(0, 3)), max_labels=2)
-    best = brute_force(potentials, allowed)
+    graph, weights, allowed = random_model(seed, int(rng.integers(1, 4)), int(rng.integers(0, 3)), max_labels=2)
+    scored = [(loop_energy(graph, weights, y), y) for y in labelings(allowed)]
+    best_energy, best = max(scored, key=lambda pair: pair[0])
+    runner_up = max((e for e, _ in scored if e < best_energy - 1e-9), default=-np.inf)
+    assert best_energy - runner_up > 1e-3  # a unique MAP: random continuous weights
+    potentials = compute_potentials(graph, weights)
     chain_labels, chain_energy = infer_chain(potentials, allowed)
     mip = infer_mip(potentials, allowed)
-    assert allowed.allows(chain_labels) and allowed.allows(mip.labels)
-    assert chain_energy == pytest.approx(best, abs=1e-9)
-    assert potentials.score(chain_labels) == chain_energy
     assert mip.optimal
-    assert mip.energy == pytest.approx(best, abs=1e-4)  # the MIP optimises potentials rounded at 1e-6
+    for labels in (chain_labels, mip.labels):
+        np.testing.assert_array_equal(labels.sub_activity, best.sub_activity)
+        np.testing.assert_array_equal(labels.affordance, best.affordance)
+    assert chain_energy == pytest.approx(best_energy, abs=1e-9)
+    assert mip.energy == pytest.approx(best_energy, abs=1e-4)  # the MIP optimises potentials rounded at 1e-6
 
 
 @pytest.mark.parametrize("seed", range(50))
