@@ -2,6 +2,12 @@
 
 from __future__ import annotations
 
+import hashlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -46,10 +52,30 @@ def test_noisy_problem_dual_rises_monotonically_and_the_gap_closes(loss):
     assert primal[-1] - dual[-1] <= C * epsilon * (1 + 1e-3) + 1e-12
 
 
-def test_same_seed_gives_byte_identical_weights():
-    first = fit_ssvm(dataset(2, noise=0.2), C=0.1)
-    second = fit_ssvm(dataset(2, noise=0.2), C=0.1)
-    assert first.weights.flat().tobytes() == second.weights.flat().tobytes()
+def weights_digest() -> str:
+    """sha256 of the weights fitted on a noisy problem (what the fresh processes print)."""
+    return hashlib.sha256(fit_ssvm(dataset(2, noise=0.2), C=0.1).weights.flat().tobytes()).hexdigest()
+
+
+def test_fresh_processes_fit_byte_identical_weights():
+    """Two fits in fresh interpreters with different hash seeds and BLAS thread counts, and one
+    in this process after other tests ran: the same bytes, so the weights depend on the data and
+    parameters only (not on str hashing, global random state, threads or what ran before)."""
+    tests = Path(__file__).resolve().parent
+    path = os.pathsep.join([str(tests.parent), str(tests), os.environ.get("PYTHONPATH", "")])
+    digests = []
+    for hash_seed, threads in (("0", "1"), ("12345", "2")):
+        env = {**os.environ, "PYTHONPATH": path, "PYTHONHASHSEED": hash_seed, "OPENBLAS_NUM_THREADS": threads}
+        run = subprocess.run(
+            [sys.executable, "-c", "import test_crf_learning as t; print(t.weights_digest())"],
+            env=env,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        digests.append(run.stdout.strip())
+    assert len(digests[0]) == 64
+    assert digests[0] == digests[1] == weights_digest()
 
 
 def test_loss_unaries_reproduce_the_loss():
