@@ -1,23 +1,43 @@
 """Detection steps on the engine (features -> fit per fold -> label -> evaluate), through the CLI,
-on a tiny simulated corpus with depth (one short video per subject, a few cutting-plane
-iterations, run until evaluate): fold isolation, the tables the catalog must answer. Accuracy is
-not asserted here, so the model need not be good."""
+on a tiny simulated corpus with depth (one short video per subject, run until evaluate): fold
+isolation, a structural SVM that converges (at a loose tolerance), and metrics equal to a count
+over the predictions table. Accuracy is not asserted: two training videos make no good model."""
 
 from __future__ import annotations
 
 import json
+import math
+import statistics
+from collections import defaultdict
 from pathlib import Path
 
 import pytest
 from workspaces import simulated_workspace, sql
 
 SUBJECTS = ("1", "3", "4")
+MAX_ITERATIONS = 100
 
 
 @pytest.fixture(scope="module")
 def workspace(tmp_path_factory) -> Path:
     ws = tmp_path_factory.mktemp("detection") / "ws"
-    return simulated_workspace(ws, ",".join(SUBJECTS), "arranging_objects", seed=2, max_iterations=5, until="evaluate")
+    return simulated_workspace(
+        ws,
+        ",".join(SUBJECTS),
+        "arranging_objects",
+        seed=2,
+        max_iterations=MAX_ITERATIONS,
+        until="evaluate",
+        epsilon=1.0,
+    )
+
+
+def test_every_fold_fit_converges_before_its_iteration_cap(workspace: Path) -> None:
+    facts = [json.loads(m.read_text())["facts"] for m in sorted(workspace.glob(".atcrf/cache/fit/*/manifest.json"))]
+    assert len(facts) == len(SUBJECTS)
+    for f in facts:
+        assert f["full_converged"] is True and f["additive_converged"] is True
+        assert 1 < f["full_iterations"] < MAX_ITERATIONS and 1 < f["additive_iterations"] < MAX_ITERATIONS
 
 
 def test_each_fold_trains_without_its_test_subject(workspace: Path, capsys) -> None:
@@ -47,21 +67,52 @@ def test_every_test_segment_is_predicted_once_per_method(workspace: Path, capsys
     assert [r["fold"] for r in folds] == list(SUBJECTS)
 
 
-def test_metrics_and_summary_views(workspace: Path, capsys) -> None:
-    per_subject = sql(
+def counted_scores(pairs: list[tuple[str, str]]) -> dict[str, float]:
+    """Micro P/R and macro F1 of (truth, predicted) pairs by counting, with
+    stages.evaluation.metrics' conventions (macro over the classes in the truth or the prediction)."""
+    f1 = []
+    for c in {t for t, _ in pairs} | {p for _, p in pairs}:
+        hits = sum(t == p == c for t, p in pairs)
+        predicted, true = sum(p == c for _, p in pairs), sum(t == c for t, _ in pairs)
+        precision, recall = hits / predicted if predicted else 0.0, hits / true if true else 0.0
+        f1.append(2 * precision * recall / (precision + recall) if precision + recall else 0.0)
+    return {"micro_pr": sum(t == p for t, p in pairs) / len(pairs), "macro_f1": sum(f1) / len(f1)}
+
+
+def test_metrics_equal_a_count_over_the_predictions(workspace: Path, capsys) -> None:
+    rows = sql(
         capsys,
         workspace,
-        "select subject, value from metrics where method = 'full' and task = 'detection' "
-        "and target = 'sub_activity' and metric = 'micro_pr' and segmentation = 'ground_truth' order by subject",
+        "select fold, method, target, truth, predicted from predictions where segmentation = 'ground_truth' "
+        "and truth is not null and target in ('sub_activity', 'affordance')",
     )
-    assert [r["subject"] for r in per_subject] == [f"Subject{s}" for s in SUBJECTS]
-    assert all(0.0 <= r["value"] <= 1.0 for r in per_subject)
+    pairs: dict[tuple[str, str, str], list[tuple[str, str]]] = defaultdict(list)
+    for r in rows:
+        pairs[(r["fold"], r["method"], r["target"])].append((r["truth"], r["predicted"]))
+    metrics = sql(
+        capsys,
+        workspace,
+        "select fold, method, target, metric, value from metrics where task = 'detection' and segmentation = "
+        "'ground_truth' and target in ('sub_activity', 'affordance') and metric in ('micro_pr', 'macro_f1')",
+    )
+    assert len(metrics) == 2 * len(pairs) == 2 * len(SUBJECTS) * 4 * 2  # folds x methods x targets
+    for m in metrics:
+        assert m["value"] == pytest.approx(counted_scores(pairs[(m["fold"], m["method"], m["target"])])[m["metric"]])
+    by_metric: dict[tuple[str, str, str], list[float]] = defaultdict(list)
+    for m in metrics:
+        by_metric[(m["method"], m["target"], m["metric"])].append(m["value"])
     summary = sql(
         capsys,
         workspace,
-        "select * from metrics_summary where method = 'full' and target = 'affordance' and metric = 'macro_f1' "
-        "and segmentation = 'ground_truth'",
+        "select method, target, metric, mean, stderr, folds from metrics_summary where task = 'detection' "
+        "and segmentation = 'ground_truth' and target in ('sub_activity', 'affordance') "
+        "and metric in ('micro_pr', 'macro_f1')",
     )
-    assert len(summary) == 1 and summary[0]["folds"] == len(SUBJECTS) and summary[0]["stderr"] >= 0
+    assert len(summary) == len(by_metric)
+    for row in summary:
+        values = by_metric[(row["method"], row["target"], row["metric"])]
+        assert row["folds"] == len(values) == len(SUBJECTS)
+        assert row["mean"] == pytest.approx(statistics.mean(values))
+        assert row["stderr"] == pytest.approx(statistics.stdev(values) / math.sqrt(len(values)))
     run_ids = sql(capsys, workspace, "select distinct run_id from metrics")
     assert run_ids == [{"run_id": 1}]

@@ -23,12 +23,18 @@ def sql(capsys, ws: Path, query: str) -> list[dict]:
 
 
 def simulated_workspace(
-    ws: Path, subjects: str, activities: str, seed: int = 0, max_iterations: int = 40, until: str | None = None
+    ws: Path,
+    subjects: str,
+    activities: str,
+    seed: int = 0,
+    max_iterations: int = 40,
+    until: str | None = None,
+    epsilon: float | None = None,
 ) -> Path:
     """A workspace over one simulated video (with depth) per subject and activity, run once.
 
     Fewer cutting-plane iterations than the default keep the structural SVM quick on a handful
-    of training sessions.
+    of training sessions; a looser `epsilon` (the fit step's tolerance) lets it converge quickly.
     """
     assert (
         main(
@@ -49,6 +55,7 @@ def simulated_workspace(
         == 0
     )
     config = ws / "atcrf.toml"
-    config.write_text(config.read_text().replace("max_iterations = 300", f"max_iterations = {max_iterations}"))
+    text = config.read_text().replace("max_iterations = 300", f"max_iterations = {max_iterations}")
+    config.write_text(text if epsilon is None else text.replace("epsilon = 0.01", f"epsilon = {epsilon}"))
     assert main(["run", "--workspace", str(ws), "--quiet", *(["--until", until] if until else [])]) == 0
     return ws
