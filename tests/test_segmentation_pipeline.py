@@ -72,8 +72,12 @@ def model(frames) -> DetectionModel:
 
 def direct_additive_score(frames, model: DetectionModel, segments, sub_activities: np.ndarray) -> float:
     """The additive model's energy of the segments with these sub-activities, each object taking
-    its best allowed affordance, without the object-object and temporal object terms."""
+    its best allowed affordance, without the object-object and temporal object terms, and with the
+    temporal skeleton bits at their training means (bit j of each column: j / 10; the bias: 1)."""
     graph = session_graph(features_for_segments(frames, segments), model.thresholds, additive=True)
+    n_columns = (graph.phi_ts.shape[1] - 1) // 10
+    means = np.append(np.tile(np.arange(1, 11) / 10, n_columns), 1.0)
+    graph = replace(graph, phi_ts=np.broadcast_to(means, graph.phi_ts.shape).copy())
     p = compute_potentials(graph, model.weights["additive"])
     allowed = allowed_from_types(graph).affordance  # (S, K, K1)
     s = np.arange(len(segments))
@@ -107,13 +111,18 @@ def test_scorer_equals_direct_additive_energy(frames, model, stride) -> None:
 
 
 def test_segment_cost_reaches_the_target_count(frames, model) -> None:
+    """The count is a step function of the cost (it may jump past the target): the fitted cost is
+    where it crosses the target, more segments just below it, at most the target just above."""
     scorer = session_scorer(frames, model, SegmentationParams())
     for target in (2, 5):
         cost = fit_segment_cost([scorer], [target])
-        (best,) = top_k_segmentations(
-            scorer.n_positions, scorer.with_segment_cost(cost), max_length=scorer.max_length, top_k=1
-        )
-        assert abs(len(best.segments) - target) <= 1
+        counts = []
+        for c in (cost - 1e-3, cost + 1e-3):
+            (best,) = top_k_segmentations(
+                scorer.n_positions, scorer.with_segment_cost(c), max_length=scorer.max_length, top_k=1
+            )
+            counts.append(len(best.segments))
+        assert counts[0] > target >= counts[1]
 
 
 def test_candidates_and_votes_are_valid_segmentations(frames, model) -> None:

@@ -100,7 +100,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="anticipate",
-    version=2,  # 2: features name hands by role (stages.features.frame)
+    version=2,  # 2: features name hands by role, temporal edges carry distances moved
     expand="fold",
     func=run,
     params={

@@ -78,7 +78,8 @@ def needs_object_positions(ready: Sequence[Ready]) -> None:
 # sampled frames.
 STEP = Step(
     name="features",
-    version=5,  # 5: hands named by role (active, other), the scene mirrored where the left hand is active
+    version=5,  # 5: hands named by role (active, other; the scene mirrored where the left hand is active), temporal
+    # edges carry distances moved (additive) and their per-frame ratios are non-additive
     expand="session",
     func=run,
     params={"stride": 2, "rate_hz": NOMINAL_RATE_HZ},

@@ -102,7 +102,7 @@ def anticipation_params() -> dict[str, float | int | str]:
 
 STEP = Step(
     name="fit",
-    version=3,
+    version=4,  # 3: the temperature chosen on the fold; 4: features by hand role, additive temporal edges
     expand="fold",
     func=run,
     params={

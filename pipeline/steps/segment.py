@@ -83,7 +83,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="segment",
-    version=12,  # 12: features name hands by role (stages.features.frame)
+    version=12,  # 12: features name hands by role, the DP's transition prior from the temporal skeleton bits
     expand="fold",
     func=run,
     params={

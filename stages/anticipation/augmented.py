@@ -84,17 +84,16 @@ class FutureEnergy:
         rows = np.r_[0, np.ones(p + 1, dtype=np.int64)]
         earlier = np.r_[np.full(p, self.current_middle), self.now + 1]
         later = np.r_[np.asarray(middles) - self.origin, self.now + 2]
-        # A temporal edge reads its two frames only: a builder over just those frames (edge i
-        # between frames i and p + 1 + i) gives the edges of the whole repeated-frame future.
-        ends = SegmentFeatureBuilder(frames_at(self.frames, np.r_[earlier, later]), self.stride)
-        edges = np.arange(p + 1)
+        # A temporal edge sums the steps between its two middle frames: a builder over the frames
+        # from the current segment's start to the farthest middle (the future repeating the last one).
+        span = SegmentFeatureBuilder(frames_at(self.frames, np.arange(int(later.max()) + 1)), self.stride)
         arrays = RawBlocks(
             object=b.object[rows],
             skeleton=b.skeleton[rows],
             object_object=b.object_object[rows],
             skeleton_object=b.skeleton_object[rows],
-            temporal_object=ends.temporal_object_edges(edges, edges + p + 1),
-            temporal_skeleton=ends.temporal_skeleton_edges(edges, edges + p + 1),
+            temporal_object=span.temporal_object_edges(earlier, later),
+            temporal_skeleton=span.temporal_skeleton_edges(earlier, later),
         )
         keys = {
             name: getattr(self.base, name)[rows]
