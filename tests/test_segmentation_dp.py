@@ -8,6 +8,7 @@ import pytest
 from stages.segmentation.dp import (
     FunctionScorer,
     backward_messages,
+    best_with_segment_count,
     default_max_length,
     fixed_scores,
     forward_messages,
@@ -84,6 +85,24 @@ def test_top_k_equals_exhaustive_search(n, max_length, n_labels, integer, distin
                 for r in results:
                     parts = tuple(e - s + 1 for s, e in r.segments)
                     assert r.score == pytest.approx(every[parts].max())
+
+
+@pytest.mark.parametrize("n, max_length, n_labels", CASES)
+def test_best_with_segment_count_equals_exhaustive_search(n, max_length, n_labels):
+    rng = np.random.default_rng(n * 100 + max_length * 10 + n_labels)
+    table, transition, start = random_problem(rng, n, max_length, n_labels)
+    scorer = table_scorer(table, transition, start)
+    every = exhaustive_scores(table, transition, start, n, max_length)
+    for count in range(1, n + 2):
+        best = max((s.max() for parts, s in every.items() if len(parts) == count), default=None)
+        found = best_with_segment_count(n, scorer, count, max_length=max_length)
+        if best is None:
+            assert found is None
+            continue
+        assert found is not None and len(found.segments) == count
+        assert found.score == pytest.approx(best)
+        assert found.score == pytest.approx(segmentation_score(found.segments, found.labels, scorer))
+        assert all(e - s + 1 <= max_length for s, e in found.segments)
 
 
 def test_viterbi_messages_give_the_best_over_every_labelling():

@@ -300,3 +300,62 @@ def _backtrack(
     labels.reverse()
     validate_segmentation(segments, n_positions)
     return ScoredSegmentation(tuple(segments), tuple(labels), score)
+
+
+def best_with_segment_count(
+    n_positions: int, scorer: SegmentScorer, n_segments: int, max_length: int = DEFAULT_MAX_SEGMENT_FRAMES
+) -> ScoredSegmentation | None:
+    """The best labelled segmentation of positions 1..n_positions into exactly `n_segments`
+    segments of length <= max_length (None when there is none). Why: it separates how well the
+    score places boundaries from how many it asks for (the diagnosis of bench/segmentation_diagnosis.py).
+
+    The DP of Eq. 13 with the segment count as one more state: V_s(i, k) is the best path over
+    positions 0..i-1 in s segments, the last with label k; vectorised over ends, lengths and labels
+    for each s. Ties: the shorter last segment, then the lower label."""
+    if n_positions < 1 or max_length < 1 or n_segments < 1:
+        raise ValueError(
+            f"need n_positions, max_length, n_segments >= 1, got {n_positions}, {max_length}, {n_segments}"
+        )
+    n_labels = scorer.n_labels
+    transition, start = fixed_scores(scorer)
+    length = min(max_length, n_positions)
+    table = np.full((n_positions, length, n_labels), -np.inf)  # [end, l - 1, k]
+    for end in range(n_positions):
+        lmax = min(length, end + 1)
+        table[end, :lmax] = _checked_node_scores(scorer, end, lmax, n_labels)
+    ends = np.arange(n_positions)[:, None]
+    previous = ends - np.arange(length)[None, :]  # (n, L): positions before the segment
+    valid = previous >= 0
+    enter = np.full((n_positions + 1, n_labels), -np.inf)  # [j, k]: paths over 0..j-1 entering k
+    enter[0] = start
+    lengths_of, labels_of = [], []
+    value = np.full((n_positions + 1, n_labels), -np.inf)
+    for s in range(n_segments):
+        candidates = np.where(valid[:, :, None], enter[np.clip(previous, 0, None)], -np.inf) + table  # (n, L, K)
+        best_length = candidates.argmax(axis=1)  # (n, K)
+        value = np.full((n_positions + 1, n_labels), -np.inf)
+        value[1:] = np.take_along_axis(candidates, best_length[:, None, :], axis=1)[:, 0]
+        lengths_of.append(best_length + 1)
+        if s + 1 < n_segments:
+            into = value[:, :, None] + transition[None, :, :]  # (n + 1, K', K)
+            labels_of.append(into.argmax(axis=1))
+            enter = into.max(axis=1)
+            enter[0] = -np.inf
+    label = int(value[n_positions].argmax())
+    score = float(value[n_positions, label])
+    if not np.isfinite(score):
+        return None
+    segments: list[Segment] = []
+    labels: list[int] = []
+    i = n_positions
+    for s in range(n_segments - 1, -1, -1):
+        seg_length = int(lengths_of[s][i - 1, label])
+        segments.append((i - seg_length + 1, i))
+        labels.append(label)
+        i -= seg_length
+        if s > 0:
+            label = int(labels_of[s - 1][i, label])
+    segments.reverse()
+    labels.reverse()
+    validate_segmentation(segments, n_positions)
+    return ScoredSegmentation(tuple(segments), tuple(labels), score)
