@@ -10,7 +10,8 @@ predictions, found through the workspace's store as `atcrf run` left them), per 
    the true number of segments (stages.segmentation.dp.best_with_segment_count), with the run's
    scorer and with the additive node and transition scores alone: boundary F1 and labels.
 3. The DP's own score of the true segmentation (its best labelling; boundaries at the scorer's
-   nearest positions) against the DP's best, against the best with the true count, and against
+   nearest positions, a true segment longer than the DP's maximum cut in equal pieces) against
+   the DP's best, against the best with the true count, and against
    the truth with every boundary 7 frames off: whether the scorer prefers the truth at all.
 4. Per-sub-activity boundary recall: a true boundary (named by the sub-activity that starts
    there) is found when a predicted one lies within the boundary metric's tolerance (5 frames;
@@ -64,6 +65,7 @@ from stages.segmentation.dp import (  # noqa: E402
     segment_node_rows,
     top_k_segmentations,
 )
+from stages.segmentation.heuristic import cap_segment_length  # noqa: E402
 from stages.segmentation.scorer import AdditiveScorer, LengthPrior  # noqa: E402
 from stages.segments import (  # noqa: E402
     Segment,
@@ -161,10 +163,12 @@ def shifted(starts: np.ndarray, n: int, by: int) -> list[Segment]:
 
 
 def positions_of(starts: np.ndarray, scorer: AdditiveScorer) -> np.ndarray:
-    """1-based scorer positions of frame starts: the nearest position (as the boundary model's labels)."""
+    """1-based scorer positions of frame starts: the nearest position (as the boundary model's
+    labels), a segment longer than the scorer's maximum cut into equal pieces (the DP could not
+    represent it otherwise)."""
     stride = scorer.boundary_stride
     at = np.clip(np.rint((starts - 1) / stride).astype(np.int64), 0, scorer.n_positions - 1) + 1
-    return np.unique(np.concatenate([[1], at]))
+    return cap_segment_length(np.unique(np.concatenate([[1], at])), scorer.n_positions, scorer.max_length)
 
 
 def best_labelling_score(position_starts: np.ndarray, scorer: AdditiveScorer) -> float:
