@@ -94,7 +94,8 @@ class FoldJob:
 
 
 def fold_jobs(root: Path) -> list[FoldJob]:
-    """One job per fold whose fit and segment steps have current outputs."""
+    """One job per fold whose fit and segment steps have current outputs (the others are left
+    out with a note on stderr)."""
     from pipeline import workflow, workspace
     from pipeline.steps.segment import PREDICTIONS_FILE
 
@@ -106,7 +107,8 @@ def fold_jobs(root: Path) -> list[FoldJob]:
         fold = instance.fold
         segment, fit = entries.get(instance.id), entries.get(("fit", instance.target))
         if fold is None or segment is None or fit is None:
-            raise SystemExit(f"{root}: fold {instance.target} has no current fit/segment output: run `atcrf run` first")
+            print(f"{root}: fold {instance.target} has no current fit/segment output, left out", file=sys.stderr)
+            continue
         jobs.append(
             FoldJob(
                 instance.target,
@@ -395,6 +397,8 @@ def main() -> int:
         for job in fold_jobs(args.workspace)
         if not args.folds or job.fold in args.folds.split(",")
     ]
+    if not jobs:
+        raise SystemExit(f"{args.workspace}: no fold with current fit and segment outputs: run `atcrf run` first")
     with ProcessPoolExecutor(args.jobs) as pool:
         folds = list(pool.map(diagnose_fold, jobs))
     summary = summarise(folds)
