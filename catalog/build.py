@@ -1,7 +1,8 @@
 """Building catalog.duckdb.
 
 Parquet results are views (read at query time, hive partitions restored): sessions, frames,
-object_frames, predictions, fold_metrics, anticipations (runs of anticipated future frames with
+object_frames, predictions, fold_metrics, hyperparameters (the fit step's inner cross-validation
+and chosen C and loss per fold), anticipations (runs of anticipated future frames with
 their truth), object_anticipations, next_segment. The ledger is copied into tables: runs, steps. The
 file is built beside the workspace's state and renamed into place, so a reader never sees a
 half-built catalog and two runs finishing at once simply replace each other's (equal) catalogs.
@@ -22,6 +23,7 @@ PARQUET_VIEWS: dict[str, tuple[str, str, bool]] = {
     "predictions": ("predictions/*.parquet", "schemas.detection_tables:PREDICTIONS_SCHEMA", False),
     "segment_predictions": ("segment_predictions/*.parquet", "schemas.detection_tables:PREDICTIONS_SCHEMA", False),
     "fold_metrics": ("metrics/*.parquet", "schemas.detection_tables:METRICS_SCHEMA", False),
+    "hyperparameters": ("hyperparameters/*.parquet", "schemas.detection_tables:HYPERPARAMETERS_SCHEMA", False),
     "anticipations": ("anticipations/*.parquet", "schemas.anticipation_tables:ANTICIPATIONS_SCHEMA", False),
     "object_anticipations": (
         "object_anticipations/*.parquet",

@@ -23,6 +23,12 @@ NAMED_QUERIES: dict[str, str] = {
         "max(n) filter (where metric = 'top3') as frames from metrics where task = 'anticipation' "
         "group by all order by method, segmentation, target, horizon_s, subject"
     ),
+    # the SSVM's C and loss the fit step chose per fold, with the inner cross-validation's criterion there
+    "chosen_hyperparameters": (
+        "select h.fold, h.C, h.loss, avg(s.criterion) as inner_criterion, count(s.criterion) as inner_folds "
+        "from hyperparameters h left join hyperparameters s on s.fold = h.fold and s.C = h.C and s.loss = h.loss "
+        "and s.held_out_subject is not null where h.held_out_subject is null group by all order by h.fold"
+    ),
     # the failures of the latest run (a failure is never cached, so each run tries it again);
     # `steps` keeps every run's
     "failed_steps": (

@@ -55,6 +55,24 @@ METRICS_SCHEMA = pa.schema(
     ]
 )
 
+# the fit step's inner cross-validation (stages.detection.selection): one row per (inner fold, grid
+# point), held_out_subject naming the inner fold's held-out training subject, and per fold one row
+# with held_out_subject null giving the chosen values (scores null)
+HYPERPARAMETERS_SCHEMA = pa.schema(
+    [
+        ("fold", pa.string()),
+        ("held_out_subject", pa.string()),
+        ("C", pa.float64()),
+        ("loss", pa.string()),
+        ("sub_activity_micro", pa.float64()),
+        ("affordance_micro", pa.float64()),
+        ("criterion", pa.float64()),  # the mean of the two micro P/R
+        ("iterations", pa.int64()),
+        ("converged", pa.bool_()),
+        ("chosen", pa.bool_()),
+    ]
+)
+
 TRUTH_SCHEMA = pa.schema(
     [
         ("session_id", pa.string()),

@@ -25,7 +25,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="evaluate",
-    version=1,
+    version=2,
     expand="fold",
     func=run,
     inputs=(Input("predictions", "label"),),

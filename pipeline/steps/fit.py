@@ -1,7 +1,11 @@
 """fit: one fold's detection model and anticipation model from its training sessions' features
 (never its test sessions, never an unlabelled session: it has no ground truth to learn from).
-The anticipation model (stages.anticipation.models) bins its exemplars with the detection
-model's thresholds and is saved beside it, in the same folder."""
+The SSVM's C and loss are chosen over `C_grid` x `losses` by leave-one-subject-out inside the
+training subjects (inner fits at `inner_epsilon`, at most `inner_max_iterations` cutting-plane
+iterations per grid point, warm-started along C); the chosen values and every inner score are
+written to hyperparameters.parquet (the catalog's `hyperparameters` table) and the facts. The
+anticipation model (stages.anticipation.models) bins its exemplars with the detection model's
+thresholds and is saved beside it, in the same folder."""
 
 from __future__ import annotations
 
@@ -10,6 +14,8 @@ from typing import Any
 from pipeline.engine.step import Input, Step, StepContext
 from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
+
+HYPERPARAMETERS_FILE = "hyperparameters.parquet"
 
 
 def run(ctx: StepContext) -> dict[str, Any]:
@@ -23,14 +29,17 @@ def run(ctx: StepContext) -> dict[str, Any]:
         raise MissingInputError(
             f"fold {ctx.target} has no labelled training session: nothing to fit the detection model on"
         )
-    model, results = fit_detection_model(
+    model, results, selection = fit_detection_model(
         train,
-        C=ctx.params["C"],
+        C_grid=tuple(float(c) for c in ctx.params["C_grid"]),
+        losses=tuple(ctx.params["losses"]),
         epsilon=ctx.params["epsilon"],
-        loss=ctx.params["loss"],
         max_iterations=ctx.params["max_iterations"],
+        inner_epsilon=ctx.params["inner_epsilon"],
+        inner_max_iterations=ctx.params["inner_max_iterations"],
     )
     model.save(ctx.out_dir)
+    write_hyperparameters(ctx.output(HYPERPARAMETERS_FILE), ctx.target, model, selection)
     fit_anticipation_model(
         train,
         model.thresholds,
@@ -41,17 +50,51 @@ def run(ctx: StepContext) -> dict[str, Any]:
     ).save(ctx.out_dir)
     return {
         "training_sessions": len(train),
+        "C": model.C,
+        "loss": model.loss,
+        "selected_by": "inner_cv" if selection is not None else "first_grid_point",
         **{f"{name}_iterations": r.iterations for name, r in results.items()},
         **{f"{name}_converged": r.converged for name, r in results.items()},
         **{f"{name}_seconds": round(r.seconds, 3) for name, r in results.items()},
     }
 
 
+def write_hyperparameters(path, fold: str, model, selection) -> None:
+    """One row per (inner fold, grid point) with its scores, then one row per chosen value."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from schemas.detection_tables import HYPERPARAMETERS_SCHEMA
+
+    columns: dict[str, list] = {f.name: [] for f in HYPERPARAMETERS_SCHEMA}
+    chosen = (model.C, model.loss)
+    for score in selection.scores if selection is not None else ():
+        for name, value in zip(
+            columns,
+            (
+                fold,
+                score.held_out,
+                score.C,
+                score.loss,
+                score.sub_activity_micro,
+                score.affordance_micro,
+                score.criterion,
+                score.iterations,
+                score.converged,
+                (score.C, score.loss) == chosen,
+            ),
+        ):
+            columns[name].append(value)
+    for name, value in zip(columns, (fold, None, model.C, model.loss, None, None, None, None, None, True)):
+        columns[name].append(value)
+    pq.write_table(pa.table(columns, schema=HYPERPARAMETERS_SCHEMA), path, compression="zstd")
+
+
 def model_files() -> tuple[str, ...]:
     from stages.anticipation.models import ANTICIPATION_MODEL_FILES
     from stages.detection.model import MODEL_FILES
 
-    return MODEL_FILES + ANTICIPATION_MODEL_FILES
+    return (*MODEL_FILES, *ANTICIPATION_MODEL_FILES, HYPERPARAMETERS_FILE)
 
 
 def anticipation_params() -> dict[str, float]:
@@ -66,19 +109,29 @@ def anticipation_params() -> dict[str, float]:
 
 STEP = Step(
     name="fit",
-    version=2,
+    version=3,
     expand="fold",
     func=run,
     params={
-        "C": 0.1,
+        "C_grid": [0.1, 1.0],
+        "losses": ["segment_normalised", "hamming"],
         "epsilon": 0.01,
-        "loss": "hamming",
         "max_iterations": 300,
+        "inner_epsilon": 0.05,
+        "inner_max_iterations": 20,
         "rate_hz": NOMINAL_RATE_HZ,
         **anticipation_params(),
     },
     inputs=(Input("train", "features", sessions="train"),),
     outputs=model_files(),
-    code=("pipeline.steps.fit", *code.MODEL, *code.FEATURES, "stages.detection.store", "stages.anticipation.models"),
-    doc="bin thresholds, CRF weights (full, additive), activity classifier, anticipation model of one fold",
+    publish={HYPERPARAMETERS_FILE: "hyperparameters/{target}.parquet"},
+    code=(
+        "pipeline.steps.fit",
+        *code.MODEL,
+        *code.FEATURES,
+        "stages.detection.store",
+        "stages.detection.selection",
+        "stages.anticipation.models",
+    ),
+    doc="C and loss by inner CV; bin thresholds, CRF weights, activity classifiers, anticipation model of one fold",
 )

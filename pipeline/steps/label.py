@@ -36,7 +36,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="label",
-    version=1,
+    version=2,
     expand="fold",
     func=run,
     params={"seed": 0},

@@ -21,9 +21,25 @@ iterate; it is an upper bound on the optimum, need not decrease from one iterate
 termination P(w) - dual <= C epsilon.
 
 The loss (parameter `loss`): "hamming" counts wrongly labelled nodes, each object and sub-activity
-node weighing 1 (the paper's unnormalised Hamming loss, up to its factor 2 from summing |y_ik - yhat_ik|
-over both indicators, which only rescales C); "segment_normalised" is the original code's
-(FEATURES_SPEC 5.4): a wrong object node costs 2 / (N1 K1), a wrong sub-activity node 2 / K2.
+node weighing 1 (the paper's unnormalised Hamming loss); "segment_normalised" is the original code's
+(FEATURES_SPEC 5.4): a wrong sub-activity node costs 2 / K2, a wrong object node 2 / (N1 K1), N1 the
+session's number of objects.
+
+Scaling the loss by a constant lambda only rescales C: (w, xi) -> (lambda w, lambda xi) maps the
+problem with loss lambda Delta and C onto the one with Delta and C / lambda, and lambda w labels as w
+does. The paper's factor 2 (it sums |y_ik - yhat_ik| over both indicators of a wrong node) is such a
+constant. The original's normalisation is not: relative to "hamming" it scales sub-activity errors by
+2 / K2 and object errors by 2 / (N1 K1), so an affordance error weighs 1 / (1.2 N1) of a sub-activity
+error, less in sessions with many objects. It changes the relative weight of the two targets and of
+sessions, hence the solution, not only the effective C (which under "hamming" at the same C is about
+K2 / 2 = 5 times smaller for sub-activity errors and N1 K1 / 2 = 6 N1 times smaller for affordance
+errors than the original's). Both C and the loss are therefore chosen by cross-validation
+(stages.detection.selection).
+
+Warm start (`warm_start`): a constraint (g, l) of the working set is the average of fixed labelings,
+valid for any w and any C, so the working set of a fit at one C (same examples, same loss) is a valid
+start at another; the dual is rescaled onto the new simplex sum(alpha) = C and the cutting plane goes
+on from there. Along an increasing C path this saves most of the oracle calls.
 """
 
 from __future__ import annotations
@@ -99,9 +115,10 @@ class SsvmResult:
     oracle_seconds: float = 0.0  # loss-augmented inference and Psi
     qp_seconds: float = 0.0
     n_constraints: int = 0
+    working_set: WorkingSet | None = field(default=None, repr=False)  # the final cutting planes, for a warm start
 
 
-class _WorkingSet:
+class WorkingSet:
     """Constraints (g_c, l_c) of the 1-slack QP with their Gram matrix; row 0 is the trivial g = 0, l = 0
     (ybar = y), which makes xi >= 0 and lets the dual live on the simplex sum(alpha) = C."""
 
@@ -114,6 +131,13 @@ class _WorkingSet:
     @property
     def size(self) -> int:
         return self.l.shape[0]
+
+    def rescaled(self, C: float) -> WorkingSet:
+        """The same constraints with the dual moved onto the simplex of another C."""
+        copy = WorkingSet.__new__(WorkingSet)
+        copy.g, copy.l, copy.gram = self.g.copy(), self.l.copy(), self.gram.copy()
+        copy.alpha = self.alpha * (C / self.alpha.sum())
+        return copy
 
     def add(self, g: np.ndarray, mean_loss: float) -> None:
         m = self.size
@@ -170,9 +194,11 @@ def fit_ssvm(
     loss: LossKind = "hamming",
     max_iterations: int = 1000,
     max_chain_states: int = DEFAULT_MAX_CHAIN_STATES,
+    warm_start: WorkingSet | None = None,
 ) -> SsvmResult:
     """Train the CRF weights by the 1-slack cutting-plane structural SVM (see module docstring).
 
+    `warm_start`: the working set of an earlier fit on the same examples with the same loss (any C).
     Deterministic: no randomness, and inference breaks ties by label order.
     """
     if not examples:
@@ -195,9 +221,16 @@ def fit_ssvm(
     psi_true = np.mean([joint_feature(g, e.labels) for g, e in zip(graphs, examples)], axis=0)
     stacked_rows = tuple(np.concatenate(block) for block in zip(*(feature_rows(g) for g in graphs)))
     augment = [loss_unaries(e.labels, loss) for e in examples]
-    working = _WorkingSet(psi_true.shape[0], C)
+    if warm_start is None:
+        working = WorkingSet(psi_true.shape[0], C)
+        w = np.zeros_like(psi_true)
+    else:
+        if warm_start.g.shape[1] != psi_true.shape[0]:
+            raise ValueError(f"fit_ssvm: warm start of dimension {warm_start.g.shape[1]}, expected {psi_true.shape[0]}")
+        working = warm_start.rescaled(C)
+        working.alpha = solve_simplex_qp(working.gram, working.l, working.alpha, tolerance=1e-3 * epsilon)
+        w = working.weights()
     result = SsvmResult(weights=Weights.zeros(sizes))
-    w = np.zeros_like(psi_true)
     for iteration in range(1, max_iterations + 1):
         tick = time.perf_counter()
         weights = Weights.from_flat(w, sizes)
@@ -241,6 +274,7 @@ def fit_ssvm(
         log.warning("ssvm stopped after %d iterations without reaching epsilon %g", max_iterations, epsilon)
     result.weights = Weights.from_flat(w, sizes)
     result.n_constraints = working.size
+    result.working_set = working
     result.seconds = time.perf_counter() - started
     return result
 

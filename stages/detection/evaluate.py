@@ -11,7 +11,13 @@ import numpy as np
 from schemas.vocab import ACTIVITIES, AFFORDANCES, SUB_ACTIVITIES
 from stages.evaluation.metrics import classification_scores
 
-VOCABULARY = {"sub_activity": SUB_ACTIVITIES, "affordance": AFFORDANCES, "activity": ACTIVITIES}
+# activity_truth_trained: the activity by the classifier trained on ground-truth labelings (stages.detection.label)
+VOCABULARY = {
+    "sub_activity": SUB_ACTIVITIES,
+    "affordance": AFFORDANCES,
+    "activity": ACTIVITIES,
+    "activity_truth_trained": ACTIVITIES,
+}
 
 
 def detection_metrics(predictions, fold: str, subject: str, task: str = "detection") -> dict[str, list]:

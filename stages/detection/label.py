@@ -1,9 +1,11 @@
 """Label one session with every detection method of Table 1, and turn the result into rows.
 
 Methods: 'full' and 'additive' (the CRF's exact MAP labeling with the fold's weights), 'max_class'
-and 'chance' (stages.baselines). The high-level activity of the CRF methods comes from the fold's
-activity classifier applied to that method's own labeling; max_class takes the most frequent
-training activity, chance draws one uniformly.
+and 'chance' (stages.baselines). The high-level activity of the CRF methods (target 'activity')
+comes from the fold's activity classifier trained on cross-fitted predicted labelings, applied to
+that method's own labeling; target 'activity_truth_trained' holds what the classifier trained on
+ground-truth labelings says of the same labeling, for comparison (stages.detection.model).
+max_class takes the most frequent training activity, chance draws one uniformly.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ class MethodResult:
     labeling: Labeling  # segments with sub-activity and affordances; .activity = detected activity
     energy: float  # the CRF energy of the labeling (NaN for baselines)
     backend: str  # which inference backend ran ("" for baselines)
+    activity_truth_trained: str = ""  # the ground-truth-trained classifier's activity (CRF methods only)
 
 
 def session_seed(session_id: str, salt: str) -> int:
@@ -64,10 +67,13 @@ def label_session(
     for name, additive in (("full", False), ("additive", True)):
         graph = session_graph(f, model.thresholds, additive)
         found = predict(graph, model.weights[name], allowed_from_types(graph))
-        labeling = labeling_of(found.labels, f, name, segmentation)
-        activity = ACTIVITIES[int(model.activity.predict(session_descriptor(labeling, f.object_types))[0])]
+        descriptor = session_descriptor(labeling_of(found.labels, f, name, segmentation), f.object_types)
+        activity, truth_trained = (
+            ACTIVITIES[int(classifier.predict(descriptor)[0])]
+            for classifier in (model.activity, model.activity_truth_trained)
+        )
         results[name] = MethodResult(
-            labeling_of(found.labels, f, name, segmentation, activity), found.energy, found.backend
+            labeling_of(found.labels, f, name, segmentation, activity), found.energy, found.backend, truth_trained
         )
     return results
 
@@ -158,4 +164,18 @@ def prediction_rows(session: SessionFeatures, fold: str, results: dict[str, Meth
             result.energy,
             result.backend,
         )
+        if result.activity_truth_trained:
+            add(
+                method,
+                lab.segmentation,
+                "activity_truth_trained",
+                -1,
+                -1,
+                first,
+                last,
+                result.activity_truth_trained,
+                session.activity or None,
+                result.energy,
+                result.backend,
+            )
     return cols
