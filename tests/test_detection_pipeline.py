@@ -65,3 +65,45 @@ def test_metrics_and_summary_views(workspace: Path, capsys) -> None:
     assert len(summary) == 1 and summary[0]["folds"] == len(SUBJECTS) and summary[0]["stderr"] >= 0
     run_ids = sql(capsys, workspace, "select distinct run_id from metrics")
     assert run_ids == [{"run_id": 1}]
+
+
+def test_inner_cv_holds_out_only_training_subjects_and_sql_shows_the_chosen_C(workspace: Path, capsys) -> None:
+    subjects = {f"Subject{s}" for s in SUBJECTS}
+    chosen = sql(capsys, workspace, "select fold, C, loss, inner_folds from chosen_hyperparameters order by fold")
+    assert [r["fold"] for r in chosen] == [f"fold-Subject{s}" for s in SUBJECTS]
+    for row in chosen:
+        test_subject = row["fold"].removeprefix("fold-")
+        held_out = sql(
+            capsys,
+            workspace,
+            f"select distinct held_out_subject as s from hyperparameters where fold = '{row['fold']}' "
+            "and held_out_subject is not null",
+        )
+        # every training subject is an inner fold once, the outer test subject never
+        assert {r["s"] for r in held_out} == subjects - {test_subject}
+        assert row["inner_folds"] == len(subjects) - 1
+        criteria = sql(
+            capsys,
+            workspace,
+            f"select C, loss, avg(criterion) as c from hyperparameters where fold = '{row['fold']}' "
+            "and held_out_subject is not null group by all",
+        )
+        assert len(criteria) == 4  # the default grid: 2 C x 2 losses
+        by_point = {(r["C"], r["loss"]): r["c"] for r in criteria}
+        assert by_point[(row["C"], row["loss"])] == max(by_point.values())
+
+
+def test_a_test_sessions_features_are_no_ingredient_of_its_folds_fit(workspace: Path) -> None:
+    """The fit's cache key is built from its ingredients: a test session's features are not among
+    them, so changing them reruns nothing and leaves the chosen C and the weights as they are."""
+    subject_of = {}
+    for manifest_json in workspace.glob(".atcrf/cache/features/*/manifest.json"):
+        manifest = json.loads(manifest_json.read_text())
+        session = json.loads((manifest_json.parent / "session.json").read_text())
+        subject_of[manifest["ingredients"]["target"]] = session["subject"]
+    for manifest_json in workspace.glob(".atcrf/cache/fit/*/manifest.json"):
+        manifest = json.loads(manifest_json.read_text())
+        test_subject = manifest["ingredients"]["target"].removeprefix("fold-")
+        inputs = manifest["ingredients"]["inputs"]["train"]
+        assert inputs and all(subject_of[s] != test_subject for s in inputs)
+        assert any(s == test_subject for s in subject_of.values())
