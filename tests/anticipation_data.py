@@ -75,5 +75,7 @@ def fold_models() -> tuple[DetectionModel, AnticipationModel]:
     """The detection model (few cutting-plane iterations) and anticipation model of the fold
     trained on TRAIN."""
     train = list(training_features())
-    detection, _ = fit_detection_model(train, max_iterations=15)
+    detection, _, _ = fit_detection_model(
+        train, C_grid=(0.1,), losses=("hamming",), max_iterations=15, inner_max_iterations=5
+    )
     return detection, fit_anticipation_model(train, detection.thresholds)

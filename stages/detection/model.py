@@ -114,7 +114,7 @@ def fit_detection_model(
     epsilon: float = 0.01,
     max_iterations: int = 200,
     inner_epsilon: float = 0.05,
-    inner_max_iterations: int = 60,
+    inner_max_iterations: int = 20,
 ) -> tuple[DetectionModel, dict[str, SsvmResult], Selection | None]:
     """Fit every learnable part on `train` (ground-truth labelled sessions of the training fold):
     C and loss chosen over C_grid x losses by the inner folds (None when `train` has one subject),

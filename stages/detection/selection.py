@@ -33,7 +33,7 @@ from stages.evaluation.metrics import classification_scores
 
 log = logging.getLogger(__name__)
 
-DEFAULT_C_GRID = (0.01, 0.1, 1.0)
+DEFAULT_C_GRID = (0.1, 1.0)
 DEFAULT_LOSSES: tuple[LossKind, ...] = ("segment_normalised", "hamming")
 
 
@@ -82,7 +82,7 @@ def select_hyperparameters(
     C_grid: tuple[float, ...] = DEFAULT_C_GRID,
     losses: tuple[LossKind, ...] = DEFAULT_LOSSES,
     epsilon: float = 0.05,
-    max_iterations: int = 60,
+    max_iterations: int = 20,
 ) -> Selection:
     """Leave-one-subject-out over the subjects of `examples` (see module docstring)."""
     subjects = sorted({e.subject for e in examples})
