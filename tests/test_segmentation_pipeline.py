@@ -63,10 +63,13 @@ def model(frames) -> DetectionModel:
         thresholds=thresholds,
         weights=weights,
         activity=ActivityClassifier(rng.normal(size=(len(ACTIVITIES), N_FEATURES + 1))),
+        activity_truth_trained=ActivityClassifier(rng.normal(size=(len(ACTIVITIES), N_FEATURES + 1))),
         sub_activity_frequency=np.ones(len(SUB_ACTIVITIES)),
         affordance_frequency=np.ones(len(AFFORDANCES)),
         activity_frequency=np.ones(len(ACTIVITIES)),
         training_sessions=("synthetic",),
+        C=0.1,
+        loss="hamming",
     )
 
 

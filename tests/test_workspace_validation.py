@@ -83,13 +83,13 @@ def with_steps(tmp_path: Path, step: str, values: dict) -> Path:
 @pytest.mark.parametrize(
     ("step", "values", "message"),
     [
-        ("fit", {"C": "x"}, "[steps.fit] C = 'x': expected a number (default 0.1)"),
+        ("fit", {"epsilon": "x"}, "[steps.fit] epsilon = 'x': expected a number (default 0.01)"),
         ("segment", {"top_k": 2.5}, "[steps.segment] top_k = 2.5: expected an integer (default 2)"),
         ("segment", {"top_k": True}, "[steps.segment] top_k = true: expected an integer (default 2)"),
         ("annotate", {"methods": "full"}, "[steps.annotate] methods = 'full': expected a list"),
         ("annotate", {"methods": [1]}, "[steps.annotate] methods = [1]: expected a list (a string each)"),
         ("fitt", {"C": 1.0}, "[steps.fitt]: unknown step (expected one of simulate, convert,"),
-        ("fit", {"CC": 1.0}, "[steps.fit]: unknown parameter CC (expected one of C, anticipation_contact_m,"),
+        ("fit", {"CC": 1.0}, "[steps.fit]: unknown parameter CC (expected one of C_grid, anticipation_contact_m,"),
         ("simulate", {"seed": 1}, "[steps.simulate]: the simulate step's parameters are those of the simulated"),
     ],
 )
@@ -101,7 +101,7 @@ def test_a_wrong_parameter_fails_status_and_run_naming_the_key(tmp_path: Path, c
 
 
 def test_an_integer_stands_for_a_number(tmp_path: Path, capsys) -> None:
-    root = with_steps(tmp_path, "fit", {"C": 1})
+    root = with_steps(tmp_path, "fit", {"epsilon": 1})
     assert main(["status", "--workspace", str(root)]) == 0
     assert "atcrf:" not in capsys.readouterr().err
 

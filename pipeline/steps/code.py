@@ -6,7 +6,8 @@ makes `atcrf status` warn about exactly the steps that run it; the groups keep t
 
 from __future__ import annotations
 
-# the detection model: CRF energy, inference and learning, the activity classifier, the baselines
+# the detection model: CRF energy, inference and learning, C and loss by inner cross-validation (scored
+# with stages.evaluation), the activity classifier, the baselines
 MODEL = (
     "stages.activity",
     "stages.baselines",
@@ -18,6 +19,9 @@ MODEL = (
     "stages.crf.learning",
     "stages.detection.examples",
     "stages.detection.model",
+    "stages.detection.selection",
+    "stages.evaluation",
+    "stages.segments",
     "stages.session",
 )
 # segment features from frames (paper section 6)

@@ -130,7 +130,6 @@ STEP = Step(
         *code.MODEL,
         *code.FEATURES,
         "stages.detection.store",
-        "stages.detection.selection",
         "stages.anticipation.models",
     ),
     doc="C and loss by inner CV; bin thresholds, CRF weights, activity classifiers, anticipation model of one fold",
