@@ -22,9 +22,15 @@ DEMO_ACTIVITIES = "making_cereal,taking_medicine,stacking_objects"
 DEMO_VIDEOS = "1"
 # Written into the demo workspace's atcrf.toml, over the steps' defaults (bench/RESULTS.md, "make
 # demo"): fit's looser tolerance takes a fraction of the cutting-plane iterations at nearly the same
-# Table 1 accuracy; segment chooses its prior, temperature and vote weights on 3 training sessions
-# instead of all 9 of a demo fold.
-DEMO_STEP_PARAMS = {"fit": {"epsilon": 1.0}, "segment": {"prior_sessions": 3, "boundary_sessions": 0}}
+# Table 1 accuracy, and its inner cross-validation has one grid point (the value the benchmark's
+# folds choose), so it only cross-fits the activity classifier; segment chooses its prior,
+# temperature and vote weights on 3 training sessions instead of all 9 of a demo fold; anticipation
+# points come every second instead of every half second.
+DEMO_STEP_PARAMS = {
+    "fit": {"epsilon": 1.0, "C_grid": [1.0], "losses": ["hamming"]},
+    "segment": {"prior_sessions": 3, "boundary_sessions": 0},
+    "anticipate": {"every_s": 1.0},
+}
 QUERY = (
     "select subject, round(value, 3) as sub_activity_accuracy from metrics where method = 'full' "
     "and target = 'sub_activity' and metric = 'micro_pr' and segmentation = 'ground_truth' order by subject"
