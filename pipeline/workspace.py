@@ -27,6 +27,7 @@ run also check the [steps.*] parameters against the steps' declarations.
 
 from __future__ import annotations
 
+import sys
 import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -160,10 +161,34 @@ def load(root: Path | str) -> Workspace:
     steps = doc.get("steps", {})
     if not isinstance(steps, dict) or not all(isinstance(v, dict) for v in steps.values()):
         raise UsageError(f"{path}: [steps] must hold one table per step, e.g. [steps.convert]")
+    steps = upgraded_steps(steps, path)
     scheme = doc.get("folds", {}).get("scheme", FOLD_SCHEMES[0])
     if scheme not in FOLD_SCHEMES:
         raise UsageError(f"{path}: [folds] scheme {scheme!r} (expected {', '.join(FOLD_SCHEMES)})")
     return Workspace(root, sources, steps, scheme)
+
+
+# [steps.<step>] parameters of the previous release -> (the parameter now, its value from the old one)
+RENAMED_PARAMS: dict[tuple[str, str], tuple[str, Any]] = {
+    ("fit", "C"): ("C_grid", lambda value: [value]),
+    ("fit", "loss"): ("losses", lambda value: [value]),
+}
+
+
+def upgraded_steps(steps: dict[str, Any], path: Path) -> dict[str, Any]:
+    """The [steps.*] tables with the previous release's parameters read as today's, each with a
+    `deprecated:` note on stderr (workspaces made by an older `atcrf init` list every default)."""
+    out = {name: dict(values) for name, values in steps.items()}
+    for (step, old), (new, convert) in RENAMED_PARAMS.items():
+        table = out.get(step, {})
+        if old in table and new not in table:
+            table[new] = convert(table.pop(old))
+            print(
+                f"atcrf: deprecated: {path}: [steps.{step}] {old} = {shown(steps[step][old])}; "
+                f"read as {new} = {shown(table[new])}",
+                file=sys.stderr,
+            )
+    return out
 
 
 def shown(value: Any) -> str:

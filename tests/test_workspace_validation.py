@@ -119,3 +119,16 @@ def test_a_folder_of_logs_of_which_none_opens_is_refused_but_one_good_log_will_d
     assert f"source rosbag:{logs}: none of its 2 logs opens with messages ({logs / 'a.bag'}: not a readable" in err
     write_robot_bag(logs / "c.bag", recording(10), "ros1")
     assert main(["init", str(tmp_path / "ws"), "--source", f"rosbag:{logs}"]) == 0
+
+
+def test_the_previous_releases_fixed_c_and_loss_are_read_as_one_point_grids(tmp_path: Path, capsys) -> None:
+    """Workspaces made by an older `atcrf init` list fit's C and loss, which are now chosen."""
+    ws = workspace.init(tmp_path / "ws", [SourceSpec("simulated", None, TINY)])
+    ws.steps["fit"] = {"C": 0.1, "loss": "hamming"}  # as the previous release's init wrote them
+    ws.save()
+    root = ws.root
+    assert main(["status", "--workspace", str(root)]) == 0
+    err = capsys.readouterr().err
+    assert "deprecated: " in err and "[steps.fit] C = 0.1; read as C_grid = [0.1]" in err
+    assert "[steps.fit] loss = 'hamming'; read as losses = ['hamming']" in err
+    assert workspace.load(root).steps["fit"] == {"C_grid": [0.1], "losses": ["hamming"]}
