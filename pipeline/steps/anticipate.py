@@ -29,7 +29,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
     from schemas.anticipation_tables import ANTICIPATIONS_SCHEMA, NEXT_SEGMENT_SCHEMA, OBJECT_ANTICIPATIONS_SCHEMA
     from stages.anticipation.models import AnticipationModel
-    from stages.anticipation.online import anticipate_methods, next_segment_predictions
+    from stages.anticipation.online import anticipate_methods, next_segment_methods
     from stages.anticipation.scoring import anticipation_tables, next_segment_rows
     from stages.anticipation.truth import frame_truth
     from stages.detection.model import DetectionModel
@@ -75,8 +75,8 @@ def run(ctx: StepContext) -> dict[str, Any]:
         tables.append(table)
         object_tables.append(object_table)
         if labelled and session.ground_truth is not None:
-            for method in p["methods"]:
-                sub, aff = next_segment_predictions(session, detection, model, method, seed=p["seed"])
+            predicted = next_segment_methods(session, detection, model, p["methods"], seed=p["seed"])
+            for method, (sub, aff) in predicted.items():
                 next_tables.append(
                     next_segment_rows(
                         session.ground_truth,

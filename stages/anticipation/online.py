@@ -144,26 +144,35 @@ def anticipate_session(
     )[method]
 
 
-def next_segment_predictions(
-    session: Session, detection: DetectionModel, model: AnticipationModel, method: str, seed: int = 0
-) -> tuple[np.ndarray, np.ndarray]:
-    """The later literature's protocol: with the ground-truth segmentation, at the end of each
-    segment i (0..S-2), knowing it is complete, the best hypothesis' labels of segment i + 1:
-    sub-activities (S-1,) and affordances (S-1, K); -1 after a segment that ended before every
-    object had been seen in 3D (nothing can be said of an unseen object's features)."""
-    check_inputs(session, detection, model, [method], "ground_truth", model.rate_hz)
+def next_segment_methods(
+    session: Session, detection: DetectionModel, model: AnticipationModel, methods: Sequence[str], seed: int = 0
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The later literature's protocol for several methods, the past observed once per segment end:
+    with the ground-truth segmentation, at the end of each segment i (0..S-2), knowing it is
+    complete, the best hypothesis' labels of segment i + 1: sub-activities (S-1,) and affordances
+    (S-1, K); -1 after a segment that ended before every object had been seen in 3D (nothing can
+    be said of an unseen object's features)."""
+    check_inputs(session, detection, model, methods, "ground_truth", model.rate_hz)
     truth = session.ground_truth
     if truth is None or len(truth.segments) < 2:
         raise ValueError(f"session {session.info.session_id}: next-segment anticipation needs two labelled segments")
-    sub = np.full(len(truth.segments) - 1, -1, dtype=np.int64)
-    aff = np.full((len(sub), session.n_objects), -1, dtype=np.int64)
+    n = len(truth.segments) - 1
+    out = {m: (np.full(n, -1, dtype=np.int64), np.full((n, session.n_objects), -1, dtype=np.int64)) for m in methods}
     placed = all_objects_placed(session)
     for i, segment in enumerate(truth.segments[:-1]):
         t = int(np.searchsorted(session.frames, segment.end_frame))
         if t < placed:
             continue
         past = observe(session, t, "ground_truth", detection, model.stride, model.contact_m)
-        rng = np.random.default_rng(point_seed(seed, session.info.session_id, method, t))
-        (hypotheses,) = anticipate(method, past, model, detection, [1], rng, current_ends=True)
-        sub[i], aff[i] = hypotheses[0].sub_activity[0], hypotheses[0].affordance[0]
-    return sub, aff
+        for method, (sub, aff) in out.items():
+            rng = np.random.default_rng(point_seed(seed, session.info.session_id, method, t))
+            (hypotheses,) = anticipate(method, past, model, detection, [1], rng, current_ends=True)
+            sub[i], aff[i] = hypotheses[0].sub_activity[0], hypotheses[0].affordance[0]
+    return out
+
+
+def next_segment_predictions(
+    session: Session, detection: DetectionModel, model: AnticipationModel, method: str, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """`next_segment_methods` for one method."""
+    return next_segment_methods(session, detection, model, [method], seed)[method]

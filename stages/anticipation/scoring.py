@@ -345,7 +345,7 @@ def next_segment_rows(
             f"{method} next-segment labels of {session_id}: shapes {predicted_sub.shape} and {predicted_aff.shape}, "
             f"expected ({expected},) and ({expected}, {n_objects}) for {len(segments)} ground-truth segments"
         )
-    predicted = predicted_sub >= 0  # -1: not predicted (stages.anticipation.online.next_segment_predictions)
+    predicted = predicted_sub >= 0  # -1: not predicted (stages.anticipation.online.next_segment_methods)
     later = [s for s, kept in zip(segments[1:], predicted) if kept]
     predicted_sub, predicted_aff = predicted_sub[predicted], predicted_aff[predicted]
     true_sub = [s.sub_activity for s in later]
