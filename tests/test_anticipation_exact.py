@@ -4,9 +4,11 @@ References (the code before the speed-ups, written plainly here): the future's f
 frames repeated over the whole extent the futures reach, one `Potentials.score` per future
 chain, a beam that builds every candidate chain before keeping the best, and np.nanpercentile
 over a NaN-padded gather for the hand heights. Everything is compared for exact equality (the
-faster code does the same floating-point operations in the same order), on three simulated
-sessions, both segmentations, every third anticipation point; and end to end, ATCRF-discrete's
-and markov's hypotheses and weights against the references' composed the same way.
+faster code does the same floating-point operations in the same order), but the energies and
+the weights made from them, to 1e-12 (the reference sums the current segment's zeroed node terms
+too), on three simulated sessions, both segmentations, every third anticipation point; and end to
+end, ATCRF-discrete's and markov's hypotheses and weights against the references' composed the
+same way.
 """
 
 from __future__ import annotations
@@ -18,7 +20,15 @@ import pytest
 
 from stages.anticipation.augmented import FutureEnergy, repeat_last_frame
 from stages.anticipation.hypotheses import NULL_SUB_ACTIVITY
-from stages.anticipation.methods import BEAM_WIDTH, Chain, Proposal, anticipate, chain_futures, horizon_hypotheses
+from stages.anticipation.methods import (
+    BEAM_WIDTH,
+    Chain,
+    Proposal,
+    anticipate,
+    chain_futures,
+    current_labels,
+    horizon_hypotheses,
+)
 from stages.anticipation.observe import observe
 from stages.anticipation.online import anticipation_points
 from stages.crf.energy import Potentials, compute_potentials
@@ -46,35 +56,38 @@ def setting():
     return detection, model, pasts
 
 
-def reference_chains(proposal: Proposal, past, n_future: int) -> list[Chain]:
+def start(past, detection, model) -> tuple[list[tuple[int, float]], bool]:
+    ended = int(past.labels.sub_activity[-1]) == NULL_SUB_ACTIVITY
+    return current_labels(past, detection, model.temperature, ended), ended
+
+
+def reference_chains(proposal: Proposal, past, n_future: int, currents, ended: bool) -> list[Chain]:
     """The beam building every candidate as a Chain, then keeping the BEAM_WIDTH most probable."""
     sub = past.labels.sub_activity
-    current, before = int(sub[-1]), (int(sub[-2]) if len(sub) > 1 else None)
-    rests = np.zeros(1, dtype=np.int64) if current == NULL_SUB_ACTIVITY else proposal.remaining(current, past.elapsed)
+    before = int(sub[-2]) if len(sub) > 1 else None
     current_aff = tuple(int(a) for a in past.labels.affordance[-1])
-    beam = [Chain(int(r), (), (), (), 1.0 / len(rests)) for r in rests]
+    beam = [Chain(s, 0 if ended else proposal.remaining(s, past.elapsed), (), (), (), p) for s, p in currents]
     while any(c.covered() < n_future for c in beam):
         grown = []
         for c in beam:
             if c.covered() >= n_future:
                 grown.append(c)
                 continue
-            last = c.subs[-1] if c.subs else current
-            previous = c.subs[-2] if len(c.subs) > 1 else (current if c.subs else before)
+            last = c.subs[-1] if c.subs else c.current
+            previous = c.subs[-2] if len(c.subs) > 1 else (c.current if c.subs else before)
             affs = proposal.affordances(c.affs[-1] if c.affs else current_aff)
             for s, p in zip(*proposal.next_subs(previous, last)):
-                lengths = proposal.lengths(int(s))
                 a = tuple(int(x) for x in affs[s])
-                grown += [
+                grown.append(
                     Chain(
+                        c.current,
                         c.remaining,
                         (*c.subs, int(s)),
                         (*c.affs, a),
-                        (*c.lengths, int(n)),
-                        c.probability * p / len(lengths),
+                        (*c.lengths, proposal.length(int(s))),
+                        c.probability * p,
                     )
-                    for n in lengths
-                ]
+                )
         beam = sorted(grown, key=lambda c: -c.probability)[:BEAM_WIDTH]
     return beam
 
@@ -112,23 +125,29 @@ def reference_features(future: FutureEnergy, past, middles: np.ndarray, extent: 
 
 
 def reference_energies(future: FutureEnergy, index: np.ndarray, chains: list[Chain], pot: Potentials) -> np.ndarray:
-    """One Potentials.score per chain over its own rows of the potentials."""
+    """One Potentials.score per chain over its own rows of the potentials, less the current
+    segment's node terms (the proposal's)."""
     p = pot.temp_s.shape[0] - 1
     out = []
     for row, c in zip(index, chains):
         m = len(c.subs)
+        if m == 0:
+            out.append(0.0)
+            continue
         nodes = np.r_[0, np.ones(m, dtype=np.int64)]
         temporal = np.r_[row, np.full(max(m - 1, 0), p)].astype(np.int64)[:m]
+        current_out = np.zeros_like(pot.node_o[:1]), np.zeros_like(pot.node_s[:1])
         chain = Potentials(
-            pot.node_o[nodes],
-            pot.node_s[nodes],
-            pot.pair_oo[nodes],
-            pot.pair_so[nodes],
+            np.concatenate([current_out[0], pot.node_o[nodes[1:]]]),
+            np.concatenate([current_out[1], pot.node_s[nodes[1:]]]),
+            np.concatenate([np.zeros_like(pot.pair_oo[:1]), pot.pair_oo[nodes[1:]]]),
+            np.concatenate([np.zeros_like(pot.pair_so[:1]), pot.pair_so[nodes[1:]]]),
             pot.temp_o[temporal],
             pot.temp_s[temporal],
         )
-        aff = np.vstack([future.current[1], np.array(c.affs, dtype=np.int64).reshape(m, len(future.current[1]))])
-        out.append(chain.score(Labels(np.array([future.current[0], *c.subs], dtype=np.int64), aff)))
+        k = len(future.current_affordances)
+        aff = np.vstack([future.current_affordances, np.array(c.affs, dtype=np.int64).reshape(m, k)])
+        out.append(chain.score(Labels(np.array([c.current, *c.subs], dtype=np.int64), aff)))
     return np.array(out)
 
 
@@ -137,17 +156,18 @@ def same_arrays(a, b) -> bool:
 
 
 def test_the_beam_is_the_reference_beam(setting) -> None:
-    _, model, pasts = setting
+    detection, model, pasts = setting
     for past in pasts:
-        proposal = Proposal(past, model, order=2, n_lengths=3)
-        assert proposal.chains(past, 140, current_ends=False) == reference_chains(proposal, past, 140)
+        proposal = Proposal(past, model, order=2)
+        currents, ended = start(past, detection, model)
+        assert proposal.chains(past, 140, currents, ended) == reference_chains(proposal, past, 140, currents, ended)
 
 
 def test_future_features_and_energies_are_the_references(setting) -> None:
     detection, model, pasts = setting
     weights = detection.weights["full"]
     for past in pasts:
-        chains = Proposal(past, model, order=2, n_lengths=3).chains(past, 140, current_ends=False)
+        chains = Proposal(past, model, order=2).chains(past, 140, *start(past, detection, model))
         distinct, index = firsts(past, chains)
         future = FutureEnergy(past, detection.thresholds, weights)
         middles = future.first_middles(distinct[:, 0], distinct[:, 1])
@@ -157,16 +177,18 @@ def test_future_features_and_energies_are_the_references(setting) -> None:
         assert all(np.array_equal(getattr(got, k), getattr(expected, k)) for k in KEYS)
         pot = future.potentials(middles)
         assert same_arrays(pot, compute_potentials(session_graph(expected, detection.thresholds, False), weights))
-        energies = future.energies(index, [c.subs for c in chains], [c.affs for c in chains], pot)
-        assert np.array_equal(energies, reference_energies(future, index, chains, pot))
+        energies = future.energies(
+            index, [c.current for c in chains], [c.subs for c in chains], [c.affs for c in chains], pot
+        )
+        assert np.allclose(energies, reference_energies(future, index, chains, pot), rtol=0, atol=1e-12)
 
 
 def test_hypotheses_and_weights_are_the_references(setting) -> None:
     detection, model, pasts = setting
     weights = detection.weights["full"]
     for past in pasts:
-        proposal = Proposal(past, model, order=2, n_lengths=3)
-        chains = reference_chains(proposal, past, 140)
+        proposal = Proposal(past, model, order=2)
+        chains = reference_chains(proposal, past, 140, *start(past, detection, model))
         distinct, index = firsts(past, chains)
         future = FutureEnergy(past, detection.thresholds, weights)
         middles = future.first_middles(distinct[:, 0], distinct[:, 1])
@@ -179,7 +201,7 @@ def test_hypotheses_and_weights_are_the_references(setting) -> None:
             expected = horizon_hypotheses(chain_futures(chains, w, past, 140), HORIZONS, 10)
             got = anticipate(method, past, model, detection, HORIZONS, np.random.default_rng(0))
             for a, b in zip(got, expected):
-                assert [h.weight for h in a] == [h.weight for h in b]
+                assert [h.weight for h in a] == pytest.approx([h.weight for h in b], rel=1e-12)
                 assert all(np.array_equal(x.sub_activity, y.sub_activity) for x, y in zip(a, b))
                 assert all(np.array_equal(x.affordance, y.affordance) for x, y in zip(a, b))
 

@@ -11,7 +11,16 @@ import pytest
 
 from stages.anticipation.augmented import FutureEnergy, repeat_last_frame
 from stages.anticipation.hypotheses import NULL_SUB_ACTIVITY
-from stages.anticipation.methods import METHODS, Chain, Proposal, anticipate, quantile_values
+from stages.anticipation.methods import (
+    CURRENT_LABELS,
+    METHODS,
+    Chain,
+    Proposal,
+    anticipate,
+    current_label_terms,
+    current_labels,
+    weighted_median,
+)
 from stages.anticipation.observe import observe
 from stages.crf.energy import energy
 from stages.crf.graph import Labels
@@ -57,35 +66,63 @@ def test_chance_top3_are_three_distinct_uniform_draws(setting) -> None:
     assert set(draws) == set(range(10)) - {NULL_SUB_ACTIVITY}
 
 
-def test_quantile_values_and_chain_frames() -> None:
-    assert quantile_values(np.array([0.5, 0.0, 0.5]), np.array([1, 2, 3]), 2).tolist() == [1, 3]
-    assert quantile_values(np.array([0.2, 0.6, 0.2]), np.array([1, 2, 3]), 3).tolist() == [1, 2, 3]
-    chain = Chain(2, (4, 6), ((1, 2), (3, 4)), (1, 5), 0.5)
-    sub, aff = chain.frames((0, np.array([7, 8])), 5)
+def test_weighted_median_and_chain_frames() -> None:
+    assert weighted_median(np.array([0.2, 0.2, 0.6]), np.array([1, 2, 3])) == 3
+    assert weighted_median(np.array([0.3, 0.4, 0.3]), np.array([1, 2, 3])) == 2
+    assert weighted_median(np.array([2.0, 0.0, 1.0]), np.array([5, 6, 7])) == 5
+    chain = Chain(0, 2, (4, 6), ((1, 2), (3, 4)), (1, 5), 0.5)
+    sub, aff = chain.frames(np.array([7, 8]), 5)
     assert sub.tolist() == [0, 0, 4, 6, 6] and aff.tolist() == [[7, 8], [7, 8], [1, 2], [3, 4], [3, 4]]
 
 
 def test_the_beam_covers_the_horizon_best_first(setting) -> None:
-    _, model, pasts = setting
+    detection, model, pasts = setting
     past = pasts[0]
-    chains = Proposal(past, model, order=2, n_lengths=3).chains(past, 140, current_ends=False)
+    currents = current_labels(past, detection, model.temperature, ended=False)
+    chains = Proposal(past, model, order=2).chains(past, 140, currents, ended=False)
     assert all(c.covered() >= 140 for c in chains)
+    assert {c.current for c in chains} == {s for s, _ in currents}
     probabilities = [c.probability for c in chains]
     assert probabilities == sorted(probabilities, reverse=True)
-    ended = Proposal(past, model, order=1, n_lengths=1).chains(past, 1, current_ends=True)
-    assert all(c.remaining == 0 and len(c.subs) == 1 for c in ended)
+    map_label = int(past.labels.sub_activity[-1])
+    ended = Proposal(past, model, order=1).chains(past, 1, [(map_label, 1.0)], ended=True)
+    assert all(c.current == map_label and c.remaining == 0 and len(c.subs) == 1 for c in ended)
     assert len({c.subs for c in ended}) == len(ended) == 4
 
 
+def test_the_current_segment_starts_from_its_likely_labels(setting) -> None:
+    """The CRF's MAP label first, then the next most likely given the rest of the past; never
+    null; probabilities from the energy terms the label enters; an ended segment keeps its MAP."""
+    detection, model, pasts = setting
+    for past in pasts:
+        map_label = int(past.labels.sub_activity[-1])
+        assert current_labels(past, detection, model.temperature, ended=True) == [(map_label, 1.0)]
+        if map_label == NULL_SUB_ACTIVITY:
+            continue
+        found = current_labels(past, detection, model.temperature, ended=False)
+        labels, probabilities = [s for s, _ in found], np.array([p for _, p in found])
+        assert len(found) == CURRENT_LABELS and labels[0] == map_label and NULL_SUB_ACTIVITY not in labels
+        assert (np.diff(probabilities) <= 0).all() and probabilities.sum() <= 1 + 1e-12
+        terms = current_label_terms(past, detection)
+        assert np.allclose(
+            np.log(probabilities[1:] / probabilities[0]), (terms[labels[1:]] - terms[map_label]) / model.temperature
+        )
+        # at 1 s the current segment's alternatives are different futures from the first frame on
+        (hypotheses,) = anticipate("co_occurrence", past, model, detection, [14], np.random.default_rng(0))
+        assert {int(h.sub_activity[0]) for h in hypotheses[:3]} == set(labels)
+
+
 def test_future_energy_is_the_augmented_crf_energy(setting) -> None:
+    """The future's energy plus the current label's terms is the whole augmented graph's energy,
+    up to the past's own terms: the same constant for every future, whatever its current label."""
     detection, model, pasts = setting
     past = pasts[2]  # ground truth at 200: several segments
     t = past.observed_until
     weights = detection.weights["full"]
     chains = [
-        Chain(3, (1, 6), ((0, 1) * 3, (1, 8) * 3), (10, 20), 1.0),
-        Chain(0, (2,), ((3, 0) * 3,), (33,), 1.0),
-        Chain(12, (5, 7, 1), ((1,) * 6, (2,) * 6, (0,) * 6), (4, 4, 9), 1.0),
+        Chain(int(past.labels.sub_activity[-1]), 3, (1, 6), ((0, 1) * 3, (1, 8) * 3), (10, 20), 1.0),
+        Chain(4, 0, (2,), ((3, 0) * 3,), (33,), 1.0),
+        Chain(7, 12, (5, 7, 1), ((1,) * 6, (2,) * 6, (0,) * 6), (4, 4, 9), 1.0),
     ]
     k = past.n_objects
     chains = [replace(c, affs=tuple(a[:k] for a in c.affs)) for c in chains]
@@ -93,7 +130,10 @@ def test_future_energy_is_the_augmented_crf_energy(setting) -> None:
     starts = np.array([t + 1 + c.remaining for c in chains])
     lengths = np.array([c.lengths[0] for c in chains])
     potentials = future.potentials(future.first_middles(starts, lengths))
-    got = future.energies(np.arange(3), [c.subs for c in chains], [c.affs for c in chains], potentials)
+    got = future.energies(
+        np.arange(3), [c.current for c in chains], [c.subs for c in chains], [c.affs for c in chains], potentials
+    )
+    got = got + current_label_terms(past, detection)[[c.current for c in chains]]
     frames = repeat_last_frame(past.frames, 40)
     numbers = frames.frame_numbers
     expected = []
@@ -107,11 +147,10 @@ def test_future_energy_is_the_augmented_crf_energy(setting) -> None:
             features_for_segments(frames, segments, past.features.stride), detection.thresholds, False
         )
         labels = Labels(
-            np.r_[past.labels.sub_activity, c.subs].astype(np.int64),
+            np.r_[past.labels.sub_activity[:-1], c.current, c.subs].astype(np.int64),
             np.vstack([past.labels.affordance, np.array(c.affs)]).astype(np.int64),
         )
         expected.append(energy(graph, weights, labels))
-    # equal up to the past's own terms, the same constant for every future
     assert np.allclose(np.diff(got), np.diff(expected))
     assert (
         future.origin + future.current_middle
@@ -123,9 +162,11 @@ def test_atcrf_discrete_at_infinite_temperature_is_markov(setting) -> None:
     detection, model, pasts = setting
     hot = replace(model, temperature=float("inf"))
     rng = np.random.default_rng(0)
-    markov = anticipate("markov", pasts[1], model, detection, [42], rng)[0]
-    atcrf = anticipate("atcrf_discrete", pasts[1], hot, detection, [42], rng)[0]
+    markov = anticipate("markov", pasts[1], hot, detection, [140], rng)[0]
+    atcrf = anticipate("atcrf_discrete", pasts[1], hot, detection, [140], rng)[0]
     assert [h.sub_activity.tolist() for h in markov] == [h.sub_activity.tolist() for h in atcrf]
     assert [h.weight for h in markov] == pytest.approx([h.weight for h in atcrf])
-    cold = anticipate("atcrf_discrete", pasts[1], model, detection, [42], rng)[0]
-    assert [h.weight for h in cold] != pytest.approx([h.weight for h in markov])
+    cold = anticipate("atcrf_discrete", pasts[1], model, detection, [140], rng)[0]
+    assert [h.weight for h in cold] != pytest.approx(
+        [h.weight for h in anticipate("markov", pasts[1], model, detection, [140], rng)[0]]
+    )

@@ -100,7 +100,8 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="anticipate",
-    version=2,  # 2: features name hands by role, temporal edges carry distances moved
+    version=3,  # 2: features name hands by role, temporal edges carry distances moved; 3: futures from the
+    # current segment's likely labels, one median length per segment
     expand="fold",
     func=run,
     params={

@@ -145,8 +145,9 @@ def anticipation_params() -> dict[str, float | int | str]:
 
 STEP = Step(
     name="fit",
-    version=5,  # 3: the temperature chosen on the fold; 4: features by hand role, additive temporal edges;
-    # 5: C and loss by inner cross-validation
+    version=6,  # 3: the temperature chosen on the fold; 4: features by hand role, additive temporal edges;
+    # 5: C and loss by inner cross-validation; 6: the temperature chosen over futures from the current
+    # segment's likely labels, one median length per segment
     expand="fold",
     func=run,
     params={

@@ -8,9 +8,11 @@ their middle frames). So only the frames the features read are built (`frames_at
 segment, two future frames for the node templates, and the two ends of each temporal edge.
 Features come from the same code as observed ones (stages.features.segment) and are binned with
 the fold's thresholds (stages.detection.examples.session_graph); potentials come from
-stages.crf.energy. The past's labels are fixed, so the past's own terms are the same
-for every hypothesis: the energy of a future is that of the chain current segment -> future
-segments, which differs from the whole augmented graph's by a constant.
+stages.crf.energy. The past's labels are fixed but the current segment's sub-activity, so the
+past's own terms are the same for every hypothesis, and those of the current segment's label are
+in the proposal (stages.anticipation.methods.current_labels): the energy of a future is that of
+its future segment nodes and of the temporal edges current segment -> future segments, which
+differs from the whole augmented graph's, less the current segment's terms, by a constant.
 """
 
 from __future__ import annotations
@@ -65,7 +67,7 @@ class FutureEnergy:
         self.current_middle = int(SampledSegments.of(np.array([0]), np.array([self.now]), self.stride).middles[0])
         self.thresholds = thresholds
         self.weights = weights
-        self.current = (int(past.labels.sub_activity[-1]), past.labels.affordance[-1])
+        self.current_affordances = past.labels.affordance[-1]
 
     def first_middles(self, first_starts: np.ndarray, first_lengths: np.ndarray) -> np.ndarray:
         """Positions of the middle frames of first future segments (0-based over the session)."""
@@ -104,37 +106,37 @@ class FutureEnergy:
     def energies(
         self,
         first_index: np.ndarray,
+        currents: list[int],
         subs: list[tuple[int, ...]],
         affs: list[tuple[tuple[int, ...], ...]],
         pot: Potentials,
     ) -> np.ndarray:
-        """Energy of each future (its segments' sub-activities and affordances; `first_index` its
-        row among the potentials' first temporal edges) over the chain current -> future segments:
-        `Potentials.score` of each chain, computed for all futures of the same number of segments
-        at once (the same terms, summed over the same trailing axes, so the same floats)."""
+        """Energy of each future (the current segment's sub-activity, its future segments'
+        sub-activities and affordances; `first_index` its row among the potentials' first temporal
+        edges): the future nodes' terms and the temporal edges from the current segment on, as
+        `Potentials.score` sums them, computed for all futures of the same number of segments at
+        once (the same terms, summed over the same trailing axes, so the same floats)."""
         p = pot.temp_s.shape[0] - 1
         first_index = np.asarray(first_index, dtype=np.int64).reshape(-1)
-        k = len(self.current[1])
+        k = len(self.current_affordances)
         counts = np.array([len(s) for s in subs], dtype=np.int64)
         out = np.zeros(len(subs))
-        for m in np.unique(counts):
+        for m in np.unique(counts[counts > 0]):
             chosen = np.flatnonzero(counts == m)
             g, s = len(chosen), int(m) + 1
             sub = np.empty((g, s), dtype=np.int64)
-            sub[:, 0] = self.current[0]
+            sub[:, 0] = np.asarray(currents, dtype=np.int64)[chosen]
             sub[:, 1:] = np.array([subs[i] for i in chosen], dtype=np.int64).reshape(g, s - 1)
             aff = np.empty((g, s, k), dtype=np.int64)
-            aff[:, 0] = self.current[1]
+            aff[:, 0] = self.current_affordances
             aff[:, 1:] = np.array([affs[i] for i in chosen], dtype=np.int64).reshape(g, s - 1, k)
-            node = np.minimum(np.arange(s), 1)[None, :]  # (1, s): row 0 the current segment
+            fs, fa = sub[:, 1:], aff[:, 1:]  # the future segments: node template row 1
+            obj = np.arange(k)
+            total = pot.node_s[1, fs].sum(axis=1) + pot.node_o[1, obj, fa].sum(axis=(1, 2))
+            total += pot.pair_so[1, obj, fa, fs[..., None]].sum(axis=(1, 2))
+            total += pot.pair_oo[1, obj[:, None], obj[None, :], fa[..., :, None], fa[..., None, :]].sum(axis=(1, 2, 3))
             temporal = np.full((g, s - 1), p, dtype=np.int64)
             temporal[:, :1] = first_index[chosen, None]
-            obj = np.arange(k)
-            total = pot.node_s[node, sub].sum(axis=1) + pot.node_o[node[..., None], obj, aff].sum(axis=(1, 2))
-            total += pot.pair_so[node[..., None], obj, aff, sub[..., None]].sum(axis=(1, 2))
-            total += pot.pair_oo[
-                node[..., None, None], obj[:, None], obj[None, :], aff[..., :, None], aff[..., None, :]
-            ].sum(axis=(1, 2, 3))
             total += pot.temp_o[temporal[..., None], obj, aff[:, :-1], aff[:, 1:]].sum(axis=(1, 2))
             total += pot.temp_s[temporal, sub[:, :-1], sub[:, 1:]].sum(axis=1)
             out[chosen] = total

@@ -15,14 +15,18 @@ futures of a shorter horizon are their first frames (identical ones merged: the 
   first-order table given the last labels (a beam over the table's most likely chains), each
   segment lasting the median of the duration model (the current one the median remaining time
   given the time spent).
-- markov: the same with the second-order table and three equally likely lengths per segment
-  (the duration model's tertile medians): the semi-Markov floor the full model must beat.
+- markov: the same with the second-order table: the semi-Markov floor the full model must beat.
+  (Three equally likely lengths per segment, the duration model's tertile medians, were tried:
+  the top 3 then differ in timing more than in labels, and top-3 fell at every horizon.)
 - atcrf_discrete: the markov futures re-weighted by the CRF: weight proportional to
   q(future) exp(E / temperature), E the fold's full-model energy of the past augmented with the
   future segment nodes (stages.anticipation.augmented). Drawing particles from the proposal q
   and weighting them by exp(E / T) targets this same distribution.
-A current segment the CRF labels null is taken to end at the observed frame (null is never
-anticipated: the future starts with what follows it).
+The current segment is only partly observed, so its label is uncertain: the chain methods start
+from its CURRENT_LABELS most likely sub-activities given the past's other labels (`current_labels`),
+each with its CRF probability, so that the futures differ from the first future frame on. A current
+segment the CRF labels null is taken to end at the observed frame (null is never anticipated: the
+future starts with what follows it), as is one known to be complete.
 Each segment's affordance per object is the table's most likely one given the object's type,
 its hand contact at the last observed frame (held on: future frames repeat the last one), its
 previous affordance and the segment's sub-activity.
@@ -40,6 +44,7 @@ from stages.anticipation.augmented import FutureEnergy
 from stages.anticipation.hypotheses import NULL_SUB_ACTIVITY, Hypothesis, merge_identical
 from stages.anticipation.models import TYPE_INDEX, AnticipationModel, remaining_distribution
 from stages.anticipation.observe import ObservedPast
+from stages.crf.energy import compute_potentials
 from stages.crf.graph import type_affordance_mask
 from stages.detection.model import DetectionModel
 
@@ -47,13 +52,16 @@ METHODS = ("chance", "nn_exemplar", "co_occurrence", "markov", "atcrf_discrete")
 DEFAULT_N_HYPOTHESES = 10
 BEAM_WIDTH = 30  # label chains kept per step of the beam
 LABEL_BRANCHES = 4  # next sub-activities tried per chain and step
+CURRENT_LABELS = 3  # sub-activities tried for the current segment
 
 
 @dataclass(frozen=True)
 class Chain:
-    """A future: the current segment lasts `remaining` more frames, then each future segment j
-    has sub-activity subs[j], affordances affs[j] (K,) and lengths[j] frames."""
+    """A future: the current segment has sub-activity `current` and lasts `remaining` more frames,
+    then each future segment j has sub-activity subs[j], affordances affs[j] (K,) and lengths[j]
+    frames."""
 
+    current: int
     remaining: int
     subs: tuple[int, ...]
     affs: tuple[tuple[int, ...], ...]
@@ -63,11 +71,11 @@ class Chain:
     def covered(self) -> int:
         return self.remaining + sum(self.lengths)
 
-    def frames(self, current: tuple[int, np.ndarray], n: int) -> tuple[np.ndarray, np.ndarray]:
+    def frames(self, current_affordances: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
         """(n,) sub-activities and (n, K) affordances of the first n future frames."""
         counts = np.array([self.remaining, *self.lengths], dtype=np.int64)
-        sub = np.repeat(np.array([current[0], *self.subs], dtype=np.int64), counts)[:n]
-        aff = np.repeat(np.vstack([current[1], *[np.asarray(a) for a in self.affs]]), counts, axis=0)[:n]
+        sub = np.repeat(np.array([self.current, *self.subs], dtype=np.int64), counts)[:n]
+        aff = np.repeat(np.vstack([current_affordances, *[np.asarray(a) for a in self.affs]]), counts, axis=0)[:n]
         return sub, aff.astype(np.int64)
 
 
@@ -77,6 +85,7 @@ def extended(probability: float, chain: Chain, extension: tuple[int, np.ndarray,
         return chain
     sub, affs, length = extension
     return Chain(
+        chain.current,
         chain.remaining,
         (*chain.subs, sub),
         (*chain.affs, tuple(int(x) for x in affs)),
@@ -85,35 +94,36 @@ def extended(probability: float, chain: Chain, extension: tuple[int, np.ndarray,
     )
 
 
-def quantile_values(probabilities: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
-    """The medians of `n` equal-mass parts of a discrete distribution over `values`."""
+def weighted_median(probabilities: np.ndarray, values: np.ndarray) -> int:
+    """The median of a discrete distribution over `values`."""
     cdf = np.cumsum(probabilities) / probabilities.sum()
-    return values[np.minimum(np.searchsorted(cdf, (np.arange(n) + 0.5) / n), len(values) - 1)]
+    return int(values[min(int(np.searchsorted(cdf, 0.5)), len(values) - 1)])
 
 
 class Proposal:
     """The transition-table beam over future chains (co_occurrence, markov, atcrf_discrete)."""
 
-    def __init__(self, past: ObservedPast, model: AnticipationModel, order: int, n_lengths: int):
+    def __init__(self, past: ObservedPast, model: AnticipationModel, order: int):
         self.model = model
         self.order = order
-        self.n_lengths = n_lengths
         self.any_contact = int(past.contact[-1].any())
         self.contact = past.contact[-1].astype(np.int64)
         self.types = np.array([TYPE_INDEX[t] for t in past.object_types], dtype=np.int64)
         self.objects = np.arange(len(self.types))
-        self._lengths: dict[int, np.ndarray] = {}
+        self._lengths: dict[int, int] = {}
         self._affordances: dict[tuple[int, ...], np.ndarray] = {}
 
-    def lengths(self, sub: int) -> np.ndarray:
+    def length(self, sub: int) -> int:
+        """A segment's length in frames: the duration model's median."""
         if sub not in self._lengths:
             d = self.model.duration[sub]
-            self._lengths[sub] = quantile_values(d[1:], np.arange(1, len(d)), self.n_lengths)
+            self._lengths[sub] = weighted_median(d[1:], np.arange(1, len(d)))
         return self._lengths[sub]
 
-    def remaining(self, sub: int, elapsed: int) -> np.ndarray:
+    def remaining(self, sub: int, elapsed: int) -> int:
+        """The current segment's remaining frames: the median given the `elapsed` ones."""
         p = remaining_distribution(self.model.duration[sub], elapsed)
-        return np.unique(quantile_values(p, np.arange(len(p)), self.n_lengths))
+        return weighted_median(p, np.arange(len(p)))
 
     def next_subs(self, before: int | None, last: int) -> tuple[np.ndarray, np.ndarray]:
         m = self.model
@@ -131,15 +141,13 @@ class Proposal:
             self._affordances[previous] = np.argmax(p, axis=-1).T
         return self._affordances[previous]
 
-    def chains(self, past: ObservedPast, n_future: int, current_ends: bool) -> list[Chain]:
-        """The BEAM_WIDTH most probable chains covering `n_future` frames, best first."""
+    def chains(self, past: ObservedPast, n_future: int, currents: list[tuple[int, float]], ended: bool) -> list[Chain]:
+        """The BEAM_WIDTH most probable chains covering `n_future` frames, best first, from the
+        current segment's sub-activities and their probabilities `currents` (`current_labels`)."""
         sub = past.labels.sub_activity
-        current = int(sub[-1])
         before = int(sub[-2]) if len(sub) > 1 else None
-        ended = current_ends or current == NULL_SUB_ACTIVITY
-        rests = np.zeros(1, dtype=np.int64) if ended else self.remaining(current, past.elapsed)
         current_aff = tuple(int(a) for a in past.labels.affordance[-1])
-        beam = [Chain(int(r), (), (), (), 1.0 / len(rests)) for r in rests]
+        beam = [Chain(c, 0 if ended else self.remaining(c, past.elapsed), (), (), (), p) for c, p in currents]
         while any(c.covered() < n_future for c in beam):
             # candidates as (probability, chain, extension or None); Chains built for the kept only
             grown: list[tuple[float, Chain, tuple[int, np.ndarray, int] | None]] = []
@@ -147,16 +155,56 @@ class Proposal:
                 if c.covered() >= n_future:
                     grown.append((c.probability, c, None))
                     continue
-                last = c.subs[-1] if c.subs else current
-                previous = c.subs[-2] if len(c.subs) > 1 else (current if c.subs else before)
+                last = c.subs[-1] if c.subs else c.current
+                previous = c.subs[-2] if len(c.subs) > 1 else (c.current if c.subs else before)
                 affs = self.affordances(c.affs[-1] if c.affs else current_aff)
                 for s, p in zip(*self.next_subs(previous, last)):
-                    lengths = self.lengths(int(s))
-                    probability = c.probability * float(p) / len(lengths)
-                    grown += [(probability, c, (int(s), affs[s], int(n))) for n in lengths]
+                    grown.append((c.probability * float(p), c, (int(s), affs[s], self.length(int(s)))))
             order = sorted(range(len(grown)), key=lambda i: -grown[i][0])
             beam = [extended(*grown[i]) for i in order[:BEAM_WIDTH]]
         return beam
+
+
+def current_label_terms(past: ObservedPast, detection: DetectionModel) -> np.ndarray:
+    """(K2,) the terms of the full CRF's energy that the current segment's sub-activity enters,
+    the past's other labels fixed at their MAP: its node term, its edges to the objects' MAP
+    affordances and the temporal edge from the previous segment."""
+    pot = compute_potentials(past.graph, detection.weights["full"])
+    last = past.n_segments - 1
+    terms = pot.node_s[last] + pot.pair_so[last, np.arange(past.n_objects), past.labels.affordance[last]].sum(axis=0)
+    if last > 0:
+        terms = terms + pot.temp_s[last - 1, past.labels.sub_activity[last - 1]]
+    return terms
+
+
+def current_labels(
+    past: ObservedPast, detection: DetectionModel, temperature: float, ended: bool
+) -> list[tuple[int, float]]:
+    """The current segment's CURRENT_LABELS most likely sub-activities, with probabilities
+    exp(terms / temperature) normalised over the non-null ones (`current_label_terms`); the MAP
+    label comes first (no other label raises the energy). An ended segment keeps its MAP label."""
+    if ended:
+        return [(int(past.labels.sub_activity[-1]), 1.0)]
+    candidates = np.flatnonzero(np.arange(len(SUB_ACTIVITIES)) != NULL_SUB_ACTIVITY)
+    scores = current_label_terms(past, detection)[candidates] / temperature
+    p = np.exp(scores - scores.max())
+    p /= p.sum()
+    top = np.argsort(-p, kind="stable")[:CURRENT_LABELS]
+    return [(int(candidates[i]), float(p[i])) for i in top]
+
+
+def proposed_chains(
+    past: ObservedPast,
+    model: AnticipationModel,
+    detection: DetectionModel,
+    order: int,
+    n_future: int,
+    current_ends: bool,
+) -> list[Chain]:
+    """The transition-table beam's chains from the current segment's likely labels (`current_labels`)."""
+    ended = current_ends or int(past.labels.sub_activity[-1]) == NULL_SUB_ACTIVITY
+    currents = current_labels(past, detection, model.temperature, ended)
+    return Proposal(past, model, order).chains(past, n_future, currents, ended)
 
 
 def horizon_hypotheses(
@@ -173,8 +221,7 @@ def horizon_hypotheses(
 def chain_futures(
     chains: list[Chain], weights: np.ndarray, past: ObservedPast, n_future: int
 ) -> list[tuple[float, np.ndarray, np.ndarray]]:
-    current = (int(past.labels.sub_activity[-1]), past.labels.affordance[-1])
-    return [(float(w), *c.frames(current, n_future)) for c, w in zip(chains, weights)]
+    return [(float(w), *c.frames(past.labels.affordance[-1], n_future)) for c, w in zip(chains, weights)]
 
 
 @dataclass(frozen=True)
@@ -219,12 +266,12 @@ def nn_exemplar(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: i
 
 
 def co_occurrence(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: int) -> list:
-    chains = Proposal(past, ctx.model, order=1, n_lengths=1).chains(past, n_future, ctx.current_ends)
+    chains = proposed_chains(past, ctx.model, ctx.detection, 1, n_future, ctx.current_ends)
     return chain_futures(chains, np.array([c.probability for c in chains]), past, n_future)
 
 
 def markov(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: int) -> list:
-    chains = Proposal(past, ctx.model, order=2, n_lengths=3).chains(past, n_future, ctx.current_ends)
+    chains = proposed_chains(past, ctx.model, ctx.detection, 2, n_future, ctx.current_ends)
     return chain_futures(chains, np.array([c.probability for c in chains]), past, n_future)
 
 
@@ -232,15 +279,18 @@ def discrete_scores(
     past: ObservedPast, model: AnticipationModel, detection: DetectionModel, n_future: int, current_ends: bool
 ) -> tuple[list[Chain], np.ndarray, np.ndarray]:
     """ATCRF-discrete's candidates: the markov chains, their log proposal probabilities and the
-    CRF energies of the past augmented with each (weights: exp(log q + E / temperature))."""
-    chains = Proposal(past, model, order=2, n_lengths=3).chains(past, n_future, current_ends)
+    CRF energies of the past augmented with each (weights: exp(log q + E / temperature)). The
+    current segment's own terms are in q (`current_labels`), the rest of the augmented graph in E."""
+    chains = proposed_chains(past, model, detection, 2, n_future, current_ends)
     t = past.observed_until
     firsts = [(t + 1 + c.remaining, c.lengths[0]) if c.subs else (t + 1, 1) for c in chains]
     pairs = np.array(firsts, dtype=np.int64)
     distinct, index = np.unique(pairs, axis=0, return_inverse=True)
     energy = FutureEnergy(past, detection.thresholds, detection.weights["full"])
     potentials = energy.potentials(energy.first_middles(distinct[:, 0], distinct[:, 1]))
-    e = energy.energies(index.ravel(), [c.subs for c in chains], [c.affs for c in chains], potentials)
+    e = energy.energies(
+        index.ravel(), [c.current for c in chains], [c.subs for c in chains], [c.affs for c in chains], potentials
+    )
     return chains, np.log([c.probability for c in chains]), e
 
 

@@ -69,8 +69,7 @@ def choose_temperature(
                 continue
             past = observe(session, t, "ground_truth", detection, model.stride, model.contact_m)
             chains, log_q, energy = discrete_scores(past, model, detection, n_future, current_ends=False)
-            current = (int(past.labels.sub_activity[-1]), past.labels.affordance[-1])
-            subs = np.stack([c.frames(current, n_future)[0][: len(truth)] for c in chains])
+            subs = np.stack([c.frames(past.labels.affordance[-1], n_future)[0][: len(truth)] for c in chains])
             hits = (subs == truth)[:, scored].sum(axis=1)  # (C,) scored frames each chain gets right
             totals += [weights_at(log_q, energy, temperature) @ hits for temperature in grid]
             points += 1
