@@ -129,6 +129,13 @@ def test_next_segment_predictions_label_every_next_segment(models, session) -> N
         sub, aff = next_segment_predictions(session, detection, model, method)
         assert sub.shape == (n_segments - 1,) and aff.shape == (n_segments - 1, session.n_objects)
         assert (sub != NULL_SUB_ACTIVITY).all()
+    # a session of one labelled segment has no next segment to anticipate; one without any is refused
+    truth = session.ground_truth
+    one = replace(session, ground_truth=replace(truth, segments=truth.segments[:1]))
+    sub, aff = next_segment_predictions(one, detection, model, "markov")
+    assert sub.shape == (0,) and aff.shape == (0, session.n_objects)
+    with pytest.raises(ValueError, match="needs labelled segments"):
+        next_segment_predictions(replace(session, ground_truth=replace(truth, segments=())), detection, model, "markov")
 
 
 def test_a_session_at_another_rate_is_refused(models, session) -> None:

@@ -150,12 +150,12 @@ def next_segment_methods(
     """The later literature's protocol for several methods, the past observed once per segment end:
     with the ground-truth segmentation, at the end of each segment i (0..S-2), knowing it is
     complete, the best hypothesis' labels of segment i + 1: sub-activities (S-1,) and affordances
-    (S-1, K); -1 after a segment that ended before every object had been seen in 3D (nothing can
+    (S-1, K), none for a session of one segment; -1 after a segment that ended before every object had been seen in 3D (nothing can
     be said of an unseen object's features)."""
     check_inputs(session, detection, model, methods, "ground_truth", model.rate_hz)
     truth = session.ground_truth
-    if truth is None or len(truth.segments) < 2:
-        raise ValueError(f"session {session.info.session_id}: next-segment anticipation needs two labelled segments")
+    if truth is None or not truth.segments:
+        raise ValueError(f"session {session.info.session_id}: next-segment anticipation needs labelled segments")
     n = len(truth.segments) - 1
     out = {m: (np.full(n, -1, dtype=np.int64), np.full((n, session.n_objects), -1, dtype=np.int64)) for m in methods}
     placed = all_objects_placed(session)
