@@ -7,7 +7,9 @@ written to hyperparameters.parquet (the catalog's `hyperparameters` table) and t
 anticipation model (stages.anticipation.models) bins its exemplars with the detection model's
 thresholds and is saved beside it, in the same folder. Its temperature is chosen on the labelled
 ones of `anticipation_tuning_sessions` training sessions (evenly spaced in session-id order;
-stages.anticipation.tuning) unless `anticipation_temperature` gives one."""
+stages.anticipation.tuning) unless `anticipation_temperature` gives one. The motion model
+(stages.anticipation.motion: affordance potentials and trajectories) is fitted on the labelled
+training sessions' frames and ground truth and saved in the same folder."""
 
 from __future__ import annotations
 
@@ -22,14 +24,16 @@ from schemas.files import SESSION_MCAP
 if TYPE_CHECKING:
     from stages.anticipation.models import AnticipationModel
     from stages.detection.model import DetectionModel
+    from stages.session import Session
 
 HYPERPARAMETERS_FILE = "hyperparameters.parquet"
 
 
 def run(ctx: StepContext) -> dict[str, Any]:
     from stages.anticipation.models import fit_anticipation_model
+    from stages.anticipation.motion import fit_motion_model
     from stages.detection.model import fit_detection_model
-    from stages.detection.store import is_labelled, load_session_features
+    from stages.detection.store import has_ground_truth, is_labelled, load_session_features
     from stages.errors import MissingInputError
 
     train = [load_session_features(path) for _, path in sorted(ctx.inputs["train"].items()) if is_labelled(path)]
@@ -55,10 +59,18 @@ def run(ctx: StepContext) -> dict[str, Any]:
         smoothing=ctx.params["anticipation_smoothing"],
         contact_m=ctx.params["anticipation_contact_m"],
     )
-    anticipation, tuning = tuned(anticipation, model, ctx)
+    sessions = training_sessions(ctx)
+    anticipation, tuning = tuned(anticipation, model, sessions, ctx)
     anticipation.save(ctx.out_dir)
+    motion = fit_motion_model(
+        [s for _, s in sessions if has_ground_truth(s)], contact_m=ctx.params["anticipation_contact_m"]
+    )
+    motion.save(ctx.out_dir)
     return {
         "training_sessions": len(train),
+        "motion_training_sessions": len(motion.training_sessions),
+        "motion_trajectories": int(motion.trajectories.counts.sum()),
+        "motion_affordance_examples": int(motion.potentials.samples.sum()),
         **tuning,
         "C": model.C,
         "loss": model.loss,
@@ -69,22 +81,31 @@ def run(ctx: StepContext) -> dict[str, Any]:
     }
 
 
-def tuned(
-    anticipation: AnticipationModel, detection: DetectionModel, ctx: StepContext
-) -> tuple[AnticipationModel, dict]:
-    """The anticipation model with its temperature given or chosen, and the facts of the choice."""
-    from stages.anticipation.tuning import choose_temperature
-    from stages.detection.store import has_ground_truth
+def training_sessions(ctx: StepContext) -> list[tuple[str, Session]]:
+    """The fold's training sessions (id, session at the nominal rate), in id order."""
     from stages.resample import resample_session
     from stages.session_mcap import read_session_mcap
+
+    return [
+        (sid, resample_session(read_session_mcap(path / SESSION_MCAP), ctx.params["rate_hz"]))
+        for sid, path in sorted(ctx.inputs["train_sessions"].items())
+    ]
+
+
+def tuned(
+    anticipation: AnticipationModel, detection: DetectionModel, sessions: list[tuple[str, Session]], ctx: StepContext
+) -> tuple[AnticipationModel, dict]:
+    """The anticipation model with its temperature given or chosen on the labelled ones of
+    `anticipation_tuning_sessions` training `sessions`, and the facts of the choice."""
+    from stages.anticipation.tuning import choose_temperature
+    from stages.detection.store import has_ground_truth
     from stages.subsets import evenly_spaced
 
     given = ctx.params["anticipation_temperature"]
     if given != "auto":
         return replace(anticipation, temperature=float(given)), {"anticipation_temperature": float(given)}
-    folders = evenly_spaced(sorted(ctx.inputs["train_sessions"].items()), ctx.params["anticipation_tuning_sessions"])
-    sessions = [resample_session(read_session_mcap(path / SESSION_MCAP), ctx.params["rate_hz"]) for _, path in folders]
-    labelled = [s for s in sessions if has_ground_truth(s)]
+    chosen = evenly_spaced(sessions, ctx.params["anticipation_tuning_sessions"])
+    labelled = [s for _, s in chosen if has_ground_truth(s)]
     choice = choose_temperature(labelled, detection, anticipation)
     return replace(anticipation, temperature=choice.temperature), {
         "anticipation_temperature": choice.temperature,
@@ -127,9 +148,10 @@ def write_hyperparameters(path, fold: str, model, selection) -> None:
 
 def model_files() -> tuple[str, ...]:
     from stages.anticipation.models import ANTICIPATION_MODEL_FILES
+    from stages.anticipation.motion import MOTION_MODEL_FILES
     from stages.detection.model import MODEL_FILES
 
-    return (*MODEL_FILES, *ANTICIPATION_MODEL_FILES, HYPERPARAMETERS_FILE)
+    return (*MODEL_FILES, *ANTICIPATION_MODEL_FILES, *MOTION_MODEL_FILES, HYPERPARAMETERS_FILE)
 
 
 def anticipation_params() -> dict[str, float | int | str]:
@@ -145,8 +167,8 @@ def anticipation_params() -> dict[str, float | int | str]:
 
 STEP = Step(
     name="fit",
-    version=5,  # 3: the temperature chosen on the fold; 4: features by hand role, additive temporal edges;
-    # 5: C and loss by inner cross-validation
+    version=6,  # 3: the temperature chosen on the fold; 4: features by hand role, additive temporal edges;
+    # 5: C and loss by inner cross-validation; 6: the motion model (affordance potentials, trajectories)
     expand="fold",
     func=run,
     params={
