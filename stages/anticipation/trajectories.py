@@ -134,21 +134,32 @@ def fit_trajectories(paths: list[tuple[int, np.ndarray]]) -> TrajectoryModel:
     return TrajectoryModel(controls, spread, counts)
 
 
-def moved_path(frames: FrameQuantities, first: int, last: int) -> np.ndarray | None:
-    """(L, 3) the path over positions first..last of the thing that moved (module docstring), or
-    None when nothing moved MIN_MOTION_M or the segment is shorter than MIN_FRAMES."""
+def moved_thing(frames: FrameQuantities, first: int, last: int) -> int | None:
+    """The mover over positions first..last (module docstring): an object index, or RIGHT_HAND /
+    LEFT_HAND, or None when nothing moved MIN_MOTION_M or the segment is shorter than MIN_FRAMES."""
     if last - first + 1 < MIN_FRAMES:
         return None
     objects = frames.centroids[first : last + 1]  # (L, K, 3)
     hands = frames.joints[first : last + 1][:, list(HANDS)]  # (L, 2, 3)
-    for positions in (objects, hands):
+    for positions, code in ((objects, lambda i: i), (hands, lambda i: -1 - i)):
         if not positions.shape[1]:
             continue
         motion = np.linalg.norm(positions[-1] - positions[0], axis=-1)
         best = int(np.argmax(motion))
         if motion[best] >= MIN_MOTION_M:
-            return positions[:, best]
+            return code(best)
     return None
+
+
+def mover_positions(frames: FrameQuantities, mover: int) -> np.ndarray:
+    """(N, 3) the positions of `mover` (an object index, or RIGHT_HAND / LEFT_HAND) over the frames."""
+    return frames.centroids[:, mover] if mover >= 0 else frames.joints[:, HANDS[-1 - mover]]
+
+
+def moved_path(frames: FrameQuantities, first: int, last: int) -> np.ndarray | None:
+    """(L, 3) the path over positions first..last of the thing that moved (`moved_thing`), or None."""
+    mover = moved_thing(frames, first, last)
+    return None if mover is None else mover_positions(frames, mover)[first : last + 1]
 
 
 def holding_hand(frames: FrameQuantities, obj: int, t: int) -> int:
