@@ -3,7 +3,8 @@
 Parquet results are views (read at query time, hive partitions restored): sessions, frames,
 object_frames, predictions, fold_metrics, hyperparameters (the fit step's inner cross-validation
 and chosen C and loss per fold), anticipations (runs of anticipated future frames with
-their truth), object_anticipations, next_segment. The ledger is copied into tables: runs, steps. The
+their truth), object_anticipations, next_segment, online_detection (Table 3's labels) and trajectory_errors
+(Fig. 13's distances). The ledger is copied into tables: runs, steps. The
 file is built beside the workspace's state and renamed into place, so a reader never sees a
 half-built catalog and two runs finishing at once simply replace each other's (equal) catalogs.
 """
@@ -31,6 +32,12 @@ PARQUET_VIEWS: dict[str, tuple[str, str, bool]] = {
         False,
     ),
     "next_segment": ("next_segment/*.parquet", "schemas.anticipation_tables:NEXT_SEGMENT_SCHEMA", False),
+    "online_detection": ("online_detection/*.parquet", "schemas.anticipation_tables:ONLINE_DETECTION_SCHEMA", False),
+    "trajectory_errors": (
+        "trajectory_errors/*.parquet",
+        "schemas.anticipation_tables:TRAJECTORY_ERRORS_SCHEMA",
+        False,
+    ),
 }
 
 

@@ -63,3 +63,43 @@ NEXT_SEGMENT_SCHEMA = pa.schema(
         ("truth", pa.string()),
     ]
 )
+
+# Online detection of the past (Table 3, stages.anticipation.online_detection): per anticipation
+# point, the three most recent ended ground-truth segments' online labels; `segment` indexes the
+# session's ground truth, object_index is -1 for the sub-activity row.
+ONLINE_DETECTION_SCHEMA = pa.schema(
+    [
+        ("method", pa.string()),
+        ("segmentation", pa.string()),
+        ("fold", pa.string()),
+        ("subject", pa.string()),
+        ("session_id", pa.string()),
+        ("observed_until_frame", pa.int64()),
+        ("segment", pa.int32()),
+        ("target", pa.string()),
+        ("object_index", pa.int32()),
+        ("predicted", pa.string()),
+        ("truth", pa.string()),
+    ]
+)
+
+# Trajectory error (Fig. 13, stages.anticipation.trajectory_error): one row per (method, query,
+# horizon): the modified Hausdorff distance in cm between the anticipated and the true trajectory
+# of the segment's moved thing (mover: object index, -1 right hand, -2 left hand) over the
+# n_frames after observed_until_frame within the segment and the horizon; progress in tenths.
+TRAJECTORY_ERRORS_SCHEMA = pa.schema(
+    [
+        ("method", pa.string()),
+        ("fold", pa.string()),
+        ("subject", pa.string()),
+        ("session_id", pa.string()),
+        ("segment", pa.int32()),
+        ("sub_activity", pa.string()),
+        ("mover", pa.int32()),
+        ("observed_until_frame", pa.int64()),
+        ("progress", pa.float64()),
+        ("horizon_s", pa.float64()),
+        ("n_frames", pa.int64()),
+        ("mhd_cm", pa.float64()),
+    ]
+)

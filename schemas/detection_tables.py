@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-TASKS = ("detection", "anticipation", "next_segment")
-TARGETS = ("sub_activity", "affordance", "activity", "segmentation")
+TASKS = ("detection", "anticipation", "next_segment", "online_detection", "trajectory")
+TARGETS = ("sub_activity", "affordance", "activity", "segmentation", "trajectory")
 DETECTION_METRICS = ("micro_pr", "macro_precision", "macro_recall", "macro_f1")
 
 PREDICTIONS_SCHEMA = pa.schema(

@@ -24,3 +24,6 @@ SESSION_FILE = "session.json"  # object ids and types, activity, `labelled`
 ANTICIPATIONS_FILE = "anticipations.parquet"
 OBJECT_ANTICIPATIONS_FILE = "object_anticipations.parquet"
 NEXT_SEGMENT_FILE = "next_segment.parquet"
+# the detect_online step's tables (schemas.anticipation_tables)
+ONLINE_DETECTION_FILE = "online_detection.parquet"
+TRAJECTORY_ERRORS_FILE = "trajectory_errors.parquet"

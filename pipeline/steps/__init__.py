@@ -13,6 +13,7 @@ from pipeline.steps import (
     annotate,
     anticipate,
     convert,
+    detect_online,
     evaluate,
     evaluate_anticipation,
     evaluate_segmentation,
@@ -36,6 +37,7 @@ PIPELINE: tuple[Step, ...] = (
     evaluate_segmentation.STEP,
     anticipate.STEP,
     evaluate_anticipation.STEP,
+    detect_online.STEP,
     annotate.STEP,
 )
 
