@@ -23,6 +23,7 @@ from reports.paper_values import KGS_ABSTRACT, ROBOT_EXPERIMENT, SOURCES, TABLE3
 from reports.segmentation_table import segmentation_markdown
 from reports.table1 import METRIC_NAMES, TARGET_NAMES, load_summary, table1_markdown
 from reports.table2 import horizons, load_anticipation_cells, row_name, table2_markdown
+from reports.table3 import load_online_cells, table3_markdown
 from reports.timeline import choose_sessions, write_timelines
 from stages.errors import InputError, MissingInputError
 
@@ -189,6 +190,7 @@ def anticipation_parts(con, facts: DataFacts, figures: Path) -> list[str]:
     )
     horizon_figures = write_horizon_figures(cells, figures, note=facts.figure_note())
     next_segment = load_next_segment_cells(con)
+    online = load_online_cells(con)
     return [
         "## Table 2: anticipation (mean ± standard error over folds, %)\n\n" + table2,
         figures_section(
@@ -198,6 +200,10 @@ def anticipation_parts(con, facts: DataFacts, figures: Path) -> list[str]:
             NO_ANTICIPATION,
         ),
         observed_time_section(con, facts, figures),
+        "## Table 3: online detection of the past (mean ± standard error over folds, %)\n\n"
+        "With the ground-truth segmentation, each past segment labelled when it ends from its own frames and the "
+        "past; scored on the three most recent past segments at each anticipation point.\n\n"
+        + (table3_markdown(online, facts) if online else "No online-detection metrics in this workspace.\n"),
         "## Next-segment anticipation beside S-RNN\n\n"
         "With the ground-truth segmentation, at the end of each segment, the labels of the next one, scored per "
         "segment (mean ± standard error over folds, %).\n\n"
