@@ -150,8 +150,8 @@ def next_segment_methods(
     """The later literature's protocol for several methods, the past observed once per segment end:
     with the ground-truth segmentation, at the end of each segment i (0..S-2), knowing it is
     complete, the best hypothesis' labels of segment i + 1: sub-activities (S-1,) and affordances
-    (S-1, K), none for a session of one segment; -1 after a segment that ended before every object had been seen in 3D (nothing can
-    be said of an unseen object's features)."""
+    (S-1, K), none for a session of one segment; -1 after a segment that ended before every
+    object had been seen in 3D (nothing can be said of an unseen object's features)."""
     check_inputs(session, detection, model, methods, "ground_truth", model.rate_hz)
     truth = session.ground_truth
     if truth is None or not truth.segments:
