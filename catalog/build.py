@@ -5,7 +5,8 @@ object_frames, predictions, fold_metrics, hyperparameters (the fit step's inner 
 and chosen C and loss per fold), anticipations (runs of anticipated future frames with
 their truth), object_anticipations, next_segment. The ledger is copied into tables: runs, steps. The
 file is built beside the workspace's state and renamed into place, so a reader never sees a
-half-built catalog and two runs finishing at once simply replace each other's (equal) catalogs.
+half-built catalog and two runs finishing at once simply replace each other's (equal) catalogs;
+a full disk removes the half-built file and keeps the previous catalog.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import os
 from pathlib import Path
 
 from catalog.queries import NAMED_QUERIES
+from stages.disk import writing
 
 # view name -> (glob under results/, Arrow schema as "module:attribute", hive partitioned)
 PARQUET_VIEWS: dict[str, tuple[str, str, bool]] = {
@@ -116,15 +118,16 @@ def build_catalog(out_path: Path, results: Path, ledger, tmp_dir: Path) -> Path:
     tmp_dir.mkdir(parents=True, exist_ok=True)
     tmp = tmp_dir / f"catalog.{os.getpid()}.duckdb"
     tmp.unlink(missing_ok=True)
-    con = duckdb.connect(str(tmp))
-    try:
-        for name, (glob, schema_name, hive) in PARQUET_VIEWS.items():
-            parquet_view(con, name, results, glob, schema_named(schema_name), hive)
-        ledger_tables(con, ledger)
-        for name, query in NAMED_QUERIES.items():
-            con.execute(f"create view {name} as {query}")
-    finally:
-        con.close()
+    with writing(out_path, partial=tmp):
+        con = duckdb.connect(str(tmp))
+        try:
+            for name, (glob, schema_name, hive) in PARQUET_VIEWS.items():
+                parquet_view(con, name, results, glob, schema_named(schema_name), hive)
+            ledger_tables(con, ledger)
+            for name, query in NAMED_QUERIES.items():
+                con.execute(f"create view {name} as {query}")
+        finally:
+            con.close()
+            Path(f"{tmp}.wal").unlink(missing_ok=True)
     os.replace(tmp, out_path)
-    Path(f"{tmp}.wal").unlink(missing_ok=True)
     return out_path

@@ -15,6 +15,8 @@ import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
+from stages.disk import writing
+
 CHUNK = 1 << 20
 
 
@@ -74,6 +76,8 @@ class DigestCache:
             return
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(self.known, separators=(",", ":")))
+        text = json.dumps(self.known, separators=(",", ":"))
+        with writing(self.path, needed=len(text.encode()), partial=tmp):
+            tmp.write_text(text)
         os.replace(tmp, self.path)
         self.dirty = False

@@ -5,13 +5,14 @@ the highest existing one, so ids increase and two runs started at once never sha
 run's own scheduler process writes its folder: `run.json` (replaced atomically at start and at
 the end) and `steps.jsonl` (one line appended per settled instance, flushed at once, so a killed
 run keeps every line it wrote). A run still marked running whose process is gone reads back as
-interrupted.
+interrupted. A full disk fails the write with a NoSpaceError and leaves no partial file or line.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import socket
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -19,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.engine.store import pid_alive
+from stages.disk import NoSpaceError, writing
 
 RUN_FILE = "run.json"
 STEPS_FILE = "steps.jsonl"
@@ -30,7 +32,9 @@ def utc_now() -> str:
 
 def write_json_atomic(path: Path, value: dict[str, Any]) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(value, sort_keys=True))
+    text = json.dumps(value, sort_keys=True)
+    with writing(path, needed=len(text.encode()), partial=tmp):
+        tmp.write_text(text)
     os.replace(tmp, path)
 
 
@@ -54,8 +58,20 @@ class RunRecord:
             },
             sort_keys=True,
         )
-        with open(self.folder / STEPS_FILE, "a") as f:
-            f.write(line + "\n")
+        path = self.folder / STEPS_FILE
+        data = (line + "\n").encode()
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        try:
+            end = os.lseek(fd, 0, os.SEEK_END)
+            with writing(path, needed=len(data)):
+                try:
+                    while data:
+                        data = data[os.write(fd, data) :]
+                except OSError:
+                    os.ftruncate(fd, end)  # no cut-short line for the next one to be appended to
+                    raise
+        finally:
+            os.close(fd)
 
     def finish(self, status: str, summary: dict[str, Any]) -> None:
         self.info.update(summary, status=status, finished_at=utc_now())
@@ -93,8 +109,13 @@ class Ledger:
             "pid": os.getpid(),
             "atcrf_version": atcrf_version,
         }
-        (folder / STEPS_FILE).touch()
-        write_json_atomic(folder / RUN_FILE, info)
+        try:
+            with writing(folder / STEPS_FILE, needed=0):
+                (folder / STEPS_FILE).touch()
+            write_json_atomic(folder / RUN_FILE, info)
+        except NoSpaceError:
+            shutil.rmtree(folder, ignore_errors=True)  # no run folder without its run.json
+            raise
         return RunRecord(run_id, folder, info)
 
     def runs(self) -> list[dict[str, Any]]:

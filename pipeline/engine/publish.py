@@ -3,7 +3,8 @@
 Cache entries are named by key, which changes with every parameter; results/ names the current
 ones by what they are (e.g. results/frames/subject=Subject1/<session>.parquet), as declared by
 each step's `publish` templates. Files are hard links into the store (a copy across
-filesystems), each replaced atomically; after a run over the whole workspace, files no current
+filesystems), each replaced atomically (a copy the disk has no room for is removed and named
+with the space it needs); after a run over the whole workspace, files no current
 entry publishes are removed. The catalog's views read this tree.
 """
 
@@ -15,6 +16,7 @@ from pathlib import Path
 
 from pipeline.engine.graph import Graph, InstanceId
 from pipeline.engine.store import Entry, pid_alive
+from stages.disk import NO_SPACE_ERRNOS, writing
 
 UNKNOWN = "unknown"
 
@@ -24,7 +26,9 @@ def link_or_copy(src: Path, dest: Path) -> None:
         os.link(src, dest)
     except FileNotFoundError:
         raise
-    except OSError:  # another filesystem, or links not supported
+    except OSError as exc:  # another filesystem, or links not supported (a full disk fails a copy too)
+        if exc.errno in NO_SPACE_ERRNOS:
+            raise
         shutil.copyfile(src, dest)
 
 
@@ -37,7 +41,8 @@ def place(src: Path, dest: Path, attempts: int = 3) -> None:
     for attempt in range(attempts):
         dest.parent.mkdir(parents=True, exist_ok=True)
         try:
-            link_or_copy(src, tmp)
+            with writing(dest, needed=src.stat().st_size, partial=tmp):
+                link_or_copy(src, tmp)
             os.replace(tmp, dest)
             break
         except FileNotFoundError:

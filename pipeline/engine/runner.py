@@ -12,7 +12,9 @@ that depend on it; everything independent still runs. A worker process that dies
 pool's other tasks with it: the pool is replaced, and those tasks are retried one at a time so
 that only the culprit fails. Each settled instance is appended to the
 ledger immediately and its entry is already committed, so an interrupted run (Ctrl-C, SIGKILL)
-loses nothing: the next run finds the finished work in the cache.
+loses nothing: the next run finds the finished work in the cache. A step that fills the disk
+fails with the path and the space it needed (stages/disk.py), its partial outputs discarded, and no
+further step is started (cache hits still settle): the run after space is freed resumes there.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from pipeline.engine.keys import code_digest, instance_key
 from pipeline.engine.ledger import RunRecord, utc_now
 from pipeline.engine.step import Fold, NotRunnable, Ready, SessionRef, Step, StepContext
 from pipeline.engine.store import Entry, Store
+from stages.disk import is_no_space, step_output_error
 from stages.errors import AtcrfError
 
 RAN, CACHED, FAILED = "ran", "cached", "failed"
@@ -67,6 +70,7 @@ class TaskResult:
     entry: Entry | None
     seconds: float
     error: str | None = None
+    no_space: bool = False  # the step failed because the disk filled
 
 
 def execute(task: Task) -> TaskResult:
@@ -94,15 +98,17 @@ def execute(task: Task) -> TaskResult:
             "code_digest": task.code_digest,
         }
         return TaskResult(store.commit(temp, task.step, task.key, manifest), seconds)
-    except AtcrfError as exc:
+    except Exception as exc:
+        seconds = time.perf_counter() - started
+        if is_no_space(exc):  # measured before the partial outputs are discarded
+            full = step_output_error(temp, store.entry_path(task.step, task.key), exc)
+            store.discard(temp)
+            return TaskResult(None, seconds, str(full), no_space=True)
         store.discard(temp)
-        return TaskResult(None, time.perf_counter() - started, str(exc))
-    except Exception as exc:  # a bug in a step: keep its traceback in the ledger
-        store.discard(temp)
-        where = traceback.extract_tb(exc.__traceback__)[-1]
-        return TaskResult(
-            None, time.perf_counter() - started, f"{type(exc).__name__}: {exc} ({where.filename}:{where.lineno})"
-        )
+        if isinstance(exc, AtcrfError):
+            return TaskResult(None, seconds, str(exc))
+        where = traceback.extract_tb(exc.__traceback__)[-1]  # a bug in a step: keep its traceback in the ledger
+        return TaskResult(None, seconds, f"{type(exc).__name__}: {exc} ({where.filename}:{where.lineno})")
     except BaseException:
         store.discard(temp)
         raise
@@ -336,6 +342,7 @@ class Runner:
         self.steps = {inst.step.name: inst.step for inst in graph.instances.values()}
         self.unchecked = {s: n for s, n in Counter(iid[0] for iid in graph.instances).items() if self.steps[s].check}
         self.held: dict[str, list[Instance]] = {}
+        self.disk_full: str | None = None  # the instance that filled the disk: nothing more is started
 
     def check(self, step: Step, held: list[Instance]) -> set[InstanceId]:
         """Run the step's check over those of its instances whose inputs were committed, and
@@ -393,6 +400,9 @@ class Runner:
         if hit is not None:
             self.settle(inst, CACHED, key, 0.0, entry=hit)
             return None
+        if self.disk_full is not None:
+            self.settle(inst, FAILED, None, 0.0, f"{NOT_RUN} the disk filled under {self.disk_full}")
+            return None
         task = Task(
             inst.step.func,
             inst.step.name,
@@ -425,6 +435,8 @@ class Runner:
             result = TaskResult(None, 0.0, f"worker failed: {type(exc).__name__}: {exc}")
         except Exception as exc:  # the worker itself failed (e.g. a Dask worker lost)
             result = TaskResult(None, 0.0, f"worker failed: {type(exc).__name__}: {exc}")
+        if result.no_space and self.disk_full is None:
+            self.disk_full = f"{inst.step.name} {inst.target}"
         if result.entry is None:
             self.settle(inst, FAILED, key, result.seconds, result.error)
         else:
