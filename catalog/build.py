@@ -126,6 +126,7 @@ def build_catalog(out_path: Path, results: Path, ledger, tmp_dir: Path) -> Path:
             ledger_tables(con, ledger)
             for name, query in NAMED_QUERIES.items():
                 con.execute(f"create view {name} as {query}")
+            con.execute("checkpoint")  # into the file now: a close that cannot checkpoint says nothing
         finally:
             con.close()
             Path(f"{tmp}.wal").unlink(missing_ok=True)

@@ -18,6 +18,8 @@ from pipeline.engine.step import Step
 from pipeline.engine.store import Entry, Store
 from pipeline.sources import discover_sessions
 from pipeline.workspace import Workspace
+from stages.disk import NoSpaceError
+from stages.errors import AtcrfError
 
 
 @dataclass
@@ -29,6 +31,15 @@ class RunOptions:
     scheduler: str | None = None
     quiet: bool = False
     command: str = "atcrf run"
+
+
+class UnpublishedRun(AtcrfError):
+    """The run settled every instance (`summary`), but the disk filled while results/ and the
+    catalog were refreshed: the message is the refresh's, the summary says what failed before."""
+
+    def __init__(self, summary: Summary, cause: NoSpaceError):
+        super().__init__(str(cause))
+        self.summary = summary
 
 
 def pipeline_steps() -> Sequence[Step]:
@@ -87,7 +98,10 @@ def run(ws: Workspace, options: RunOptions) -> Summary:
         counts = {k: so_far[k] for k in ("ran", "cached", "failed")}
         record.finish(status, {"steps": len(graph.instances), **counts, "seconds": round(progress.elapsed(), 3)})
     whole = options.until is None and options.sessions is None
-    refresh(ws, graph if whole else None, summary.entries if whole else None)
+    try:
+        refresh(ws, graph if whole else None, summary.entries if whole else None)
+    except NoSpaceError as exc:
+        raise UnpublishedRun(summary, exc) from exc
     return summary
 
 

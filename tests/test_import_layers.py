@@ -234,7 +234,8 @@ def covered(module: str, code: tuple[str, ...]) -> bool:
 @pytest.mark.parametrize("step", PIPELINE, ids=lambda s: s.name)
 def test_a_step_declares_the_stages_code_it_runs(step) -> None:
     """`code` covers the step's module and every stages module it reaches, so that editing any of
-    them makes `status` warn (stages.errors holds exception types only; a schemas change bumps
+    them makes `status` warn (stages.errors holds exception types only, stages.disk only names a
+    full disk in an error, neither changes what a step writes; a schemas change bumps
     SCHEMA_VERSION, which is in every key)."""
     module = step.func.__module__
     reached, todo = set(), [module]
@@ -243,5 +244,5 @@ def test_a_step_declares_the_stages_code_it_runs(step) -> None:
         if current not in reached:
             reached.add(current)
             todo.extend(t for t in graph()[current] if t.startswith("stages."))
-    missing = sorted(m for m in reached - {"stages.errors"} if not covered(m, step.code))
+    missing = sorted(m for m in reached - {"stages.errors", "stages.disk"} if not covered(m, step.code))
     assert covered(module, step.code) and missing == []

@@ -63,7 +63,12 @@ def run(args) -> int:
         quiet=args.quiet,
         command=" ".join(["atcrf", *sys.argv[1:]]),
     )
-    summary = workflow.run(ws, run_options)
+    try:
+        summary = workflow.run(ws, run_options)
+    except workflow.UnpublishedRun as exc:  # the steps' failures first, then why nothing was published
+        for line in exc.summary.failure_lines():
+            print(line, file=sys.stderr)
+        raise
     for line in summary.failure_lines():
         print(line, file=sys.stderr)
     d = summary.as_dict()
