@@ -1,0 +1,218 @@
+"""How the pipeline scales with the number of sessions: a simulated corpus per size, run to anticipate.
+
+    .venv/bin/python bench/scale.py [--sizes 250,1000] [--subjects 1,3,4,5,6] [--seed N]
+                                    [--jobs 2] [--until STEP] [--out DIR]
+
+For each size N, `atcrf init --simulate` over the subjects given (with depth images: the
+features step needs the objects' 3D positions, which come from depth; all ten activities,
+N / (subjects x 10) videos per subject and activity, so every size has the same subjects, folds
+and mix of activities and only the videos per fold grow), then `atcrf run --until anticipate
+--executor process --jobs 2`, each the `atcrf` command in a subprocess as a user runs it. Prints
+per size: the run's wall time, wall and summed task seconds per session (growth is linear when
+the per-session figures stay put across sizes; per-fold steps such as fit train on more sessions
+as N grows), each step's task seconds per session, the peak memory of the run's process tree,
+the size of catalog.duckdb and of the results/ tree its views read, and the time of three typical
+queries of the catalog (a named query over the sessions, an aggregate over every frame, top-1
+anticipation accuracy), each the best of three runs through catalog.query.run_query, as `atcrf
+sql` runs them. The last line is one JSON object. Figures are printed, not asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from bench.benchmark import atcrf, query, timed  # noqa: E402
+from catalog.query import run_query  # noqa: E402
+from schemas.vocab import ACTIVITIES  # noqa: E402
+
+QUERIES = {
+    "sessions_per_subject": "select * from sessions_per_subject",
+    "frames_per_activity": (
+        "select activity, count(*) as frames, avg(case when tracked then 1.0 else 0.0 end) as tracked "
+        "from frames group by activity order by activity"
+    ),
+    "anticipation_top1": (
+        "select method, horizon_s, sum((last_frame - first_frame + 1) * (sub_activity = truth)::int) "
+        "/ sum(last_frame - first_frame + 1) as accuracy from anticipations "
+        "where rank = 1 and truth is not null group by all order by all"
+    ),
+}
+REPEATS = 3
+
+
+def int_list(text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected integers separated by commas") from None
+    if not values or min(values) < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected positive integers")
+    return values
+
+
+def videos_per_activity(size: int, subjects: int) -> int:
+    per_video = subjects * len(ACTIVITIES)
+    if size % per_video:
+        raise SystemExit(
+            f"scale: size {size} is not a multiple of {per_video} (subjects x {len(ACTIVITIES)} activities): "
+            "choose sizes that are, or other --subjects"
+        )
+    return size // per_video
+
+
+def tree_bytes(root: Path) -> int:
+    """Bytes of the distinct files below root (results/ holds hard links into the cache)."""
+    seen: set[tuple[int, int]] = set()
+    total = 0
+    for p in root.rglob("*"):
+        st = p.stat()
+        if p.is_file() and (st.st_dev, st.st_ino) not in seen:
+            seen.add((st.st_dev, st.st_ino))
+            total += st.st_size
+    return total
+
+
+def query_seconds(ws: Path, sql: str) -> tuple[float, int]:
+    """Best of REPEATS wall times of one query, and its row count."""
+    best, rows = float("inf"), 0
+    for _ in range(REPEATS):
+        started = time.perf_counter()
+        _, result = run_query(ws / "catalog.duckdb", sql)
+        best = min(best, time.perf_counter() - started)
+        rows = len(result)
+    return best, rows
+
+
+def measure(ws: Path, size: int, subjects: str, seed: int, jobs: int, until: str) -> dict:
+    videos = videos_per_activity(size, len(subjects.split(",")))
+    corpus = ["--subjects", subjects, "--videos-per-activity", str(videos), "--seed", str(seed)]
+    init_s, _ = timed(atcrf("init", "--workspace", str(ws), "--simulate", *corpus))
+    run = atcrf("run", "--workspace", str(ws), "--until", until, "--executor", "process", "--jobs", str(jobs))
+    run_s, memory = timed([*run, "--quiet"], watch=True)
+    assert memory is not None
+    sessions = query(ws, "select count(*) as n from sessions")[0]["n"]
+    run_id = query(ws, "select max(run_id) as id from runs")[0]["id"]
+    steps = query(
+        ws,
+        "select step, count(*) filter (where status = 'ran') as ran, count(*) as instances, "
+        f"coalesce(sum(seconds) filter (where status = 'ran'), 0) as seconds from steps where run_id = {run_id} "
+        "group by step order by min(finished_at)",
+    )
+    failed = query(ws, f"select count(*) as n from steps where run_id = {run_id} and status = 'failed'")[0]["n"]
+    task_s = sum(row["seconds"] for row in steps)
+    queries = {}
+    for name, sql in QUERIES.items():
+        seconds, rows = query_seconds(ws, sql)
+        queries[name] = {"ms": round(seconds * 1000, 1), "rows": rows}
+    return {
+        "sessions": sessions,
+        "videos_per_activity": videos,
+        "init_s": round(init_s, 1),
+        "run_s": round(run_s, 1),
+        "run_s_per_session": round(run_s / sessions, 3),
+        "task_s": round(task_s, 1),
+        "task_s_per_session": round(task_s / sessions, 3),
+        "steps": {
+            row["step"]: {"instances": row["instances"], "task_s_per_session": round(row["seconds"] / sessions, 4)}
+            for row in steps
+        },
+        "failed_steps": failed,
+        "peak_rss_mb": round(memory.peak_rss_kib / 1024),
+        "peak_pss_mb": round(memory.peak_pss_kib / 1024),
+        "catalog_mb": round((ws / "catalog.duckdb").stat().st_size / 1e6, 2),
+        "results_mb": round(tree_bytes(ws / "results") / 1e6, 1),
+        "queries": queries,
+        "workspace": str(ws),
+    }
+
+
+def show(by_size: dict[int, dict]) -> None:
+    sizes = list(by_size)
+    print(f"\nscale: {', '.join(str(by_size[n]['sessions']) for n in sizes)} simulated sessions (with depth)")
+    print(f"{'':<30}" + "".join(f"{n:>12}" for n in sizes))
+    rows = [
+        ("run wall s", "run_s", ".1f"),
+        ("run wall s per session", "run_s_per_session", ".3f"),
+        ("task s (all workers)", "task_s", ".1f"),
+        ("task s per session", "task_s_per_session", ".3f"),
+        ("peak RSS MB (process tree)", "peak_rss_mb", "d"),
+        ("peak PSS MB", "peak_pss_mb", "d"),
+        ("catalog.duckdb MB", "catalog_mb", ".2f"),
+        ("results/ MB", "results_mb", ".1f"),
+        ("failed steps", "failed_steps", "d"),
+    ]
+    for label, key, fmt in rows:
+        print(f"{label:<30}" + "".join(f"{by_size[n][key]:>12{fmt}}" for n in sizes))
+    step_names = list(dict.fromkeys(s for n in sizes for s in by_size[n]["steps"]))
+    print("task s per session, by step:")
+    for step in step_names:
+        cells = [by_size[n]["steps"].get(step, {}).get("task_s_per_session") for n in sizes]
+        print(f"  {step:<28}" + "".join(f"{'-' if c is None else f'{c:.4f}':>12}" for c in cells))
+    print("queries, best of 3 (ms; rows):")
+    for name in QUERIES:
+        cells = [by_size[n]["queries"][name] for n in sizes]
+        print(f"  {name:<28}" + "".join(f"{c['ms']:>7.1f}; {c['rows']:>3}" for c in cells))
+    if len(sizes) > 1:
+        first, last = by_size[sizes[0]], by_size[sizes[-1]]
+        print(
+            f"per-session cost at {sizes[-1]} / at {sizes[0]} sessions: wall "
+            f"{last['run_s_per_session'] / first['run_s_per_session']:.2f}, task "
+            f"{last['task_s_per_session'] / first['task_s_per_session']:.2f} (1.00 = linear growth)"
+        )
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=int_list, default=[250, 1000], help="sessions per corpus (default 250,1000)")
+    parser.add_argument("--subjects", default="1,3,4,5,6", help="simulated subjects, the same at every size")
+    parser.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
+    parser.add_argument("--jobs", type=int, default=2, help="worker processes of the process executor (default 2)")
+    parser.add_argument("--until", default="anticipate", help="the last step run (default anticipate)")
+    parser.add_argument("--out", type=Path, help="a new or empty folder for the workspaces (default: a temporary one)")
+    args = parser.parse_args()
+    int_list(args.subjects)
+    for size in args.sizes:
+        videos_per_activity(size, len(args.subjects.split(",")))  # refuse a bad size before any run
+    out = (args.out or Path(tempfile.mkdtemp(prefix="atcrf-scale-"))).resolve()
+    if out.exists() and any(out.iterdir()):
+        parser.error(f"--out {out}: not empty; each size starts from nothing")
+    os.environ.setdefault("PYTHONPATH", str(REPO))
+    load_before = os.getloadavg()
+    by_size = {n: measure(out / f"n{n}", n, args.subjects, args.seed, args.jobs, args.until) for n in args.sizes}
+    load_after = os.getloadavg()
+    show(by_size)
+    print(
+        "load average (1, 5, 15 min) before / after: "
+        + " / ".join(", ".join(f"{x:.2f}" for x in load) for load in (load_before, load_after))
+    )
+    result = {
+        "sizes": args.sizes,
+        "subjects": args.subjects,
+        "seed": args.seed,
+        "jobs": args.jobs,
+        "until": args.until,
+        "by_size": {str(n): v for n, v in by_size.items()},
+        "load_before": [round(x, 2) for x in load_before],
+        "load_after": [round(x, 2) for x in load_after],
+    }
+    if len(args.sizes) > 1:
+        first, last = by_size[args.sizes[0]], by_size[args.sizes[-1]]
+        result["per_session_growth"] = {
+            "wall": round(last["run_s_per_session"] / first["run_s_per_session"], 3),
+            "task": round(last["task_s_per_session"] / first["task_s_per_session"], 3),
+        }
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
