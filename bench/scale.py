@@ -7,7 +7,8 @@ For each size N, `atcrf init --simulate` over the subjects given (with depth ima
 features step needs the objects' 3D positions, which come from depth; all ten activities,
 N / (subjects x 10) videos per subject and activity, so every size has the same subjects, folds
 and mix of activities and only the videos per fold grow), then `atcrf run --until anticipate
---executor process --jobs 2`, each the `atcrf` command in a subprocess as a user runs it. Prints
+--executor process --jobs 2` (then `--until frames`, for the frames and sessions tables the
+queries read), each the `atcrf` command in a subprocess as a user runs it. Prints
 per size: the run's wall time, wall and summed task seconds per session (growth is linear when
 the per-session figures stay put across sizes; per-fold steps such as fit train on more sessions
 as N grows), each step's task seconds per session, the peak memory of the run's process tree,
@@ -99,8 +100,11 @@ def measure(ws: Path, size: int, subjects: str, seed: int, jobs: int, until: str
     run = atcrf("run", "--workspace", str(ws), "--until", until, "--executor", "process", "--jobs", str(jobs))
     run_s, memory = timed([*run, "--quiet"], watch=True)
     assert memory is not None
-    sessions = query(ws, "select count(*) as n from sessions")[0]["n"]
     run_id = query(ws, "select max(run_id) as id from runs")[0]["id"]
+    # frames and sessions are no ancestors of anticipate: their tables, for the queries
+    tables = atcrf("run", "--workspace", str(ws), "--until", "frames", "--executor", "process", "--jobs", str(jobs))
+    frames_s, _ = timed([*tables, "--quiet"])
+    sessions = size
     steps = query(
         ws,
         "select step, count(*) filter (where status = 'ran') as ran, count(*) as instances, "
@@ -118,6 +122,7 @@ def measure(ws: Path, size: int, subjects: str, seed: int, jobs: int, until: str
         "videos_per_activity": videos,
         "init_s": round(init_s, 1),
         "run_s": round(run_s, 1),
+        "frames_run_s": round(frames_s, 1),
         "run_s_per_session": round(run_s / sessions, 3),
         "task_s": round(task_s, 1),
         "task_s_per_session": round(task_s / sessions, 3),
