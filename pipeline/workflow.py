@@ -28,6 +28,7 @@ class RunOptions:
     jobs: int | None = None
     scheduler: str | None = None
     quiet: bool = False
+    strict: bool = False  # refuse damaged recordings (the convert step's parameter strict)
     command: str = "atcrf run"
 
 
@@ -37,14 +38,17 @@ def pipeline_steps() -> Sequence[Step]:
     return PIPELINE
 
 
-def build_graph(ws: Workspace, until: str | None = None, sessions: str | None = None) -> Graph:
+def build_graph(ws: Workspace, until: str | None = None, sessions: str | None = None, strict: bool = False) -> Graph:
     from pipeline.steps import check_sources
 
     steps = pipeline_steps()
     ws.check_step_params(steps)
     found = discover_sessions(ws.sources)
     check_sources(found)
-    return expand(steps, found, ws.step_params(), until=until, session_glob=sessions)
+    params = ws.step_params()
+    if strict:
+        params["convert"] = {**params.get("convert", {}), "strict": True}
+    return expand(steps, found, params, until=until, session_glob=sessions)
 
 
 def run(ws: Workspace, options: RunOptions) -> Summary:
@@ -58,7 +62,7 @@ def run(ws: Workspace, options: RunOptions) -> Summary:
         from stages.errors import UsageError
 
         raise UsageError(f"--jobs {options.jobs}: expected at least 1")
-    graph = build_graph(ws, options.until, options.sessions)
+    graph = build_graph(ws, options.until, options.sessions, options.strict)
     store = Store(ws.cache_dir)
     store.sweep()
     jobs = options.jobs or (1 if options.executor == "serial" else default_jobs())

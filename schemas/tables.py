@@ -79,6 +79,10 @@ SESSIONS_SCHEMA = pa.schema(
         pa.field("simulated", pa.bool_(), nullable=False),
         pa.field("has_depth", pa.bool_(), nullable=False),
         pa.field("has_ground_truth", pa.bool_(), nullable=False),
+        # read from a damaged recording as far as valid; what was lost (null: unknown)
+        pa.field("recovered", pa.bool_(), nullable=False),
+        pa.field("dropped_messages", pa.int64()),
+        pa.field("lost_seconds", pa.float64()),
     ]
 )
 

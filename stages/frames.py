@@ -98,6 +98,9 @@ def session_row(session: Session) -> pa.Table:
         "simulated": [info.simulated],
         "has_depth": [info.has_depth],
         "has_ground_truth": [session.ground_truth is not None],
+        "recovered": [info.recovered],
+        "dropped_messages": [info.dropped_messages],
+        "lost_seconds": [info.lost_seconds],
     }
     return pa.table(row, schema=SESSIONS_SCHEMA)
 

@@ -10,6 +10,7 @@ QoS settings that make a reader skip every message.
 from __future__ import annotations
 
 import dataclasses
+import tempfile
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +20,8 @@ import numpy as np
 
 from schemas import messages as m
 from stages.errors import InputError
+from stages.recovery import Recovery
+from stages.salvage import salvage_log
 
 MCAP_MAGIC = b"\x89MCAP"
 ROS1_MAGIC = b"#ROSBAG V2.0"
@@ -42,6 +45,7 @@ class Inspection:
     session: dict | None = None
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    recovery: Recovery | None = None  # damaged: what a conversion would keep and lose
 
     @property
     def message_count(self) -> int:
@@ -58,6 +62,7 @@ class Inspection:
             "session": self.session,
             "metadata": self.metadata,
             "notes": self.notes,
+            "damage": dataclasses.asdict(self.recovery) if self.recovery is not None else None,
         }
 
 
@@ -148,8 +153,25 @@ def _ros2_claimed(path: Path) -> int:
 
 
 def inspect_file(path: Path) -> Inspection:
-    """Inspect an MCAP file, a ROS 1 bag or a ROS 2 bag folder; InputError when unreadable."""
+    """Inspect an MCAP file, a ROS 1 bag or a ROS 2 bag folder; InputError when unreadable. A
+    damaged one (stages.salvage) is reported as such, with what reading it would keep (the
+    counts are those of its intact part) and lose."""
     path = Path(path)
+    with tempfile.TemporaryDirectory(prefix="atcrf-inspect-") as work:
+        try:
+            salvaged = salvage_log(path, Path(work)) if path.exists() else None
+        except Exception:  # what the salvage cannot read, the plain inspection names below
+            salvaged = None
+        if salvaged is None:
+            return _inspect_intact(path)
+        inspection = _inspect_intact(salvaged[0])
+    inspection.path, inspection.recovery = path, salvaged[1]
+    inspection.kind = "ros2 bag" if path.is_dir() else inspection.kind
+    inspection.notes.insert(0, salvaged[1].line())
+    return inspection
+
+
+def _inspect_intact(path: Path) -> Inspection:
     tally = _Tally()
     notes: list[str] = []
     session: dict | None = None

@@ -55,6 +55,10 @@ class SessionInfo:
     simulated: bool = False
     has_depth: bool = False
     notes: tuple[str, ...] = ()
+    # a damaged recording read as far as valid (stages.recovery): what was lost, None if unknown
+    recovered: bool = False
+    dropped_messages: int | None = None
+    lost_seconds: float | None = None
 
 
 # the per-frame arrays of a Session besides its frame numbers and stamps

@@ -12,6 +12,7 @@ import functools
 import math
 import struct
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,8 @@ from schemas.cdr_batch import serialize_batch, stamp_fields
 from schemas.vocab import N_JOINTS, N_ORIENTED_JOINTS
 from stages.errors import InputError
 from stages.fileio import atomic_output
+from stages.recovery import DamagedInput, Recovery
+from stages.salvage import McapScan, mcap_records, mcap_recovery
 from stages.session import Labeling, SegmentLabel, Session, SessionInfo
 
 CHUNK_SIZE = 4 * 1024 * 1024
@@ -211,6 +214,18 @@ def session_metadata(session: Session) -> dict[str, str]:
         "source": session.info.source,
         "source_digest": session.info.source_digest,
         "simulated": "true" if session.info.simulated else "false",
+        **recovery_metadata(session.info),
+    }
+
+
+def recovery_metadata(info: SessionInfo) -> dict[str, str]:
+    """The metadata keys of a session read from a damaged recording (none for an intact one)."""
+    if not info.recovered:
+        return {}
+    return {
+        "recovered": "true",
+        "dropped_messages": "" if info.dropped_messages is None else str(info.dropped_messages),
+        "lost_seconds": "" if info.lost_seconds is None else repr(float(info.lost_seconds)),
     }
 
 
@@ -274,38 +289,76 @@ def message_count(path: Path) -> int:
         raise InputError(path, None, f"not a readable MCAP file: {exc}") from None
 
 
-def read_session_mcap(path: Path) -> Session:
-    """Read a canonical session MCAP back into a Session (InputError when it is not one)."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
+READ_ERRORS = (OSError, ValueError, KeyError, EOFError, struct.error)
 
+
+def _session_messages(
+    path: Path, topics: list[str]
+) -> tuple[list[tuple[str, str, bytes]], dict[str, str], Recovery | None]:
+    """(topic, schema name, data) of every message on `topics`, the `atcrf` metadata and, for a
+    damaged file (cut, no summary, a chunk failing its CRC), the Recovery of a linear scan of
+    every complete record before the damage."""
+    from mcap.reader import make_reader
+    from mcap.records import Channel, Message, Metadata, Schema
+
+    try:
+        with open(path, "rb") as stream:
+            reader = make_reader(stream, validate_crcs=True)
+            items: list[tuple[str, str, bytes]] = [
+                (channel.topic, schema.name if schema else "", message.data)
+                for schema, channel, message in reader.iter_messages(topics=topics)
+            ]
+            records = {r.name: dict(r.metadata) for r in reader.iter_metadata()}
+        return items, records.get(METADATA_NAME, {}), None
+    except Exception as exc:  # mcap, zstd, lz4 and the OS raise many types for a damaged file
+        failure: Exception = exc
+    try:
+        scan = McapScan(size=path.stat().st_size)
+        schemas: dict[int, str] = {}
+        channels: dict[int, tuple[str, str]] = {}
+        items = []
+        metadata: dict[str, str] = {}
+        for record in mcap_records(path, scan):
+            if isinstance(record, Schema):
+                schemas[record.id] = record.name
+            elif isinstance(record, Channel):
+                channels[record.id] = (record.topic, schemas.get(record.schema_id, ""))
+            elif isinstance(record, Message) and channels.get(record.channel_id, ("",))[0] in topics:
+                items.append((*channels[record.channel_id], record.data))
+            elif isinstance(record, Metadata) and record.name == METADATA_NAME:
+                metadata = dict(record.metadata)
+    except READ_ERRORS:
+        scan.damage = None
+    if scan.damage is None or not items:
+        raise InputError(path, None, f"not a readable MCAP file: {failure}") from None
+    return items, metadata, mcap_recovery(path, scan)
+
+
+def read_session_mcap(path: Path, strict: bool = False) -> Session:
+    """Read a canonical session MCAP back into a Session (InputError when it is not one). A
+    damaged file is read as far as valid, its losses in the SessionInfo, or refused when strict."""
     path = Path(path)
     info_msg = None
     ground_truth = None
     skeletons: list = []
     objects: list = []
-    wanted = {m.TOPIC_SESSION, m.TOPIC_GROUND_TRUTH, m.TOPIC_SKELETON, m.TOPIC_OBJECTS}
-    try:
-        with open(path, "rb") as stream:
-            reader = make_reader(stream)
-            for index, (schema, channel, message) in enumerate(reader.iter_messages(topics=sorted(wanted))):
-                typename = schema.name if schema else ""
-                try:
-                    msg = m.deserialize(message.data, typename)
-                except Exception as exc:  # rosbags raises several types for bad CDR
-                    raise InputError(
-                        path, f"message {index} on {channel.topic}", f"cannot decode {typename}: {exc}"
-                    ) from None
-                if channel.topic == m.TOPIC_SESSION:
-                    info_msg = msg
-                elif channel.topic == m.TOPIC_GROUND_TRUTH:
-                    ground_truth = labeling_from_message(msg)
-                elif channel.topic == m.TOPIC_SKELETON:
-                    skeletons.append(msg)
-                else:
-                    objects.append(msg)
-    except (McapError, OSError, ValueError, KeyError, EOFError, struct.error) as exc:
-        raise InputError(path, None, f"not a readable MCAP file: {exc}") from None
+    wanted = sorted({m.TOPIC_SESSION, m.TOPIC_GROUND_TRUTH, m.TOPIC_SKELETON, m.TOPIC_OBJECTS})
+    items, metadata, recovery = _session_messages(path, wanted)
+    if recovery is not None and strict:
+        raise DamagedInput(path, recovery.damage)
+    for index, (topic, typename, data) in enumerate(items):
+        try:
+            msg = m.deserialize(data, typename)
+        except Exception as exc:  # rosbags raises several types for bad CDR
+            raise InputError(path, f"message {index} on {topic}", f"cannot decode {typename}: {exc}") from None
+        if topic == m.TOPIC_SESSION:
+            info_msg = msg
+        elif topic == m.TOPIC_GROUND_TRUTH:
+            ground_truth = labeling_from_message(msg)
+        elif topic == m.TOPIC_SKELETON:
+            skeletons.append(msg)
+        else:
+            objects.append(msg)
     if info_msg is None:
         raise InputError(path, m.TOPIC_SESSION, "no session info message", "a session MCAP written by atcrf convert")
     info = SessionInfo(
@@ -321,6 +374,34 @@ def read_session_mcap(path: Path) -> Session:
         has_depth=bool(info_msg.has_depth),
         notes=tuple(info_msg.notes),
     )
+    if recovery is not None:  # a frame's messages cut apart: only whole frames are kept
+        skeletons = skeletons[: len(objects)] if info.object_ids else skeletons
+        objects = objects[: len(skeletons)]
+        if ground_truth is not None and skeletons:
+            last = int(skeletons[-1].frame)
+            ground_truth = replace(
+                ground_truth,
+                segments=tuple(
+                    replace(seg, end_frame=min(seg.end_frame, last))
+                    for seg in ground_truth.segments
+                    if seg.start_frame <= last
+                ),
+            )
+        info = replace(
+            info,
+            notes=(*info.notes, recovery.line()),
+            recovered=True,
+            dropped_messages=recovery.dropped_messages,
+            lost_seconds=recovery.lost_seconds,
+        )
+    elif metadata.get("recovered") == "true":  # written from a damaged recording
+        dropped, lost = metadata.get("dropped_messages", ""), metadata.get("lost_seconds", "")
+        info = replace(
+            info,
+            recovered=True,
+            dropped_messages=int(dropped) if dropped else None,
+            lost_seconds=float(lost) if lost else None,
+        )
     n, k = len(skeletons), len(info.object_ids)
     if k and len(objects) != n:
         raise InputError(

@@ -2,7 +2,9 @@
 
 Each source kind is a sub-command (`cad120` here; others add theirs with `register_source`).
 They share the reporting: one line per problem, then one summary line; exit 0 when everything
-converted cleanly, 1 when some input was invalid (the valid sessions are still written).
+converted cleanly, 1 when some input was invalid (the valid sessions are still written). A damaged
+recording is read as far as valid and what it lost printed on stderr (exit 0), or with --strict
+refused (exit 1).
 """
 
 from __future__ import annotations
@@ -196,8 +198,17 @@ def register_rosbag(sources) -> None:
         metavar="HZ",
         help="nominal frame rate (default: the median frame step of the log)",
     )
+    add_strict(p)
     options.add_json(p)
     p.set_defaults(func=run_rosbag)
+
+
+def add_strict(p) -> None:
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="refuse a damaged recording (cut short, its index missing) instead of reading it as far as valid",
+    )
 
 
 def run_rosbag(args: argparse.Namespace) -> int:
@@ -211,7 +222,7 @@ def run_rosbag(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     started = time.perf_counter()
     try:
-        _, session, report = convert_rosbag(args.path, args.out, profile, args.user, args.rate)
+        _, session, report = convert_rosbag(args.path, args.out, profile, args.user, args.rate, args.strict)
     except InputError as exc:
         session_output_path(args.path, args.out).unlink(missing_ok=True)  # a stale file would pass for this input
         outcome = Outcome(str(args.path), None, (str(exc),))
@@ -219,5 +230,7 @@ def run_rosbag(args: argparse.Namespace) -> int:
     else:
         summary = report.summary_lines()
         outcome = Outcome(str(args.path), session.n_frames, ())
+        if report.recovery is not None:  # read as far as valid: said on stderr, not a failure
+            print(report.recovery.line(), file=sys.stderr)
     seconds = time.perf_counter() - started
     return report_outcomes([outcome], args.out, seconds, kind="logs", as_json=args.json, summary=summary)

@@ -31,6 +31,11 @@ def register(sub) -> None:
         p, "how many step instances run at once (default 1 with the serial executor, else the cores)", default=None
     )
     p.add_argument("--scheduler", metavar="ADDRESS", help="join this Dask scheduler instead of starting a LocalCluster")
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="refuse damaged recordings (the convert step fails) instead of reading them as far as valid",
+    )
     options.add_json(p)
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
@@ -61,6 +66,7 @@ def run(args) -> int:
         jobs=args.jobs,
         scheduler=args.scheduler,
         quiet=args.quiet,
+        strict=args.strict,
         command=" ".join(["atcrf", *sys.argv[1:]]),
     )
     summary = workflow.run(ws, run_options)

@@ -2,7 +2,9 @@
 
 How depends on the session's source kind (CONVERTERS); a simulated video is a CAD-120 folder
 the simulate step wrote. Conversion findings that make the input invalid fail the step with the
-reader's message; the other findings are kept as `findings.txt` beside the MCAP.
+reader's message; the other findings are kept as `findings.txt` beside the MCAP. A damaged
+recording is read as far as valid (what was lost is in the session and findings.txt), or, with
+the parameter strict (`atcrf run --strict`), fails the step.
 """
 
 from __future__ import annotations
@@ -45,12 +47,15 @@ def convert_cad120(ctx: StepContext, root: Path) -> dict[str, Any]:
 
 def convert_mcap(ctx: StepContext, root: Path) -> dict[str, Any]:
     """A session MCAP source is checked by reading it, then taken as it is."""
-    from stages.session_mcap import read_session_mcap
+    from stages.session_mcap import read_session_mcap, write_session_mcap
 
     path = ctx.session.locator
-    session = read_session_mcap(path)
-    shutil.copyfile(path, ctx.output(SESSION_MCAP))
-    ctx.output(FINDINGS).write_text("")
+    session = read_session_mcap(path, strict=ctx.params["strict"])
+    if session.info.recovered:  # read from a damaged file: what was read, written whole
+        write_session_mcap(ctx.output(SESSION_MCAP), session)
+    else:
+        shutil.copyfile(path, ctx.output(SESSION_MCAP))
+    ctx.output(FINDINGS).write_text("".join(f"{n}\n" for n in session.info.notes if "recovered from damage" in n))
     return {
         "subject": session.info.subject,
         "activity": session.info.activity,
@@ -63,7 +68,7 @@ def convert_rosbag(ctx: StepContext, root: Path) -> dict[str, Any]:
     from stages.ingest.rosbag import read_rosbag
     from stages.session_mcap import write_session_mcap
 
-    session, report = read_rosbag(ctx.session.locator)
+    session, report = read_rosbag(ctx.session.locator, strict=ctx.params["strict"])
     write_session_mcap(ctx.output(SESSION_MCAP), session)
     ctx.output(FINDINGS).write_text("".join(f"{line}\n" for line in report.summary_lines()))
     return {
@@ -82,10 +87,10 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="convert",
-    version=5,  # 5: depth_lift's footprint prior for the remote only (earlier versions: this file's git log)
+    version=6,  # 6: damaged recordings read as far as valid, or refused with strict (earlier: this file's git log)
     expand="session",
     func=run,
-    params={"rate_hz": 14.0, "depth_scale": 1.0},
+    params={"rate_hz": 14.0, "depth_scale": 1.0, "strict": False},
     inputs=(Input("source", SOURCE),),
     outputs=(SESSION_MCAP, FINDINGS),
     source_kinds=frozenset(CONVERTERS),
@@ -102,6 +107,8 @@ STEP = Step(
         "stages.ingest.rosbag_profile",
         "stages.ingest.tf_decode",
         "stages.mcap_chunk_writer",
+        "stages.recovery",
+        "stages.salvage",
         "stages.session",
         "stages.session_mcap",
     ),

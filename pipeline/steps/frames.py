@@ -33,7 +33,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="frames",
-    version=2,
+    version=3,  # 3: the sessions row says whether the recording was recovered from damage, and what it lost
     expand="session",
     func=run,
     params={"rate_hz": NOMINAL_RATE_HZ},

@@ -28,14 +28,18 @@ kind, and counted in the ConversionReport:
 Ground-truth segments count frames from their message's header stamp at the nominal rate; they
 are renumbered to the session's frames (which start at the first complete skeleton frame).
 
+A damaged log (cut short, its index or summary missing, a chunk failing its CRC, sqlite pages
+missing) is read as far as valid through a repaired copy (stages.salvage); the Recovery
+in report.recovery says what was kept and lost, or with strict it is refused (DamagedInput).
 Refused (InputError, nothing written): an empty log, one without /tf or without skeleton frames
-(the message lists the tf frames found and the pattern expected), a damaged one, and one that
-yields fewer messages than its index or metadata claims (rosbags stops quietly at some damage).
+(the message lists the tf frames found and the pattern expected), damage the salvage does not
+see, and a log that yields fewer messages than its index or metadata claims.
 """
 
 from __future__ import annotations
 
 import re
+import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -51,6 +55,8 @@ from stages.ingest import ros_types
 from stages.ingest.openni_tf import quaternion_to_matrix
 from stages.ingest.rosbag_profile import RosbagProfile
 from stages.ingest.tf_decode import decode_tf
+from stages.recovery import DamagedInput, Recovery
+from stages.salvage import salvage_log
 from stages.session import Labeling, Session, SessionInfo, empty_object_arrays
 from stages.session_mcap import labeling_from_message, write_session_mcap
 
@@ -90,6 +96,7 @@ class ConversionReport:
     objects: int = 0
     ground_truth: str = "none"  # "simulated", "annotated" or "none"
     notes: list[str] = field(default_factory=list)
+    recovery: Recovery | None = None  # a damaged log read as far as valid
 
     @property
     def lost_frames(self) -> int:
@@ -103,7 +110,8 @@ class ConversionReport:
         """One line per finding; what `atcrf convert rosbag` prints and the session keeps as notes."""
         users = ", ".join(f"{u} ({n} frames)" for u, n in sorted(self.users.items()))
         chain = " -> ".join(str(u) for u in self.followed)
-        lines = [
+        lines = [] if self.recovery is None else [self.recovery.line()]
+        lines += [
             f"messages read: {self.messages_read} of {self.messages_claimed} claimed on the topics used",
             f"users tracked: {users}; followed {chain} "
             f"({'given by --user' if self.chosen_by == '--user' else 'tracked longest'})",
@@ -625,19 +633,39 @@ def _align_labels(
 # The session
 
 
+def _read_rows_recovering(path: Path, profile: RosbagProfile, report: ConversionReport, strict: bool) -> _Rows:
+    """_read_rows of the log, or of its repaired copy when it is damaged (stages.salvage);
+    with strict, a damaged log is refused instead."""
+    with tempfile.TemporaryDirectory(prefix="atcrf-salvage-") as work:
+        salvaged = salvage_log(path, Path(work))
+        read_path = path
+        if salvaged is not None:
+            read_path, report.recovery = salvaged
+            if strict:
+                raise DamagedInput(path, report.recovery.damage)
+        reader = _open_reader(read_path)
+        try:
+            return _read_rows(path, reader, profile, report)
+        finally:
+            reader.close()
+
+
 def read_rosbag(
-    path: Path, profile: RosbagProfile | None = None, user: int | None = None, rate_hz: float | None = None
+    path: Path,
+    profile: RosbagProfile | None = None,
+    user: int | None = None,
+    rate_hz: float | None = None,
+    strict: bool = False,
 ) -> tuple[Session, ConversionReport]:
-    """Read a robot log into a Session and say what was found and done (InputError to refuse)."""
+    """Read a robot log into a Session and say what was found and done (InputError to refuse).
+    A damaged log is read as far as valid (report.recovery says what was lost), or refused
+    with DamagedInput when strict."""
     path = Path(path)
     profile = profile or RosbagProfile()
     files = bag_files(path)
     report = ConversionReport(path=path)
-    reader = _open_reader(path)
-    try:
-        rows = _read_rows(path, reader, profile, report)
-    finally:
-        reader.close()
+    rows = _read_rows_recovering(path, profile, report, strict)
+    recovery = report.recovery
     timing = profile.timing
     threshold_ns = int(timing.clock_jump_s * 1e9)
     sk = {k: np.asarray(v, dtype=np.float64 if k in ("pos", "quat") else np.int64) for k, v in rows.skeleton.items()}
@@ -702,6 +730,9 @@ def read_rosbag(
         simulated=rows.simulated,
         has_depth=False,
         notes=(ORIENTATION_NOTE, *report.summary_lines()),
+        recovered=recovery is not None,
+        dropped_messages=recovery.dropped_messages if recovery is not None else None,
+        lost_seconds=recovery.lost_seconds if recovery is not None else None,
     )
     session = Session(
         info=info,
@@ -736,10 +767,11 @@ def convert_rosbag(
     profile: RosbagProfile | None = None,
     user: int | None = None,
     rate_hz: float | None = None,
+    strict: bool = False,
 ) -> tuple[Path, Session, ConversionReport]:
     """Convert one robot log to out_dir/<stem>.mcap (atomic; nothing written when refused)."""
     path = Path(path)
-    session, report = read_rosbag(path, profile, user, rate_hz)
+    session, report = read_rosbag(path, profile, user, rate_hz, strict)
     out = session_output_path(path, out_dir)
     if out.resolve() == path.resolve() or path.resolve() in out.resolve().parents:
         raise InputError(out, None, "the output would overwrite the input log", "--out outside the log")

@@ -1,0 +1,498 @@
+"""Damaged recordings read as far as they are valid, one reader per storage kind.
+
+- MCAP (a robot .mcap, a ROS 2 bag's storage file, a session MCAP): a linear scan of every
+  record from the start, as mcap's stream reader reads a file without seeking, with chunk CRCs
+  checked; the scan stops at the first record that is cut, fails its CRC or does not parse, and
+  what came before it is kept. The summary, when it survived, says what was lost.
+- ROS 1 bag: re-indexed from its chunks as `rosbag reindex` does: every chunk is decompressed as
+  far as its bytes go, and every complete connection and message record in it is kept.
+- ROS 2 sqlite3 storage: its rows are read in rowid order until sqlite finds the pages missing.
+
+Each `salvage_*` returns None for an intact file; for a damaged one it writes a repaired copy
+(only what was kept) under `work` and returns its path and the Recovery.
+"""
+
+from __future__ import annotations
+
+import bz2
+import io
+import sqlite3
+import struct
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from stages.recovery import Recovery, estimate
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+ROS1_MAGIC = b"#ROSBAG V2.0\n"
+
+
+# ---------------------------------------------------------------------------------------------
+# MCAP
+
+
+@dataclass
+class McapScan:
+    """What a linear scan of an MCAP file found: the records before any damage."""
+
+    size: int
+    good_end: int = 0  # the byte just after the last record kept
+    damage: str | None = None  # None: intact through the footer and magic
+    messages: int = 0
+    start_ns: int | None = None
+    end_ns: int | None = None
+
+    def saw(self, log_time: int) -> None:
+        self.messages += 1
+        self.start_ns = log_time if self.start_ns is None else min(self.start_ns, log_time)
+        self.end_ns = log_time if self.end_ns is None else max(self.end_ns, log_time)
+
+
+def mcap_records(path: Path, scan: McapScan) -> Iterator[Any]:
+    """Every record of an MCAP file up to its damage (chunks broken up into their records),
+    filling `scan`; stops quietly at the damage, which `scan.damage` names."""
+    from mcap.records import Chunk, Footer, Message
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    with open(path, "rb") as stream:
+        reader = StreamReader(stream, emit_chunks=True, validate_crcs=True, record_size_limit=scan.size)
+        records = reader.records
+        footer = False
+        while True:
+            try:
+                record = next(records)
+                inner = breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) else [record]
+            except StopIteration:
+                break
+            except Exception as exc:  # mcap, zstd and lz4 raise many types for a cut or flipped record
+                scan.damage = _mcap_damage(exc, scan)
+                yield from _cut_chunk_records(stream, scan)
+                return
+            for item in inner:
+                if isinstance(item, Message):
+                    scan.saw(item.log_time)
+                yield item
+            scan.good_end = stream.tell()
+            footer = footer or isinstance(record, Footer)
+        if not footer:
+            scan.damage = f"no footer after byte {scan.good_end}"
+
+
+def _cut_chunk_records(stream, scan: McapScan) -> Iterator[Any]:
+    """The complete records at the start of a chunk the file ends inside (a recorder killed
+    mid-chunk): its content decompressed as far as its bytes go, cut at the last whole record."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel, Message, Schema
+
+    stream.seek(scan.good_end)
+    data = stream.read()
+    head = 1 + 8 + 8 + 8 + 8 + 4 + 4
+    if len(data) < head or data[0] != 0x06:
+        return
+    (length,) = struct.unpack_from("<Q", data, 1)
+    if 9 + length <= len(data):  # complete but unreadable (a CRC or a record inside failed): dropped whole
+        return
+    (name_len,) = struct.unpack_from("<I", data, head - 4)
+    compression = data[head : head + name_len].decode("ascii", "replace")
+    content = _decompress_prefix(compression.encode() or b"none", data[head + name_len + 8 :])
+    readers = {0x03: Schema.read, 0x04: Channel.read}
+    start, pos = scan.good_end + head + name_len + 8, 0
+    while pos + 9 <= len(content):
+        opcode = content[pos]
+        (size,) = struct.unpack_from("<Q", content, pos + 1)
+        if pos + 9 + size > len(content):
+            return
+        body = ReadDataStream(io.BytesIO(content[pos + 9 : pos + 9 + size]))
+        try:
+            record = (
+                Message.read(body, size) if opcode == 0x05 else readers[opcode](body) if opcode in readers else None
+            )
+        except Exception:  # a record that does not parse ends what is kept
+            return
+        pos += 9 + size
+        if not compression:  # the bytes kept are known only when the content is stored as is
+            scan.good_end = start + pos
+        if record is None:
+            continue
+        if isinstance(record, Message):
+            scan.saw(record.log_time)
+        yield record
+
+
+def _mcap_damage(exc: Exception, scan: McapScan) -> str:
+    if type(exc).__name__ in ("RecordLengthLimitExceeded", "EndOfFile"):
+        return f"the file ends inside the record at byte {scan.good_end} of {scan.size}"
+    return f"unreadable record at byte {scan.good_end} of {scan.size} ({type(exc).__name__}: {exc})"
+
+
+def scan_mcap(path: Path) -> McapScan:
+    """Scan an MCAP file linearly without keeping its records."""
+    scan = McapScan(size=Path(path).stat().st_size)
+    for _ in mcap_records(path, scan):
+        pass
+    return scan
+
+
+def mcap_recovery(path: Path, scan: McapScan, claimed: tuple[int, int] | None = None) -> Recovery:
+    """What a damaged MCAP lost: exact from its summary when that survived, or from `claimed`
+    (messages, end stamp ns) when known otherwise, else estimated."""
+    from mcap.reader import make_reader
+
+    assert scan.damage is not None
+    dropped_bytes = scan.size - scan.good_end
+    try:
+        with open(path, "rb") as stream:
+            summary = make_reader(stream).get_summary()
+        stats = summary.statistics if summary is not None else None
+    except Exception:  # a cut file has no footer to find the summary from: estimated below
+        stats = None
+    if stats is not None and stats.message_count >= scan.messages:
+        lost_ns = stats.message_end_time - (scan.end_ns if scan.end_ns is not None else stats.message_start_time)
+        return Recovery(
+            str(path), scan.damage, scan.messages, stats.message_count - scan.messages, dropped_bytes, lost_ns / 1e9
+        )
+    if claimed is not None and claimed[0] >= scan.messages:
+        lost = (claimed[1] - scan.end_ns) / 1e9 if scan.end_ns is not None else None
+        return Recovery(str(path), scan.damage, scan.messages, claimed[0] - scan.messages, dropped_bytes, lost)
+    span = (scan.end_ns - scan.start_ns) if scan.start_ns is not None and scan.end_ns is not None else 0
+    return estimate(path, scan.damage, scan.messages, span, scan.good_end, dropped_bytes)
+
+
+def salvage_mcap(path: Path, work: Path, claimed: tuple[int, int] | None = None) -> tuple[Path, Recovery] | None:
+    """None for an intact MCAP; else a copy of its records before the damage, and the Recovery
+    (`claimed`: what a ROS 2 folder's metadata says the whole recording held)."""
+    from mcap.records import Channel, Header, Message, Metadata, Schema
+    from mcap.writer import CompressionType, Writer
+
+    scan = scan_mcap(path)
+    if scan.damage is None:
+        return None
+    out = Path(work) / Path(path).name
+    again = McapScan(size=scan.size)
+    with open(out, "wb") as stream:
+        writer = Writer(stream, compression=CompressionType.ZSTD)
+        schema_ids: dict[int, int] = {}
+        channel_ids: dict[int, int] = {}
+        started = False
+        for record in mcap_records(path, again):
+            if isinstance(record, Header):
+                writer.start(profile=record.profile, library=record.library)
+                started = True
+            elif not started:
+                continue
+            elif isinstance(record, Schema) and record.id not in schema_ids:
+                schema_ids[record.id] = writer.register_schema(record.name, record.encoding, record.data)
+            elif isinstance(record, Channel) and record.id not in channel_ids:
+                channel_ids[record.id] = writer.register_channel(
+                    record.topic, record.message_encoding, schema_ids.get(record.schema_id, 0), dict(record.metadata)
+                )
+            elif isinstance(record, Message) and record.channel_id in channel_ids:
+                writer.add_message(
+                    channel_ids[record.channel_id], record.log_time, record.data, record.publish_time, record.sequence
+                )
+            elif isinstance(record, Metadata):
+                writer.add_metadata(record.name, dict(record.metadata))
+        if not started:
+            writer.start()
+        writer.finish()
+    return out, mcap_recovery(path, scan, claimed)
+
+
+# ---------------------------------------------------------------------------------------------
+# ROS 1 bag
+
+_OP_MSG, _OP_HEADER, _OP_CHUNK, _OP_CONNECTION = 0x02, 0x03, 0x05, 0x07
+
+
+def _fields(data: bytes | memoryview) -> dict[str, bytes]:
+    """A ROS 1 record header (or connection data): length-prefixed name=value fields."""
+    fields: dict[str, bytes] = {}
+    pos = 0
+    while pos + 4 <= len(data):
+        (n,) = struct.unpack_from("<I", data, pos)
+        item = bytes(data[pos + 4 : pos + 4 + n])
+        if len(item) < n or b"=" not in item:
+            raise ValueError("bad header field")
+        name, _, value = item.partition(b"=")
+        fields[name.decode("ascii", "replace")] = value
+        pos += 4 + n
+    return fields
+
+
+def _ros1_records(data: bytes | memoryview, pos: int) -> Iterator[tuple[dict[str, bytes], memoryview, int]]:
+    """(header fields, data, end offset) of every complete record from pos on; stops at the
+    first record cut short or not parseable."""
+    view = memoryview(data)
+    while pos + 4 <= len(view):
+        (hlen,) = struct.unpack_from("<I", view, pos)
+        if pos + 8 + hlen > len(view):
+            return
+        try:
+            header = _fields(view[pos + 4 : pos + 4 + hlen])
+        except ValueError:
+            return
+        (dlen,) = struct.unpack_from("<I", view, pos + 4 + hlen)
+        start = pos + 8 + hlen
+        if "op" not in header or start + dlen > len(view):
+            return
+        yield header, view[start : start + dlen], start + dlen
+        pos = start + dlen
+
+
+def _decompress_prefix(compression: bytes, data: bytes) -> bytes:
+    """As much of a chunk's content as its (possibly cut) bytes give."""
+    if compression == b"none":
+        return data
+    if compression == b"bz2":
+        try:
+            return bz2.BZ2Decompressor().decompress(data)
+        except (OSError, EOFError):
+            return b""
+    if compression == b"zstd":
+        import zstandard
+
+        try:
+            return zstandard.ZstdDecompressor().decompressobj().decompress(data)
+        except zstandard.ZstdError:
+            return b""
+    if compression == b"lz4":
+        from lz4.frame import LZ4FrameDecompressor
+
+        try:
+            return LZ4FrameDecompressor().decompress(data)
+        except RuntimeError:
+            return b""
+    return b""
+
+
+@dataclass
+class _Ros1Salvage:
+    connections: dict[int, dict[str, bytes]] = field(default_factory=dict)
+    messages: list[tuple[int, int, bytes]] = field(default_factory=list)  # (conn, time ns, data)
+    good_end: int = 0
+    cut_chunk: bool = False
+
+
+def _ros1_time(value: bytes) -> int:
+    sec, nsec = struct.unpack("<II", value)
+    return sec * 1_000_000_000 + nsec
+
+
+def _ros1_intact(data: bytes) -> bool:
+    """True when the bag header's index position points at a complete index section."""
+    first = next(_ros1_records(data, len(ROS1_MAGIC)), None)
+    if first is None or first[0].get("op") != bytes([_OP_HEADER]):
+        return False
+    index_pos = struct.unpack("<Q", first[0].get("index_pos", b"\0" * 8))[0]
+    if index_pos == 0 or index_pos >= len(data):
+        return False
+    conn_count = struct.unpack("<I", first[0].get("conn_count", b"\0\0\0\0"))[0]
+    chunk_count = struct.unpack("<I", first[0].get("chunk_count", b"\0\0\0\0"))[0]
+    tail = list(_ros1_records(data, index_pos))
+    return len(tail) == conn_count + chunk_count and (not tail or tail[-1][2] == len(data))
+
+
+def _take_chunk(found: _Ros1Salvage, header: dict[str, bytes], body: bytes | memoryview) -> tuple[int, int]:
+    """Keep the complete records of a chunk (cut or not); (their end in the content, the
+    content's size the chunk header claims)."""
+    content = _decompress_prefix(header.get("compression", b"none"), bytes(body))
+    end = 0
+    for inner, inner_body, record_end in _ros1_records(content, 0):
+        _take_ros1(found, inner, inner_body)
+        end = record_end
+    return end, struct.unpack("<I", header.get("size", b"\0\0\0\0"))[0]
+
+
+def _reindex_ros1(data: bytes) -> _Ros1Salvage:
+    """Every complete connection and message record of the bag's chunks, as `rosbag reindex`
+    finds them, up to the first chunk that is cut or does not parse."""
+    found = _Ros1Salvage()
+    for header, body, end in _ros1_records(data, len(ROS1_MAGIC)):
+        if header["op"][0] == _OP_CHUNK:
+            inner_end, size = _take_chunk(found, header, body)
+            if inner_end < size:  # complete on disk but its content ends early: damaged
+                found.cut_chunk = True
+                return found
+        else:
+            _take_ros1(found, header, body)
+        found.good_end = end
+    # the record the parser stopped at: a chunk the file ends inside keeps its complete records
+    rest = memoryview(data)[found.good_end :]
+    if len(rest) > 8:
+        (hlen,) = struct.unpack_from("<I", rest, 0)
+        try:
+            header = _fields(rest[4 : 4 + hlen]) if 8 + hlen <= len(rest) else {}
+        except ValueError:
+            header = {}
+        if header.get("op") == bytes([_OP_CHUNK]):
+            inner_end, _ = _take_chunk(found, header, rest[8 + hlen :])
+            found.cut_chunk = True
+            # the bytes kept are known only when the content is stored as is
+            stored = header.get("compression", b"none") == b"none"
+            found.good_end += 8 + hlen + inner_end if stored else len(rest)
+    return found
+
+
+def _take_ros1(found: _Ros1Salvage, header: dict[str, bytes], body: memoryview) -> None:
+    op = header["op"][0]
+    if op == _OP_CONNECTION and "conn" in header:
+        conn = struct.unpack("<I", header["conn"])[0]
+        try:
+            found.connections.setdefault(conn, _fields(body) | {"topic": header.get("topic", b"")})
+        except ValueError:
+            return
+    elif op == _OP_MSG and "conn" in header and "time" in header:
+        conn = struct.unpack("<I", header["conn"])[0]
+        if conn in found.connections:
+            found.messages.append((conn, _ros1_time(header["time"]), bytes(body)))
+
+
+def salvage_ros1(path: Path, work: Path) -> tuple[Path, Recovery] | None:
+    """None for a ROS 1 bag with a complete index; else a re-indexed copy and the Recovery."""
+    from rosbags.rosbag1 import Writer
+
+    data = Path(path).read_bytes()
+    if not data.startswith(ROS1_MAGIC) or _ros1_intact(data):
+        return None
+    found = _reindex_ros1(data)
+    out = Path(work) / Path(path).name
+    writer = Writer(out)
+    writer.open()
+    try:
+        conns = {}
+        for conn, f in sorted(found.connections.items()):
+            msgtype = f.get("type", b"").decode()
+            pkg, _, name = msgtype.partition("/")
+            conns[conn] = writer.add_connection(
+                f["topic"].decode(),
+                f"{pkg}/msg/{name}",
+                msgdef=f.get("message_definition", b"").decode(),
+                md5sum=f.get("md5sum", b"").decode(),
+                callerid=f["callerid"].decode() if "callerid" in f else None,
+                latching=int(f["latching"].decode() or 0) if "latching" in f else None,
+            )
+        for conn, stamp, raw in found.messages:
+            writer.write(conns[conn], stamp, raw)
+    finally:
+        writer.close()
+    damage = "cut mid-chunk" if found.cut_chunk else "no index"
+    damage += f" after byte {found.good_end} of {len(data)}"
+    times = [t for _, t, _ in found.messages]
+    span = max(times) - min(times) if times else 0
+    return out, estimate(path, damage, len(found.messages), span, found.good_end, len(data) - found.good_end)
+
+
+# ---------------------------------------------------------------------------------------------
+# ROS 2 sqlite3
+
+
+def _sqlite_intact(path: Path) -> bool:
+    try:
+        with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as db:
+            return db.execute("PRAGMA quick_check").fetchone() == ("ok",)
+    except sqlite3.DatabaseError:
+        return False
+
+
+def _sqlite_missing_bytes(path: Path) -> int:
+    """Bytes the database header says the file holds beyond its present size."""
+    head = Path(path).read_bytes()[:32]
+    if len(head) < 32:
+        return 0
+    page_size = struct.unpack(">H", head[16:18])[0]
+    page_size = 65536 if page_size == 1 else page_size
+    pages = struct.unpack(">I", head[28:32])[0]
+    return max(page_size * pages - Path(path).stat().st_size, 0)
+
+
+def _whole_pages(path: Path, copy: Path) -> Path:
+    """A copy of a database cut to its whole pages, its header's page count set to them, so
+    that sqlite reads the pages present instead of calling the whole file malformed."""
+    data = bytearray(Path(path).read_bytes())
+    if len(data) >= 100:
+        page_size = struct.unpack(">H", data[16:18])[0]
+        page_size = 65536 if page_size == 1 else page_size
+        pages = len(data) // page_size
+        del data[pages * page_size :]
+        data[28:32] = struct.pack(">I", pages)
+    copy.write_bytes(bytes(data))
+    return copy
+
+
+def salvage_sqlite(path: Path, work: Path, claimed: tuple[int, int] | None = None) -> tuple[Path, Recovery] | None:
+    """None for an intact .db3; else a copy of every table's rows readable in rowid order, and
+    the Recovery. `claimed` is (messages, end stamp ns) from the bag's metadata.yaml, if known."""
+    if _sqlite_intact(path):
+        return None
+    out = Path(work) / Path(path).name
+    pages = _whole_pages(path, Path(work) / f"pages-{Path(path).name}")
+    damage = "damaged pages"
+    read = 0
+    stamps: list[int] = []
+    with sqlite3.connect(f"file:{pages}?mode=ro", uri=True) as src, sqlite3.connect(out) as dst:
+        try:
+            tables = src.execute("SELECT name, sql FROM sqlite_master WHERE type = 'table'").fetchall()
+            indexes = src.execute("SELECT sql FROM sqlite_master WHERE type = 'index' AND sql IS NOT NULL").fetchall()
+        except sqlite3.DatabaseError as exc:
+            tables, indexes, damage = [], [], f"unreadable schema ({exc})"
+        for name, sql in tables:
+            dst.execute(sql)
+            rows = src.execute(f'SELECT * FROM "{name}" ORDER BY rowid')
+            kept: list[tuple] = []
+            try:
+                kept.extend(rows)
+            except sqlite3.DatabaseError as exc:
+                damage = f"pages missing in table {name} ({exc})"
+            if kept:
+                dst.executemany(f'INSERT INTO "{name}" VALUES ({", ".join("?" * len(kept[0]))})', kept)
+            if name == "messages":
+                read = len(kept)
+                columns = [d[0] for d in rows.description]
+                if "timestamp" in columns:
+                    stamps = [row[columns.index("timestamp")] for row in kept]
+        for (sql,) in indexes:
+            dst.execute(sql)
+    dropped_bytes = _sqlite_missing_bytes(path)
+    if claimed is not None and claimed[0] >= read:
+        lost = (claimed[1] - max(stamps)) / 1e9 if stamps else None
+        return out, Recovery(str(path), damage, read, claimed[0] - read, dropped_bytes, lost)
+    span = max(stamps) - min(stamps) if stamps else 0
+    return out, estimate(path, damage, read, span, Path(path).stat().st_size, dropped_bytes)
+
+
+# ---------------------------------------------------------------------------------------------
+# Any log
+
+
+def _ros2_claimed(folder: Path) -> tuple[int, int] | None:
+    """(messages, end stamp ns) a ROS 2 bag folder's metadata.yaml claims, None when unreadable."""
+    from rosbags.rosbag2 import Reader
+
+    try:
+        reader = Reader(folder)
+        return reader.message_count, reader.end_time - 1  # rosbags' end_time is one past the last stamp
+    except Exception:  # a metadata.yaml that does not parse claims nothing
+        return None
+
+
+def salvage_log(path: Path, work: Path) -> tuple[Path, Recovery] | None:
+    """None for an intact log (a .bag, .mcap or .db3 file, or a ROS 2 folder of one storage
+    file); else the path of a repaired copy under `work` to read instead, and the Recovery."""
+    path = Path(path)
+    if path.is_dir():
+        storage = sorted(p for p in path.iterdir() if p.suffix in (".mcap", ".db3"))
+        if len(storage) != 1:
+            return None
+        claimed = _ros2_claimed(path)  # the folder's metadata.yaml knows what the whole recording held
+        if storage[0].suffix == ".db3":
+            return salvage_sqlite(storage[0], work, claimed)
+        return salvage_mcap(storage[0], work, claimed)
+    if path.suffix == ".bag":
+        return salvage_ros1(path, work)
+    if path.suffix == ".mcap":
+        return salvage_mcap(path, work)
+    if path.suffix == ".db3":
+        return salvage_sqlite(path, work)
+    return None
