@@ -19,6 +19,7 @@ import io
 import sqlite3
 import struct
 from collections.abc import Iterator
+from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -390,7 +391,7 @@ def salvage_ros1(path: Path, work: Path) -> tuple[Path, Recovery] | None:
 
 def _sqlite_intact(path: Path) -> bool:
     try:
-        with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as db:
+        with closing(sqlite3.connect(f"file:{path}?mode=ro", uri=True)) as db:
             return db.execute("PRAGMA quick_check").fetchone() == ("ok",)
     except sqlite3.DatabaseError:
         return False
@@ -421,6 +422,28 @@ def _whole_pages(path: Path, copy: Path) -> Path:
     return copy
 
 
+def _intact_rows(src: sqlite3.Connection, name: str) -> tuple[list[tuple], str | None]:
+    """A table's rows in rowid order up to its first missing page, and what stopped them."""
+    query = f'SELECT rowid, * FROM "{name}" WHERE rowid > ? ORDER BY rowid'
+    kept: list[tuple] = []
+    try:
+        kept.extend(src.execute(query, (-(2**63),)))
+        return [row[1:] for row in kept], None
+    except sqlite3.DatabaseError as exc:
+        problem = f"pages missing in table {name} ({exc})"
+    # the cursor steps one row ahead of the row it returns: the rows after the last one kept,
+    # one query each, until the damage
+    while True:
+        try:
+            row = src.execute(query + " LIMIT 1", (kept[-1][0] if kept else -(2**63),)).fetchone()
+        except sqlite3.DatabaseError:
+            break
+        if row is None:
+            break
+        kept.append(row)
+    return [row[1:] for row in kept], problem
+
+
 def salvage_sqlite(path: Path, work: Path, claimed: tuple[int, int] | None = None) -> tuple[Path, Recovery] | None:
     """None for an intact .db3; else a copy of every table's rows readable in rowid order, and
     the Recovery. `claimed` is (messages, end stamp ns) from the bag's metadata.yaml, if known."""
@@ -431,7 +454,7 @@ def salvage_sqlite(path: Path, work: Path, claimed: tuple[int, int] | None = Non
     damage = "damaged pages"
     read = 0
     stamps: list[int] = []
-    with sqlite3.connect(f"file:{pages}?mode=ro", uri=True) as src, sqlite3.connect(out) as dst:
+    with closing(sqlite3.connect(f"file:{pages}?mode=ro", uri=True)) as src, closing(sqlite3.connect(out)) as dst:
         try:
             tables = src.execute("SELECT name, sql FROM sqlite_master WHERE type = 'table'").fetchall()
             indexes = src.execute("SELECT sql FROM sqlite_master WHERE type = 'index' AND sql IS NOT NULL").fetchall()
@@ -439,21 +462,18 @@ def salvage_sqlite(path: Path, work: Path, claimed: tuple[int, int] | None = Non
             tables, indexes, damage = [], [], f"unreadable schema ({exc})"
         for name, sql in tables:
             dst.execute(sql)
-            rows = src.execute(f'SELECT * FROM "{name}" ORDER BY rowid')
-            kept: list[tuple] = []
-            try:
-                kept.extend(rows)
-            except sqlite3.DatabaseError as exc:
-                damage = f"pages missing in table {name} ({exc})"
+            kept, problem = _intact_rows(src, name)
+            damage = problem or damage
             if kept:
                 dst.executemany(f'INSERT INTO "{name}" VALUES ({", ".join("?" * len(kept[0]))})', kept)
+            columns = [row[1] for row in src.execute(f'PRAGMA table_info("{name}")')]
             if name == "messages":
                 read = len(kept)
-                columns = [d[0] for d in rows.description]
                 if "timestamp" in columns:
                     stamps = [row[columns.index("timestamp")] for row in kept]
         for (sql,) in indexes:
             dst.execute(sql)
+        dst.commit()
     dropped_bytes = _sqlite_missing_bytes(path)
     if claimed is not None and claimed[0] >= read:
         lost = (claimed[1] - max(stamps)) / 1e9 if stamps else None
@@ -467,12 +487,13 @@ def salvage_sqlite(path: Path, work: Path, claimed: tuple[int, int] | None = Non
 
 
 def _ros2_claimed(folder: Path) -> tuple[int, int] | None:
-    """(messages, end stamp ns) a ROS 2 bag folder's metadata.yaml claims, None when unreadable."""
-    from rosbags.rosbag2 import Reader
+    """(messages, last stamp ns) a ROS 2 bag folder's metadata.yaml claims, None when unreadable."""
+    from ruamel.yaml import YAML
 
     try:
-        reader = Reader(folder)
-        return reader.message_count, reader.end_time - 1  # rosbags' end_time is one past the last stamp
+        info = YAML(typ="safe").load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        start = int(info["starting_time"]["nanoseconds_since_epoch"])
+        return int(info["message_count"]), start + int(info["duration"]["nanoseconds"])
     except Exception:  # a metadata.yaml that does not parse claims nothing
         return None
 
