@@ -8,8 +8,9 @@
   far as its bytes go, and every complete connection and message record in it is kept.
 - ROS 2 sqlite3 storage: its rows are read in rowid order until sqlite finds the pages missing.
 
-Each `salvage_*` returns None for an intact file; for a damaged one it writes a repaired copy
-(only what was kept) under `work` and returns its path and the Recovery.
+Each `salvage_*` returns None for an intact file (or one with nothing to recover: not a
+recording of its kind at all); for a damaged one it writes a repaired copy (only what was kept)
+under `work` and returns its path and the Recovery.
 """
 
 from __future__ import annotations
@@ -195,8 +196,8 @@ def salvage_mcap(path: Path, work: Path, claimed: tuple[int, int] | None = None)
                 )
             elif isinstance(record, Metadata):
                 writer.add_metadata(record.name, dict(record.metadata))
-        if not started:
-            writer.start()
+        if not started:  # not an MCAP file at all: nothing to recover, the plain reader says why
+            return None
         writer.finish()
     return out, mcap_recovery(path, scan, claimed)
 
@@ -358,6 +359,8 @@ def salvage_ros1(path: Path, work: Path) -> tuple[Path, Recovery] | None:
     if not data.startswith(ROS1_MAGIC) or _ros1_intact(data):
         return None
     found = _reindex_ros1(data)
+    if not found.connections:  # no record readable: nothing to recover, the plain reader says why
+        return None
     out = Path(work) / Path(path).name
     writer = Writer(out)
     writer.open()
@@ -474,6 +477,8 @@ def salvage_sqlite(path: Path, work: Path, claimed: tuple[int, int] | None = Non
         for (sql,) in indexes:
             dst.execute(sql)
         dst.commit()
+    if not tables:  # no schema readable: nothing to recover, the plain reader says why
+        return None
     dropped_bytes = _sqlite_missing_bytes(path)
     if claimed is not None and claimed[0] >= read:
         lost = (claimed[1] - max(stamps)) / 1e9 if stamps else None

@@ -72,6 +72,7 @@ def write_sessions(results: Path, simulated: bool, robot: bool = False) -> None:
             "simulated": simulated,
             "has_depth": False,
             "has_ground_truth": True,
+            "recovered": False,
         }
         pq.write_table(
             pa.Table.from_pylist([row], schema=SESSIONS_SCHEMA), results / "sessions" / f"{session_id}.parquet"

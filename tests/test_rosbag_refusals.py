@@ -128,17 +128,15 @@ def test_profile_values(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("fmt", ["ros1", "ros2"])
-@pytest.mark.parametrize("damage", ["truncated", "scrambled"])
-def test_damaged_logs(capsys, monkeypatch, tmp_path: Path, fmt: str, damage: str) -> None:
+def test_scrambled_logs(capsys, monkeypatch, tmp_path: Path, fmt: str) -> None:
+    """Bytes flipped inside a chunk with an intact index or summary: refused (a cut log is read
+    as far as valid, tests/test_recovery.py)."""
     bag = tmp_path / ("log.bag" if fmt == "ros1" else "log")
     write_robot_bag(bag, recording(60), fmt)
     storage = bag if fmt == "ros1" else next(bag.glob("*.mcap"))
     data = bytearray(storage.read_bytes())
-    if damage == "truncated":
-        data = data[: len(data) // 2]
-    else:
-        third = len(data) // 3
-        data[third : third + 2000] = bytes(b ^ 0x5A for b in data[third : third + 2000])
+    third = len(data) // 3
+    data[third : third + 2000] = bytes(b ^ 0x5A for b in data[third : third + 2000])
     storage.write_bytes(bytes(data))
     line = refused(capsys, monkeypatch, storage, tmp_path / "out")
     assert any(

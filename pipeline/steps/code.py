@@ -32,8 +32,15 @@ FEATURES = (
     "stages.features.stride",
     "stages.geometry",
 )
-# reading and writing session MCAPs at the nominal rate
-SESSION_IO = ("stages.fileio", "stages.mcap_chunk_writer", "stages.resample", "stages.session_mcap")
+# reading and writing session MCAPs at the nominal rate (a damaged one read as far as valid)
+SESSION_IO = (
+    "stages.fileio",
+    "stages.mcap_chunk_writer",
+    "stages.recovery",
+    "stages.resample",
+    "stages.salvage",
+    "stages.session_mcap",
+)
 # anticipation (paper sections 4-5): the learnt model, the observed past, the methods, the online loop
 ANTICIPATION = (
     "stages.anticipation",
