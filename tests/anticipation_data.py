@@ -9,7 +9,8 @@ from functools import cache
 import numpy as np
 
 from schemas.vocab import N_JOINTS, N_ORIENTED_JOINTS
-from stages.anticipation.models import AnticipationModel, fit_anticipation_model
+from stages.anticipation.models import DEFAULT_CONTACT_M, AnticipationModel, fit_anticipation_model
+from stages.anticipation.motion import MotionModel, fit_motion_model
 from stages.detection.examples import SessionFeatures, labels_of
 from stages.detection.model import DetectionModel, fit_detection_model
 from stages.features.segment import raw_features
@@ -80,3 +81,9 @@ def fold_models() -> tuple[DetectionModel, AnticipationModel]:
         train, C_grid=(0.1,), losses=("hamming",), max_iterations=15, inner_max_iterations=5
     )
     return detection, fit_anticipation_model(train, detection.thresholds)
+
+
+@cache
+def fold_motion() -> MotionModel:
+    """The motion model of the fold trained on TRAIN."""
+    return fit_motion_model([simulated_session(s, a) for s, a in TRAIN], DEFAULT_CONTACT_M)

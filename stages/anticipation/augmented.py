@@ -17,7 +17,7 @@ differs from the whole augmented graph's, less the current segment's terms, by a
 
 from __future__ import annotations
 
-from dataclasses import fields, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -113,31 +113,67 @@ class FutureEnergy:
     ) -> np.ndarray:
         """Energy of each future (the current segment's sub-activity, its future segments'
         sub-activities and affordances; `first_index` its row among the potentials' first temporal
-        edges): the future nodes' terms and the temporal edges from the current segment on, as
-        `Potentials.score` sums them, computed for all futures of the same number of segments at
-        once (the same terms, summed over the same trailing axes, so the same floats)."""
+        edges): the future nodes' terms (node template row 1) and the temporal edges from the
+        current segment on (`chain_energies`)."""
         p = pot.temp_s.shape[0] - 1
         first_index = np.asarray(first_index, dtype=np.int64).reshape(-1)
-        k = len(self.current_affordances)
-        counts = np.array([len(s) for s in subs], dtype=np.int64)
-        out = np.zeros(len(subs))
-        for m in np.unique(counts[counts > 0]):
-            chosen = np.flatnonzero(counts == m)
-            g, s = len(chosen), int(m) + 1
-            sub = np.empty((g, s), dtype=np.int64)
-            sub[:, 0] = np.asarray(currents, dtype=np.int64)[chosen]
-            sub[:, 1:] = np.array([subs[i] for i in chosen], dtype=np.int64).reshape(g, s - 1)
-            aff = np.empty((g, s, k), dtype=np.int64)
-            aff[:, 0] = self.current_affordances
-            aff[:, 1:] = np.array([affs[i] for i in chosen], dtype=np.int64).reshape(g, s - 1, k)
-            fs, fa = sub[:, 1:], aff[:, 1:]  # the future segments: node template row 1
-            obj = np.arange(k)
-            total = pot.node_s[1, fs].sum(axis=1) + pot.node_o[1, obj, fa].sum(axis=(1, 2))
-            total += pot.pair_so[1, obj, fa, fs[..., None]].sum(axis=(1, 2))
-            total += pot.pair_oo[1, obj[:, None], obj[None, :], fa[..., :, None], fa[..., None, :]].sum(axis=(1, 2, 3))
-            temporal = np.full((g, s - 1), p, dtype=np.int64)
-            temporal[:, :1] = first_index[chosen, None]
-            total += pot.temp_o[temporal[..., None], obj, aff[:, :-1], aff[:, 1:]].sum(axis=(1, 2))
-            total += pot.temp_s[temporal, sub[:, :-1], sub[:, 1:]].sum(axis=1)
-            out[chosen] = total
-        return out
+        ones = np.ones(len(subs), dtype=np.int64)
+        rows = ChainRows(ones, ones, first_index, p * ones, p * ones)
+        return chain_energies(pot, currents, self.current_affordances, subs, affs, rows)
+
+
+@dataclass(frozen=True)
+class ChainRows:
+    """Per future, the rows of a synthetic chain's potentials its future segments read: the node
+    row of its first future segment and of every later one, the temporal row current -> first,
+    first -> second, and between any two later segments."""
+
+    first_node: np.ndarray  # (F,) int64
+    later_node: np.ndarray  # (F,)
+    first_edge: np.ndarray  # (F,)
+    second_edge: np.ndarray  # (F,)
+    later_edge: np.ndarray  # (F,)
+
+
+def chain_energies(
+    pot: Potentials,
+    currents: list[int],
+    current_affordances: np.ndarray,
+    subs: list[tuple[int, ...]],
+    affs: list[tuple[tuple[int, ...], ...]],
+    rows: ChainRows,
+) -> np.ndarray:
+    """Energy of each future: its future nodes' terms and the temporal edges from the current
+    segment on, as `Potentials.score` sums them, computed for all futures of the same number of
+    segments at once (the same terms, summed over the same trailing axes, so the same floats); 0
+    for a future without future segments."""
+    k = len(current_affordances)
+    counts = np.array([len(s) for s in subs], dtype=np.int64)
+    out = np.zeros(len(subs))
+    for m in np.unique(counts[counts > 0]):
+        chosen = np.flatnonzero(counts == m)
+        g, s = len(chosen), int(m) + 1
+        sub = np.empty((g, s), dtype=np.int64)
+        sub[:, 0] = np.asarray(currents, dtype=np.int64)[chosen]
+        sub[:, 1:] = np.array([subs[i] for i in chosen], dtype=np.int64).reshape(g, s - 1)
+        aff = np.empty((g, s, k), dtype=np.int64)
+        aff[:, 0] = current_affordances
+        aff[:, 1:] = np.array([affs[i] for i in chosen], dtype=np.int64).reshape(g, s - 1, k)
+        fs, fa = sub[:, 1:], aff[:, 1:]
+        node = np.repeat(rows.later_node[chosen, None], s - 1, axis=1)
+        node[:, 0] = rows.first_node[chosen]
+        obj = np.arange(k)
+        n3 = node[..., None]
+        total = pot.node_s[node, fs].sum(axis=1) + pot.node_o[n3, obj, fa].sum(axis=(1, 2))
+        total += pot.pair_so[n3, obj, fa, fs[..., None]].sum(axis=(1, 2))
+        total += pot.pair_oo[n3[..., None], obj[:, None], obj[None, :], fa[..., :, None], fa[..., None, :]].sum(
+            axis=(1, 2, 3)
+        )
+        temporal = np.repeat(rows.later_edge[chosen, None], s - 1, axis=1)
+        temporal[:, 0] = rows.first_edge[chosen]
+        if s > 2:
+            temporal[:, 1] = rows.second_edge[chosen]
+        total += pot.temp_o[temporal[..., None], obj, aff[:, :-1], aff[:, 1:]].sum(axis=(1, 2))
+        total += pot.temp_s[temporal, sub[:, :-1], sub[:, 1:]].sum(axis=1)
+        out[chosen] = total
+    return out

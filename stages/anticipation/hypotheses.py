@@ -26,11 +26,13 @@ def horizon_frames(horizon_s: float, rate_hz: float) -> int:
 @dataclass(frozen=True)
 class Hypothesis:
     """One anticipated future: per future frame a sub-activity and each object's affordance
-    (vocabulary indices of schemas.vocab)."""
+    (vocabulary indices of schemas.vocab), and for the methods with trajectories the 3D position
+    (m, canonical) of the thing it moves per future frame (NaN rows where nothing moves), or None."""
 
     weight: float
     sub_activity: np.ndarray  # (H,) int64, never NULL_SUB_ACTIVITY
     affordance: np.ndarray  # (H, K) int64
+    trajectory: np.ndarray | None = None  # (H, 3) float64
 
     def __post_init__(self) -> None:
         if self.sub_activity.ndim != 1 or self.affordance.shape[:1] != self.sub_activity.shape:
@@ -38,13 +40,18 @@ class Hypothesis:
                 f"hypothesis shapes disagree: sub_activity {self.sub_activity.shape}, "
                 f"affordance {self.affordance.shape}"
             )
+        if self.trajectory is not None and self.trajectory.shape != (self.sub_activity.shape[0], 3):
+            raise ValueError(
+                f"hypothesis trajectory of shape {self.trajectory.shape}, expected ({self.sub_activity.shape[0]}, 3)"
+            )
         if (self.sub_activity == NULL_SUB_ACTIVITY).any():
             raise ValueError("a hypothesis must not anticipate null")
 
 
 def merge_identical(hypotheses: list[Hypothesis] | tuple[Hypothesis, ...]) -> tuple[Hypothesis, ...]:
-    """Identical futures as one hypothesis with their summed weight, normalised, best first (ties
-    in order of first appearance), so that "the three best" are three different futures."""
+    """Identical futures (in labels) as one hypothesis with their summed weight, normalised, best
+    first (ties in order of first appearance), so that "the three best" are three different
+    futures; a merged future keeps the trajectory of its first appearance."""
     weights: dict[bytes, float] = {}
     first: dict[bytes, Hypothesis] = {}
     for h in hypotheses:
@@ -55,7 +62,10 @@ def merge_identical(hypotheses: list[Hypothesis] | tuple[Hypothesis, ...]) -> tu
     if not total > 0:
         raise ValueError("hypothesis weights must sum to a positive number")
     best_first = sorted(weights, key=lambda key: -weights[key])  # stable: ties keep first appearance
-    return tuple(Hypothesis(weights[k] / total, first[k].sub_activity, first[k].affordance) for k in best_first)
+    return tuple(
+        Hypothesis(weights[k] / total, first[k].sub_activity, first[k].affordance, first[k].trajectory)
+        for k in best_first
+    )
 
 
 @dataclass(frozen=True)

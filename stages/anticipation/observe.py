@@ -121,14 +121,28 @@ def observe(
     prefix = truncate_session(session, t + 1)
     frames = frame_quantities(prefix)
     segments = observed_segments(prefix, frames, segmentation, heuristic_threshold)
+    return observed_past(session.info.session_id, segmentation, frames, segments, detection, stride, contact_m)
+
+
+def observed_past(
+    session_id: str,
+    segmentation: str,
+    frames: FrameQuantities,
+    segments: list[tuple[int, int]],
+    detection: DetectionModel,
+    stride: int,
+    contact_m: float,
+) -> ObservedPast:
+    """The past of the frame quantities of positions 0..t, `frames`, cut into `segments` (source
+    frame numbers): their features, the full CRF's labels and the hand contact."""
     features = features_for_segments(frames, segments, stride)
     graph = session_graph(features, detection.thresholds, additive=False)
     found = predict(graph, detection.weights["full"], allowed_from_types(graph))
     bounds = np.searchsorted(frames.frame_numbers, np.asarray(segments, dtype=np.int64))
     return ObservedPast(
-        session_id=session.info.session_id,
+        session_id=session_id,
         segmentation=segmentation,
-        observed_until=t,
+        observed_until=frames.n_frames - 1,
         object_types=frames.object_types,
         starts=bounds[:, 0],
         ends=bounds[:, 1],

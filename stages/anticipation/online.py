@@ -20,6 +20,7 @@ import numpy as np
 from stages.anticipation.hypotheses import Anticipation, horizon_frames
 from stages.anticipation.methods import METHODS, anticipate
 from stages.anticipation.models import AnticipationModel, thresholds_digest
+from stages.anticipation.motion import MotionModel
 from stages.anticipation.observe import (
     DEFAULT_HEURISTIC_THRESHOLD,
     HEURISTIC_EDGE,
@@ -27,6 +28,7 @@ from stages.anticipation.observe import (
     observe,
     truncate_session,
 )
+from stages.anticipation.particles import DEFAULT_KEEP, DEFAULT_N_PARTICLES
 from stages.detection.label import session_seed
 from stages.detection.model import DetectionModel
 from stages.features.frame import frame_quantities
@@ -106,8 +108,12 @@ def anticipate_methods(
     seed: int = 0,
     at: Sequence[int] | None = None,
     n_hypotheses: int = 10,
+    motion: MotionModel | None = None,
+    n_particles: int = DEFAULT_N_PARTICLES,
+    keep: int = DEFAULT_KEEP,
 ) -> dict[str, list[Anticipation]]:
-    """`anticipate_session` for several methods, the past observed once per point."""
+    """`anticipate_session` for several methods, the past observed once per point (`motion`,
+    `n_particles`, `keep`: the particle methods', stages.anticipation.particles)."""
     check_inputs(session, detection, model, methods, segmentation, rate_hz)
     sid = session.info.session_id
     points = anticipation_points(session, every_s, rate_hz) if at is None else [int(t) for t in at]
@@ -117,7 +123,9 @@ def anticipate_methods(
         past = observe(session, t, segmentation, detection, model.stride, model.contact_m)
         for method in methods:
             rng = np.random.default_rng(point_seed(seed, sid, method, t))
-            found = anticipate(method, past, model, detection, n_future, rng, n_hypotheses)
+            found = anticipate(
+                method, past, model, detection, n_future, rng, n_hypotheses, False, motion, n_particles, keep
+            )
             out[method] += [
                 Anticipation(sid, method, segmentation, t, float(h), hypotheses)
                 for h, hypotheses in zip(horizons_s, found)
@@ -137,21 +145,27 @@ def anticipate_session(
     seed: int = 0,
     at: Sequence[int] | None = None,
     n_hypotheses: int = 10,
+    motion: MotionModel | None = None,
 ) -> list[Anticipation]:
     """One Anticipation per (point, horizon), points in order (`at`: exactly those positions)."""
     return anticipate_methods(
-        session, detection, model, [method], segmentation, horizons_s, every_s, rate_hz, seed, at, n_hypotheses
+        session, detection, model, [method], segmentation, horizons_s, every_s, rate_hz, seed, at, n_hypotheses, motion
     )[method]
 
 
 def next_segment_methods(
-    session: Session, detection: DetectionModel, model: AnticipationModel, methods: Sequence[str], seed: int = 0
+    session: Session,
+    detection: DetectionModel,
+    model: AnticipationModel,
+    methods: Sequence[str],
+    seed: int = 0,
+    motion: MotionModel | None = None,
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The later literature's protocol for several methods, the past observed once per segment end:
     with the ground-truth segmentation, at the end of each segment i (0..S-2), knowing it is
     complete, the best hypothesis' labels of segment i + 1: sub-activities (S-1,) and affordances
-    (S-1, K), none for a session of one segment; -1 after a segment that ended before every object had been seen in 3D (nothing can
-    be said of an unseen object's features)."""
+    (S-1, K), none for a session of one segment; -1 after a segment that ended before every object
+    had been seen in 3D (nothing can be said of an unseen object's features)."""
     check_inputs(session, detection, model, methods, "ground_truth", model.rate_hz)
     truth = session.ground_truth
     if truth is None or not truth.segments:
@@ -166,7 +180,7 @@ def next_segment_methods(
         past = observe(session, t, "ground_truth", detection, model.stride, model.contact_m)
         for method, (sub, aff) in out.items():
             rng = np.random.default_rng(point_seed(seed, session.info.session_id, method, t))
-            (hypotheses,) = anticipate(method, past, model, detection, [1], rng, current_ends=True)
+            (hypotheses,) = anticipate(method, past, model, detection, [1], rng, current_ends=True, motion=motion)
             sub[i], aff[i] = hypotheses[0].sub_activity[0], hypotheses[0].affordance[0]
     return out
 

@@ -1,0 +1,343 @@
+"""ATCRF particles (paper section 5.3, Eq. 7-8, Algorithm 1; ANTICIPATION.md pieces 4-5): the
+methods 'atcrf', 'full' and 'full_no_types'.
+
+A particle is the past graph (the observed segments and their MAP labels) augmented with future
+segments covering the horizon: a label chain drawn from the discrete proposal (the second-order
+transition beam of stages.anticipation.proposal, drawn with replacement in proportion to its
+probability q), and for its first future segment a moved thing, a target and a trajectory:
+- the object the hand holds at the observed frame, if its affordance in that segment has a
+  heatmap (stages.anticipation.heatmaps), goes to a target drawn from that heatmap (one heatmap
+  per point and (object, affordance, target object), all particles drawn from it);
+- else the hand nearer an object with such an affordance reaches for the object's centroid;
+- else nothing moves (the future frames repeat the last observed one).
+The curve is a sampled Bezier curve of the segment's sub-activity (stages.anticipation.
+trajectories) over the segment's frames; the thing waits at its start while the current segment
+runs on and stays at the target afterwards. Later future segments are described by a one-frame
+segment at the particle's last frame (the scene as the trajectory left it), as ATCRF-discrete
+describes every future segment by the last observed frame; a trajectory per later segment is not
+drawn.
+
+Score: the full CRF energy of the augmented graph, of which only the future segments' terms and
+the temporal edges from the current segment on differ between particles (the current segment's
+own terms are in q: stages.anticipation.proposal.current_labels), computed by
+stages.anticipation.augmented.chain_energies over a synthetic chain whose rows are every
+particle's first future segment, later-segment template and temporal edges; the features come
+from one SegmentFeatureBuilder over the particles' frames laid end to end (the same feature code
+as observed frames, binned with the fold's thresholds). Weights: p / q with p proportional to
+q exp(E / T) (the target of ATCRF-discrete: the proposal's label prior times the CRF), T the
+fold's temperature, i.e. exp(E / T); normalised; the `keep` best particles kept and their weights
+normalised again; identical label futures merged (stages.anticipation.hypotheses).
+
+Particles are not carried from one anticipation point to the next: an anticipation at t must not
+depend on which points ran before (it is seeded by (seed, session, method, point) alone, so that
+anticipating one point, or a session truncated at it, gives the same bytes as the whole loop),
+and particles kept from an earlier point would make it depend on them. Each point draws afresh.
+
+'atcrf' uses the past segmentation it is given and one median length per future segment (the
+beam's); 'full' samples the future's structure (the current segment's remaining length from the
+duration model given the time spent, each future segment's length from the duration model, the
+last one stretched to cover the horizon) and, where the past is not segmented by the ground
+truth, re-segments the observed prefix by the DP of Eq. 13 under the fold's additive model plus
+the merge/split moves and the per-frame vote over them (stages.segmentation: DP + moves); the
+DP is rerun on the prefix at each point, which gives what extending its forward table frame by
+frame would. 'full_no_types' is 'full' with the type-free affordance table.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+
+from schemas.vocab import AFFORDANCES
+from stages.anticipation.augmented import ChainRows, FutureEnergy, chain_energies, frames_at
+from stages.anticipation.heatmaps import GROUP_OF, TARGET_OF, propose_targets, scene_at
+from stages.anticipation.hypotheses import NULL_SUB_ACTIVITY
+from stages.anticipation.models import remaining_distribution
+from stages.anticipation.observe import ObservedPast, observed_past
+from stages.anticipation.proposal import Chain, Context, Proposal, current_labels
+from stages.anticipation.supports import HANDS, observed_surfaces
+from stages.anticipation.trajectories import LEFT_HAND, RIGHT_HAND, future_frames, holding_hand
+from stages.crf.energy import compute_potentials
+from stages.detection.examples import session_graph
+from stages.detection.model import DetectionModel
+from stages.features.frame import FrameQuantities
+from stages.features.segment import RawBlocks, SegmentFeatureBuilder
+from stages.segmentation.candidates import SegmentationParams, label_candidate, session_scorer, to_frame_numbers
+from stages.segmentation.dp import top_k_segmentations
+from stages.segmentation.moves import sampled_moves
+from stages.segmentation.vote import vote_labelings
+from stages.segments import expand_sampled_segments
+
+PARTICLE_METHODS = ("atcrf", "full", "full_no_types")
+DEFAULT_N_PARTICLES = 40
+DEFAULT_KEEP = 20
+DEFAULT_N_MOVES = 4  # merge/split chain states voted with the DP's best ('full')
+BLOCK_NUMBERING = 10**7  # frame numbers of the particles' frames laid end to end: block b from b * this
+
+
+@dataclass(frozen=True)
+class Particle:
+    """A label chain, the thing its first future segment moves (an object index, RIGHT_HAND or
+    LEFT_HAND; None when nothing moves) and that thing's position per future frame."""
+
+    chain: Chain
+    mover: int | None
+    path: np.ndarray  # (remaining + first length + later frames, 3)
+    log_share: float  # log(q(chain) / particles drawn of it): p / q' = this times exp(E / T)
+
+
+def online_segments(
+    frames: FrameQuantities, detection: DetectionModel, stride: int, seed: int, n_moves: int = DEFAULT_N_MOVES
+) -> list[tuple[int, int]]:
+    """(start_frame, end_frame) of the observed prefix `frames` segmented by the DP's best under the
+    fold's additive model and `n_moves` states of a merge/split chain from it, each labelled by
+    the full model, voted per frame (the DP's best first, so that it breaks ties)."""
+    params = SegmentationParams(feature_stride=stride, top_k=1, n_moves=n_moves, seed=seed)
+    scorer = session_scorer(frames, detection, params)
+    (best,) = top_k_segmentations(scorer.n_positions, scorer, max_length=scorer.max_length, top_k=1)
+    moved = sampled_moves(
+        best.segments, scorer, scorer.n_positions, scorer.max_length, n_moves, params.temperature, seed=seed
+    )
+    candidates = [
+        tuple(expand_sampled_segments(s, scorer.sampled_frames, frames.n_frames)) for s in [best.segments, *moved]
+    ]
+    labels: dict[tuple, np.ndarray] = {}
+    for c in candidates:
+        if c not in labels:
+            labels[c] = label_candidate(frames, c, detection, stride)[0]
+    _, segments, _ = vote_labelings([(c, labels[c]) for c in candidates], frames.n_frames)
+    return list(to_frame_numbers(segments, frames))
+
+
+def resegmented(
+    past: ObservedPast, detection: DetectionModel, stride: int, contact_m: float, seed: int
+) -> ObservedPast:
+    """The past re-segmented online (`online_segments`), or as it is when it has the ground truth's."""
+    if past.segmentation == "ground_truth":
+        return past
+    segments = online_segments(past.frames, detection, stride, seed)
+    return observed_past(past.session_id, "dp_moves", past.frames, segments, detection, stride, contact_m)
+
+
+def sampled_structure(chain: Chain, proposal: Proposal, elapsed: int, ended: bool, n_future: int, rng) -> Chain:
+    """`chain` with its current segment's remaining length and its segments' lengths drawn from the
+    duration model (the last segment stretched to cover `n_future` frames)."""
+    duration = proposal.model.duration
+    remaining = 0
+    if not ended:
+        p = remaining_distribution(duration[chain.current], elapsed)
+        remaining = int(rng.choice(len(p), p=p / p.sum()))
+    lengths = [
+        int(rng.choice(np.arange(1, duration.shape[1]), p=duration[s, 1:] / duration[s, 1:].sum())) for s in chain.subs
+    ]
+    short = n_future - remaining - sum(lengths)
+    if short > 0:
+        if lengths:
+            lengths[-1] += short
+        else:
+            remaining += short
+    return replace(chain, remaining=remaining, lengths=tuple(lengths))
+
+
+def mover_of(chain: Chain, past: ObservedPast) -> tuple[str, int, str, int | None] | None:
+    """What the chain's first future segment moves (module docstring): ('object', the held object,
+    its affordance, the target object or None) or ('hand', the object reached for, its
+    affordance, None); None when nothing moves."""
+    if not chain.subs:
+        return None
+    names = [AFFORDANCES[a] for a in chain.affs[0]]
+    candidates = [k for k, name in enumerate(names) if name in GROUP_OF]
+    held = [k for k in candidates if past.contact[-1, k]]
+    if held:
+        k = held[0]
+        wanted = TARGET_OF.get(names[k])
+        targets = [j for j, name in enumerate(names) if name == wanted and j != k]
+        return ("object", k, names[k], targets[0] if targets else None)
+    if candidates:
+        return ("hand", candidates[0], names[candidates[0]], None)
+    return None
+
+
+def path_of(chain: Chain, start: np.ndarray, curve: np.ndarray) -> np.ndarray:
+    """The mover's positions per future frame: at `start` while the current segment runs on, on
+    `curve` (rows 1..) over the first future segment, then at its end for the second segment (at
+    least two frames, for the later segments' template)."""
+    later = max(chain.lengths[1] if len(chain.lengths) > 1 else 0, 2)
+    return np.vstack([np.repeat(start[None], chain.remaining, axis=0), curve[1:], np.repeat(curve[-1:], later, axis=0)])
+
+
+def draw_particles(
+    past: ObservedPast,
+    chains: list[Chain],
+    proposal: Proposal,
+    ctx: Context,
+    n_future: int,
+    sample_structure: bool,
+    ended: bool,
+) -> list[Particle]:
+    """`ctx.n_particles` particles: chains drawn in proportion to their probability, then (with
+    `sample_structure`) their lengths, then the targets of every (mover) heatmap, then the curves."""
+    assert ctx.motion is not None
+    rng, motion, t = ctx.rng, ctx.motion, past.observed_until
+    q = np.array([c.probability for c in chains])
+    q = q / q.sum()
+    # every chain of the beam once, the rest in proportion to q (ctx.n_particles >= the beam's size)
+    extra = rng.choice(len(chains), size=max(ctx.n_particles - len(chains), 0), p=q)
+    index = np.sort(np.r_[np.arange(len(chains)), extra], kind="stable")[: ctx.n_particles]
+    drawn = [chains[i] for i in index]
+    shares = np.log(q[index] / np.bincount(index, minlength=len(chains))[index])
+    if sample_structure:
+        drawn = [sampled_structure(c, proposal, past.elapsed, ended, n_future, rng) for c in drawn]
+    movers = [mover_of(c, past) for c in drawn]
+    keys: list[tuple[str, int, str, int | None]] = list(dict.fromkeys(m for m in movers if m is not None))
+    targets: dict[tuple, list[np.ndarray]] = {}
+    surfaces = observed_surfaces(past.frames, t, motion.contact_m) if any(k[0] == "object" for k in keys) else None
+    for kind, k, affordance, target_object in keys:
+        heat = (kind, k, affordance, target_object)
+        count = movers.count(heat)
+        if kind == "object":
+            assert surfaces is not None
+            scene = scene_at(past.frames, t, surfaces, target_object)
+            found, _, _ = propose_targets(motion.potentials, affordance, scene, past.frames.centroids[t, k], count, rng)
+            targets[heat] = list(found)
+        else:
+            targets[heat] = [past.frames.centroids[t, k]] * count
+    out = []
+    for chain, key, share in zip(drawn, movers, shares.tolist()):
+        if key is None:
+            out.append(Particle(chain, None, np.empty((0, 3)), share))
+            continue
+        kind, k, _, _ = key
+        if kind == "object":
+            mover, start = k, past.frames.centroids[t, k]
+        else:
+            hand = holding_hand(past.frames, k, t)
+            mover, start = (RIGHT_HAND if hand == HANDS[0] else LEFT_HAND), past.frames.joints[t, hand]
+        curve = motion.trajectories.sample(chain.subs[0], start, targets[key].pop(0), chain.lengths[0], rng)
+        out.append(Particle(chain, mover, path_of(chain, start, curve), share))
+    return out
+
+
+def laid_end_to_end(blocks: list[FrameQuantities]) -> FrameQuantities:
+    """The frames of `blocks` one after the other, block b numbered from b * BLOCK_NUMBERING."""
+    out: dict[str, Any] = {}
+    for f in fields(blocks[0]):
+        value = getattr(blocks[0], f.name)
+        out[f.name] = np.concatenate([getattr(b, f.name) for b in blocks]) if isinstance(value, np.ndarray) else value
+    out["frame_numbers"] = np.concatenate([b.frame_numbers + i * BLOCK_NUMBERING for i, b in enumerate(blocks)])
+    return FrameQuantities(**out)
+
+
+def particle_energies(past: ObservedPast, particles: list[Particle], detection: DetectionModel) -> np.ndarray:
+    """The energy of each particle's future (module docstring); 0 for one without future segments."""
+    energy = FutureEnergy(past, detection.thresholds, detection.weights["full"])
+    scored = [i for i, p in enumerate(particles) if p.chain.subs]
+    out = np.zeros(len(particles))
+    if not scored:
+        return out
+    origin, now, n = energy.origin, energy.now, len(scored)
+    blocks, offsets = [], []
+    first_start, first_end, last = [], [], []
+    offset = 0
+    for i in scored:
+        p = particles[i]
+        if p.mover is None:
+            later = max(p.chain.lengths[1] if len(p.chain.lengths) > 1 else 0, 2)
+            span = p.chain.remaining + p.chain.lengths[0] + later
+            block = frames_at(past.frames, np.arange(origin, past.frames.n_frames + span))
+        else:
+            block = future_frames(past.frames, p.path, p.mover, start=origin)
+        blocks.append(block)
+        offsets.append(offset)
+        first_start.append(offset + now + 1 + p.chain.remaining)
+        first_end.append(offset + now + p.chain.remaining + p.chain.lengths[0])
+        last.append(offset + block.n_frames - 1)
+        offset += block.n_frames
+    builder = SegmentFeatureBuilder(laid_end_to_end(blocks), energy.stride)
+    last_a = np.array(last, dtype=np.int64)
+    seg = builder.sample(np.r_[first_start, last_a], np.r_[first_end, last_a])  # first segments, then templates
+    middles = seg.middles
+    second_start = np.array(first_end) + 1
+    second_end = np.array(
+        [o + now + particles[i].chain.remaining + sum(particles[i].chain.lengths[:2]) for o, i in zip(offsets, scored)]
+    )
+    second = builder.sample(second_start, np.minimum(np.maximum(second_end, second_start), last_a)).middles
+    earlier = np.r_[np.array(offsets) + energy.current_middle, middles[:n], last_a - 1]
+    later = np.r_[middles[:n], second, last_a]
+    b = energy.base.arrays
+    pad = np.r_[np.arange(n, 2 * n), np.arange(n, 2 * n)]  # node rows 1.. = first segments, templates, templates again
+    nodes = RawBlocks(
+        object=np.concatenate([b.object[:1], builder.object_nodes(seg)[np.r_[np.arange(n), pad]]]),
+        skeleton=np.concatenate([b.skeleton[:1], builder.skeleton_nodes(seg)[np.r_[np.arange(n), pad]]]),
+        object_object=np.concatenate([b.object_object[:1], builder.object_object_edges(seg)[np.r_[np.arange(n), pad]]]),
+        skeleton_object=np.concatenate(
+            [b.skeleton_object[:1], builder.skeleton_object_edges(seg)[np.r_[np.arange(n), pad]]]
+        ),
+        temporal_object=builder.temporal_object_edges(earlier, later),
+        temporal_skeleton=builder.temporal_skeleton_edges(earlier, later),
+    )
+    rows = np.r_[0, np.ones(3 * n, dtype=np.int64)]
+    keys = {
+        name: getattr(energy.base, name)[rows]
+        for name in ("start_frames", "end_frames", "middle_frames", "n_sampled", "centroid_imputed_fraction")
+    }
+    features = replace(energy.base, arrays=nodes, **keys)
+    pot = compute_potentials(session_graph(features, detection.thresholds, False), detection.weights["full"])
+    j = np.arange(n, dtype=np.int64)
+    chains = [particles[i].chain for i in scored]
+    out[scored] = chain_energies(
+        pot,
+        [c.current for c in chains],
+        energy.current_affordances,
+        [c.subs for c in chains],
+        [c.affs for c in chains],
+        ChainRows(1 + j, 1 + n + j, j, n + j, 2 * n + j),
+    )
+    return out
+
+
+def particle_futures(past: ObservedPast, ctx: Context, n_future: int, typed: bool, sample_structure: bool) -> list:
+    """The kept particles' futures (weight, sub-activities, affordances, trajectory or None)."""
+    ended = ctx.current_ends or int(past.labels.sub_activity[-1]) == NULL_SUB_ACTIVITY
+    currents = current_labels(past, ctx.detection, ctx.model.temperature, ended)
+    proposal = Proposal(past, ctx.model, 2, typed)
+    chains = proposal.chains(past, n_future, currents, ended)
+    particles = draw_particles(past, chains, proposal, ctx, n_future, sample_structure, ended)
+    log_w = (
+        np.array([p.log_share for p in particles])
+        + particle_energies(past, particles, ctx.detection) / ctx.model.temperature
+    )
+    w = np.exp(log_w - log_w.max())
+    order = np.argsort(-w, kind="stable")[: ctx.keep]
+    kept = w[order] / w[order].sum()
+    out = []
+    for weight, i in zip(kept, order):
+        p = particles[int(i)]
+        sub, aff = p.chain.frames(past.labels.affordance[-1], n_future)
+        trajectory = None
+        if p.mover is not None:
+            moving = p.chain.remaining + p.chain.lengths[0]
+            trajectory = np.vstack([p.path[:moving], np.repeat(p.path[moving - 1 : moving], n_future, axis=0)])[
+                :n_future
+            ]
+        out.append((float(weight), sub, aff, trajectory))
+    return out
+
+
+def atcrf(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: int) -> list:
+    return particle_futures(past, ctx, n_future, typed=True, sample_structure=False)
+
+
+def full_past(past: ObservedPast, ctx: Context) -> ObservedPast:
+    seed = int(ctx.rng.integers(2**31))
+    return resegmented(past, ctx.detection, ctx.model.stride, ctx.model.contact_m, seed)
+
+
+def full(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: int) -> list:
+    return particle_futures(full_past(past, ctx), ctx, n_future, typed=True, sample_structure=True)
+
+
+def full_no_types(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: int) -> list:
+    return particle_futures(full_past(past, ctx), ctx, n_future, typed=False, sample_structure=True)
