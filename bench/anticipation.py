@@ -22,7 +22,8 @@ the part every method shares, and per method the anticipation from the observed 
 Times are CPU seconds of this process (one thread: the BLAS and OpenMP pools are set to one
 thread before numpy is imported), so that other jobs on a shared machine weigh less; wall
 seconds are in the JSON too. Each measurement is repeated `--repeats` times and the best kept.
-The load average before and after is printed.
+The load average before and after is printed. Then the CPU seconds of 'full' over the heuristic
+past by piece (`pieces`).
 
 Usage: .venv/bin/python bench/anticipation.py [--sessions N] [--seed S] [--iterations I]
                                                [--repeats R] [--json]
@@ -50,7 +51,8 @@ import numpy as np  # noqa: E402
 from schemas.vocab import ACTIVITIES  # noqa: E402
 from stages.anticipation.hypotheses import horizon_frames  # noqa: E402
 from stages.anticipation.methods import METHODS, anticipate  # noqa: E402
-from stages.anticipation.models import fit_anticipation_model  # noqa: E402
+from stages.anticipation.models import DEFAULT_CONTACT_M, fit_anticipation_model  # noqa: E402
+from stages.anticipation.motion import fit_motion_model  # noqa: E402
 from stages.anticipation.observe import SEGMENTATIONS, observe  # noqa: E402
 from stages.anticipation.online import anticipation_points, point_seed  # noqa: E402
 from stages.detection.model import fit_detection_model  # noqa: E402
@@ -97,9 +99,11 @@ def machine() -> dict:
 
 
 def fold(seed: int, iterations: int):
-    train = [session_features(simulated_session(s, a, seed=seed)) for s in TRAIN_SUBJECTS for a in ACTIVITIES]
-    detection, _ = fit_detection_model(train, max_iterations=iterations)
-    return detection, fit_anticipation_model(train, detection.thresholds, RATE_HZ)
+    sessions = [simulated_session(s, a, seed=seed) for s in TRAIN_SUBJECTS for a in ACTIVITIES]
+    train = [session_features(s) for s in sessions]
+    detection, *_ = fit_detection_model(train, max_iterations=iterations)
+    motion = fit_motion_model(sessions, DEFAULT_CONTACT_M)
+    return detection, fit_anticipation_model(train, detection.thresholds, RATE_HZ), motion
 
 
 def test_sessions(n: int, seed: int) -> list:
@@ -108,7 +112,42 @@ def test_sessions(n: int, seed: int) -> list:
     ]
 
 
-def measure(sessions: list, detection, model, repeats: int, seed: int) -> dict:
+def pieces(sessions: list, detection, model, motion, seed: int) -> dict:
+    """CPU seconds of 'full' over the heuristic past by piece (cProfile's cumulative times, the
+    pasts observed beforehand): the past's online segmentation (particles.resegmented), sampling
+    (particles.draw_particles: chains, lengths, heatmaps, targets, curves), the energy (the
+    potentials of the particles' synthetic chain and the chain energies) and the features of the
+    future frames (the rest of particles.particle_energies)."""
+    import cProfile
+    import pstats
+
+    n_future = [horizon_frames(h, RATE_HZ) for h in HORIZONS_S]
+    points = [(s, t) for s in sessions for t in anticipation_points(s, 0.5, RATE_HZ)]
+    pasts = [observe(s, t, "heuristic", detection, model.stride, model.contact_m) for s, t in points]
+    profile = cProfile.Profile(time.process_time)
+    profile.enable()
+    for (s, t), past in zip(points, pasts):
+        rng = np.random.default_rng(point_seed(seed, s.info.session_id, "full", t))
+        anticipate("full", past, model, detection, n_future, rng, N_HYPOTHESES, motion=motion)
+    profile.disable()
+    stats = pstats.Stats(profile).stats  # type: ignore[attr-defined]
+    by_name = {(Path(f).stem, fn): v for (f, _, fn), v in stats.items()}
+    total = sum(v[2] for v in stats.values())
+    energies = by_name[("particles", "particle_energies")]
+    chain = by_name[("augmented", "chain_energies")][3]
+    potentials = by_name[("energy", "compute_potentials")][4]
+    inside = sum(v[3] for (f, _, fn), v in potentials.items() if fn == "particle_energies")
+    return {
+        "points": len(points),
+        "cpu_s": total,
+        "segmentation": by_name[("particles", "resegmented")][3],
+        "sampling": by_name[("particles", "draw_particles")][3],
+        "energy": chain + inside,
+        "features of future frames": energies[3] - chain - inside,
+    }
+
+
+def measure(sessions: list, detection, model, motion, repeats: int, seed: int) -> dict:
     n_future = [horizon_frames(h, RATE_HZ) for h in HORIZONS_S]
     points = [(s, t) for s in sessions for t in anticipation_points(s, 0.5, RATE_HZ)]
     frames = sum(s.n_frames for s in sessions)
@@ -123,7 +162,7 @@ def measure(sessions: list, detection, model, repeats: int, seed: int) -> dict:
             def run() -> None:
                 for (s, t), past in zip(points, pasts):
                     rng = np.random.default_rng(point_seed(seed, s.info.session_id, method, t))
-                    anticipate(method, past, model, detection, n_future, rng, N_HYPOTHESES)
+                    anticipate(method, past, model, detection, n_future, rng, N_HYPOTHESES, motion=motion)
 
             m_cpu, m_wall, _ = best_of(repeats, run)
             out["methods"][method][segmentation] = {
@@ -167,8 +206,10 @@ def main() -> None:
     if args.sessions < 1 or args.repeats < 1 or args.iterations < 1:
         parser.error("--sessions, --repeats and --iterations must be at least 1")
     load_before = [round(x, 2) for x in os.getloadavg()]
-    detection, model = fold(args.seed, args.iterations)
-    measured = measure(test_sessions(args.sessions, args.seed), detection, model, args.repeats, args.seed)
+    detection, model, motion = fold(args.seed, args.iterations)
+    sessions = test_sessions(args.sessions, args.seed)
+    measured = measure(sessions, detection, model, motion, args.repeats, args.seed)
+    measured["full_pieces_cpu_s"] = pieces(sessions, detection, model, motion, args.seed)
     result = {
         "sessions": args.sessions,
         "seed": args.seed,
@@ -182,6 +223,7 @@ def main() -> None:
     }
     if not args.json:
         print(table(result))
+        print("full (heuristic past), CPU s by piece:", json.dumps(result["full_pieces_cpu_s"]))
     print(json.dumps(result))
 
 

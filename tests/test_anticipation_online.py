@@ -20,7 +20,7 @@ from stages.anticipation.online import (
     first_point,
 )
 from stages.session import Session
-from tests.anticipation_data import TEST, fold_models, simulated_session
+from tests.anticipation_data import TEST, fold_models, fold_motion, simulated_session
 
 SEGMENTATIONS = ("ground_truth", "heuristic")
 
@@ -43,6 +43,10 @@ def same(a: list[Anticipation], b: list[Anticipation]) -> bool:
                 return False
             if h.affordance.tobytes() != k.affordance.tobytes():
                 return False
+            if (h.trajectory is None) != (k.trajectory is None) or (
+                h.trajectory is not None and h.trajectory.tobytes() != k.trajectory.tobytes()
+            ):
+                return False
     return True
 
 
@@ -61,17 +65,24 @@ def models():
 
 
 @pytest.fixture(scope="module")
+def motion():
+    return fold_motion()
+
+
+@pytest.fixture(scope="module")
 def session() -> Session:
     return simulated_session(*TEST[0])
 
 
 @pytest.mark.parametrize("segmentation", SEGMENTATIONS)
-def test_a_truncated_session_anticipates_as_the_whole_one(models, session, segmentation) -> None:
+def test_a_truncated_session_anticipates_as_the_whole_one(models, motion, session, segmentation) -> None:
     detection, model = models
     points = anticipation_points(session)
     f = points[5]
-    whole = anticipate_methods(session, detection, model, METHODS, segmentation, at=points[4:6])
-    cut = anticipate_methods(truncate_session(session, f + 1), detection, model, METHODS, segmentation, at=[f])
+    whole = anticipate_methods(session, detection, model, METHODS, segmentation, at=points[4:6], motion=motion)
+    cut = anticipate_methods(
+        truncate_session(session, f + 1), detection, model, METHODS, segmentation, at=[f], motion=motion
+    )
     for method in METHODS:
         at_f = [a for a in whole[method] if a.observed_until == f]
         assert len(at_f) == 3 and same(at_f, cut[method]), method
@@ -80,19 +91,19 @@ def test_a_truncated_session_anticipates_as_the_whole_one(models, session, segme
 
 
 @pytest.mark.parametrize("segmentation", SEGMENTATIONS)
-def test_changing_frames_after_f_changes_nothing_up_to_f(models, session, segmentation) -> None:
+def test_changing_frames_after_f_changes_nothing_up_to_f(models, motion, session, segmentation) -> None:
     detection, model = models
     points = anticipation_points(session)
     f = points[8]
     at = [points[0], points[7], f, points[9]]
-    before = anticipate_methods(session, detection, model, METHODS, segmentation, at=at)
-    after = anticipate_methods(changed_after(session, f), detection, model, METHODS, segmentation, at=at)
+    before = anticipate_methods(session, detection, model, METHODS, segmentation, at=at, motion=motion)
+    after = anticipate_methods(changed_after(session, f), detection, model, METHODS, segmentation, at=at, motion=motion)
     for method in METHODS:
         up_to_f = [a for a in before[method] if a.observed_until <= f]
         assert same(up_to_f, [a for a in after[method] if a.observed_until <= f]), method
     # frames after F do matter to the point after F (for the methods that read the frames)
     later = [m for m in METHODS if not same(before[m][-3:], after[m][-3:])]
-    assert "nn_exemplar" in later and "atcrf_discrete" in later
+    assert {"nn_exemplar", "atcrf_discrete", "atcrf", "full"} <= set(later)
 
 
 def test_points_start_at_the_first_segment_end_every_half_second(session) -> None:

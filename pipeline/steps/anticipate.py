@@ -2,7 +2,7 @@
 ../shared/ANTICIPATION.md's protocol), with the past segmented by the ground truth up to the
 observed frame (labelled sessions) and by the heuristic segmentation of the observed prefix.
 
-Reads the fold's detection and anticipation models (`fit`) and the test sessions' MCAPs
+Reads the fold's detection, anticipation and motion models (`fit`) and the test sessions' MCAPs
 (`convert`, at the model's nominal rate like the features step). Writes the top-3 hypotheses of
 every anticipation as runs with their truth (anticipations, object_anticipations), and the
 next-segment protocol's predictions of the labelled sessions (next_segment), for
@@ -19,7 +19,7 @@ from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
 from schemas.files import ANTICIPATIONS_FILE, NEXT_SEGMENT_FILE, OBJECT_ANTICIPATIONS_FILE, SESSION_MCAP
 
-METHODS = ["chance", "nn_exemplar", "co_occurrence", "markov", "atcrf_discrete"]
+METHODS = ["chance", "nn_exemplar", "co_occurrence", "markov", "atcrf_discrete", "atcrf", "full", "full_no_types"]
 SEGMENTATIONS = ["ground_truth", "heuristic"]
 
 
@@ -29,6 +29,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
     from schemas.anticipation_tables import ANTICIPATIONS_SCHEMA, NEXT_SEGMENT_SCHEMA, OBJECT_ANTICIPATIONS_SCHEMA
     from stages.anticipation.models import AnticipationModel
+    from stages.anticipation.motion import MotionModel
     from stages.anticipation.online import anticipate_methods, next_segment_methods
     from stages.anticipation.scoring import anticipation_tables, next_segment_rows
     from stages.anticipation.truth import frame_truth
@@ -40,6 +41,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
     p = ctx.params
     detection = DetectionModel.load(ctx.inputs["model"])
     model = AnticipationModel.load(ctx.inputs["model"])
+    motion = MotionModel.load(ctx.inputs["model"])
     fold = ctx.fold.number
     tables: list[pa.Table] = []
     object_tables: list[pa.Table] = []
@@ -65,6 +67,9 @@ def run(ctx: StepContext) -> dict[str, Any]:
                 rate_hz=p["rate_hz"],
                 seed=p["seed"],
                 n_hypotheses=p["n_hypotheses"],
+                motion=motion,
+                n_particles=p["n_particles"],
+                keep=p["keep_particles"],
             )
             for method in p["methods"]:
                 anticipations.extend(by_method[method])
@@ -75,7 +80,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
         tables.append(table)
         object_tables.append(object_table)
         if labelled and session.ground_truth is not None:
-            predicted = next_segment_methods(session, detection, model, p["methods"], seed=p["seed"])
+            predicted = next_segment_methods(session, detection, model, p["methods"], seed=p["seed"], motion=motion)
             for method, (sub, aff) in predicted.items():
                 next_tables.append(
                     next_segment_rows(
@@ -100,8 +105,9 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="anticipate",
-    version=3,  # 2: features name hands by role, temporal edges carry distances moved; 3: futures from the
-    # current segment's likely labels, one median length per segment
+    version=4,  # 2: features name hands by role, temporal edges carry distances moved; 3: futures from the
+    # current segment's likely labels, one median length per segment; 4: the particle methods atcrf, full,
+    # full_no_types (the motion model)
     expand="fold",
     func=run,
     params={
@@ -110,6 +116,8 @@ STEP = Step(
         "horizons_s": [1.0, 3.0, 10.0],
         "every_s": 0.5,
         "n_hypotheses": 10,
+        "n_particles": 40,
+        "keep_particles": 20,
         "top_k": 3,
         "seed": 0,
         "rate_hz": NOMINAL_RATE_HZ,
@@ -128,6 +136,7 @@ STEP = Step(
         *code.SESSION_IO,
         *code.ANTICIPATION,
         "stages.detection.evaluate",
+        "stages.segmentation",
         "stages.detection.store",
         "stages.evaluation",
     ),

@@ -1,0 +1,102 @@
+"""The particle methods: weights from the augmented CRF energy (against an independent
+computation), determinism, their trajectories and their parameters."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stages.anticipation.methods import anticipate, current_label_terms
+from stages.anticipation.observe import observe
+from stages.anticipation.particles import Particle, particle_energies, path_of
+from stages.anticipation.proposal import Chain
+from stages.anticipation.trajectories import RIGHT_HAND, future_frames
+from stages.crf.energy import energy
+from stages.crf.graph import Labels
+from stages.detection.examples import session_graph
+from stages.features.segment import features_for_segments
+from tests.anticipation_data import TEST, fold_models, fold_motion, simulated_session
+
+
+@pytest.fixture(scope="module")
+def setting():
+    detection, model = fold_models()
+    past = observe(simulated_session(*TEST[0]), 200, "ground_truth", detection, model.stride)
+    return detection, model, fold_motion(), past
+
+
+def test_particle_energies_are_the_augmented_crf_energy(setting) -> None:
+    """Each particle's energy plus its current label's terms is the energy of the whole past graph
+    augmented with its future segments over its own future frames, up to one constant."""
+    detection, _, _, past = setting
+    t, k = past.observed_until, past.n_objects
+    start = past.frames.centroids[t, 0]
+    hand = past.frames.joints[t, 4] if past.frames.joints.shape[1] > 4 else past.frames.centroids[t, 0]
+    cases = [  # (chain, mover, curve end): one future segment, or two with a one-frame second
+        (Chain(int(past.labels.sub_activity[-1]), 3, (1,), ((0,) * k,), (12,), 1.0), 0, start + [0.2, 0.1, 0.0]),
+        (Chain(4, 0, (2, 5), ((3,) * k, (1,) * k), (9, 1), 1.0), RIGHT_HAND, hand + [0.0, 0.3, 0.1]),
+        (Chain(7, 5, (6,), ((2,) * k,), (20,), 1.0), None, None),
+    ]
+    particles = []
+    for chain, mover, end in cases:
+        if mover is None:
+            particles.append(Particle(chain, None, np.empty((0, 3)), 0.0))
+            continue
+        first = start if mover == 0 else hand
+        curve = np.linspace(first, end, chain.lengths[0] + 1)
+        particles.append(Particle(chain, mover, path_of(chain, first, curve), 0.0))
+    got = particle_energies(past, particles, detection)
+    got = got + current_label_terms(past, detection)[[p.chain.current for p in particles]]
+    weights = detection.weights["full"]
+    expected = []
+    for p in particles:
+        c = p.chain
+        span = c.remaining + sum(c.lengths) + 2
+        path = p.path if p.mover is not None else np.repeat(past.frames.centroids[t, :1], span, axis=0)
+        frames = future_frames(past.frames, path, 0 if p.mover is None else p.mover)
+        numbers = frames.frame_numbers
+        segments = [(int(numbers[a]), int(numbers[b])) for a, b in zip(past.starts, past.ends)]
+        position = t + 1 + c.remaining
+        for length in c.lengths:
+            segments.append((int(numbers[position]), int(numbers[position + length - 1])))
+            position += length
+        graph = session_graph(
+            features_for_segments(frames, segments, past.features.stride), detection.thresholds, False
+        )
+        labels = Labels(
+            np.r_[past.labels.sub_activity[:-1], c.current, c.subs].astype(np.int64),
+            np.vstack([past.labels.affordance, np.array(c.affs)]).astype(np.int64),
+        )
+        expected.append(energy(graph, weights, labels))
+    assert np.allclose(np.diff(got), np.diff(expected))
+    assert abs(np.diff(got)).max() > 1e-6  # the particles differ: the test can fail
+
+
+def test_particles_are_deterministic_and_carry_trajectories(setting) -> None:
+    detection, model, motion, past = setting
+    for method in ("atcrf", "full", "full_no_types"):
+        runs = [
+            anticipate(method, past, model, detection, [14, 140], np.random.default_rng(seed), motion=motion)
+            for seed in (3, 3, 4)
+        ]
+        a, b, c = runs
+        for x, y in zip(a, b):
+            for h, g in zip(x, y):
+                assert h.weight == g.weight and h.sub_activity.tobytes() == g.sub_activity.tobytes()
+                assert (h.trajectory is None) == (g.trajectory is None)
+                if h.trajectory is not None:
+                    assert h.trajectory.tobytes() == g.trajectory.tobytes()
+        assert abs(sum(h.weight for h in a[1]) - 1) < 1e-9
+        moving = [h.trajectory for h in a[1] if h.trajectory is not None]
+        assert all(t.shape == (140, 3) and np.isfinite(t).all() for t in moving)
+        if method == "full":  # sampled lengths and trajectories: another seed, another answer
+            assert any(h.weight != g.weight for h, g in zip(a[1], c[1])) or len(a[1]) != len(c[1])
+
+
+def test_particle_methods_need_a_motion_model_and_sensible_counts(setting) -> None:
+    detection, model, motion, past = setting
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValueError, match="needs the fold's motion model"):
+        anticipate("atcrf", past, model, detection, [14], rng)
+    with pytest.raises(ValueError, match="keep <= n_particles"):
+        anticipate("atcrf", past, model, detection, [14], rng, motion=motion, n_particles=5, keep=6)
