@@ -19,15 +19,15 @@ from stages.anticipation.methods import (
     anticipate,
     current_label_terms,
     current_labels,
-    weighted_median,
 )
 from stages.anticipation.observe import observe
+from stages.anticipation.proposal import weighted_median
 from stages.crf.energy import energy
 from stages.crf.graph import Labels
 from stages.detection.examples import session_graph
 from stages.features.segment import features_for_segments
 from stages.features.stride import SampledSegments
-from tests.anticipation_data import TEST, fold_models, simulated_session
+from tests.anticipation_data import TEST, fold_models, fold_motion, simulated_session
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +44,8 @@ def setting():
 def test_hypotheses_are_distinct_ordered_and_never_null(setting, method) -> None:
     detection, model, pasts = setting
     for past in pasts:
-        found = anticipate(method, past, model, detection, [14, 42, 140], np.random.default_rng(0), n_hypotheses=6)
+        rng = np.random.default_rng(0)
+        found = anticipate(method, past, model, detection, [14, 42, 140], rng, n_hypotheses=6, motion=fold_motion())
         for n, hypotheses in zip([14, 42, 140], found):
             assert 1 <= len(hypotheses) <= 6
             assert abs(sum(h.weight for h in hypotheses) - 1) < 1e-12

@@ -136,7 +136,6 @@ STEP = Step(
         *code.SESSION_IO,
         *code.ANTICIPATION,
         "stages.detection.evaluate",
-        "stages.segmentation",
         "stages.detection.store",
         "stages.evaluation",
     ),

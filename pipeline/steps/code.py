@@ -39,6 +39,7 @@ ANTICIPATION = (
     "stages.anticipation",
     "stages.detection.label",
     "stages.resample",
-    "stages.segmentation.heuristic",
+    "stages.features.prefix",
+    "stages.segmentation",  # the particles' online DP + moves of the past (stages.anticipation.particles)
     "stages.segments",
 )
