@@ -4,16 +4,72 @@ Only this module imports Dask (the optional extra `atcrf[dask]`): `--executor da
 LocalCluster of `jobs` single-threaded worker processes, `--scheduler ADDRESS` joins a running
 cluster instead. Tasks are module-level functions over picklable data and every worker writes
 straight into the shared store, so a Dask cluster needs the workspace on a shared filesystem.
+
+Every executor runs a task inside `one_thread()`: BLAS and OpenMP pools run one thread, so a
+task's floating-point reductions are summed in one order whatever the executor, the worker's
+threads or the machine's cores (a multi-threaded BLAS splits a long dot product into per-thread
+partial sums, and the fit's weights then differ in their last bits, then in what they decide).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import BrokenExecutor, Executor, Future, ProcessPoolExecutor
 
+from threadpoolctl import threadpool_limits
+
 EXECUTORS = ("serial", "process", "dask")
+# read by BLAS and OpenMP runtimes when they load: a library first loaded inside a task (scipy's
+# own OpenBLAS, say) starts with one thread too
+THREAD_VARIABLES = (
+    "OMP_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "BLIS_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+)
+
+
+class OneThread:
+    """Pins the process's BLAS and OpenMP pools to one thread while any task runs in it.
+
+    Threadpoolctl limits the libraries already loaded, the environment variables the ones loaded
+    during the task. The pools are process-wide and a Dask worker may run several tasks in threads
+    at once, so the first task to enter pins and the last to leave restores."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.depth = 0
+        self.saved: dict[str, str | None] = {}
+        self.limiter: threadpool_limits | None = None
+
+    @contextlib.contextmanager
+    def __call__(self) -> Iterator[None]:
+        with self.lock:
+            if self.depth == 0:
+                self.saved = {name: os.environ.get(name) for name in THREAD_VARIABLES}
+                os.environ.update(dict.fromkeys(THREAD_VARIABLES, "1"))
+                self.limiter = threadpool_limits(limits=1)
+            self.depth += 1
+        try:
+            yield
+        finally:
+            with self.lock:
+                self.depth -= 1
+                if self.depth == 0:
+                    assert self.limiter is not None
+                    self.limiter.restore_original_limits()
+                    for name, value in self.saved.items():
+                        if value is None:
+                            os.environ.pop(name, None)
+                        else:
+                            os.environ[name] = value
+
+
+one_thread = OneThread()
 
 
 class SerialExecutor(Executor):

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from pipeline.engine.digests import DigestCache
+from pipeline.engine.executors import one_thread
 from pipeline.engine.graph import Graph, Instance, InstanceId
 from pipeline.engine.keys import code_digest, instance_key
 from pipeline.engine.ledger import RunRecord, utc_now
@@ -70,7 +71,8 @@ class TaskResult:
 
 
 def execute(task: Task) -> TaskResult:
-    """Run one step instance into a temporary folder and commit it (runs in a worker)."""
+    """Run one step instance into a temporary folder and commit it (runs in a worker), its BLAS
+    and OpenMP pools pinned to one thread (executors.one_thread)."""
     store = Store(task.store_root)
     started = time.perf_counter()
     started_at = utc_now()
@@ -79,7 +81,8 @@ def execute(task: Task) -> TaskResult:
         ctx = StepContext(
             task.step, task.target, dict(task.params), task.inputs, temp, task.session, task.fold, task.cpus
         )
-        facts = task.func(ctx) or {}
+        with one_thread():  # the same bytes on every executor and any number of cores
+            facts = task.func(ctx) or {}
         missing = [name for name in task.outputs if not (temp / name).exists()]
         if missing:
             raise RuntimeError(f"step {task.step} did not write its declared output {', '.join(missing)}")
