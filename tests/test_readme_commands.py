@@ -10,6 +10,8 @@ Skipped, and listed by `test_readme_lines_are_classified`:
 - grammar summaries: lines with an optional part `[--flag N]` or alternatives `A | B`
   (`atcrf simulate cad120 OUT [--subjects ...]`, `atcrf init DIR --simulate | --source ...`),
   which say what may be written rather than one command to run.
+- lines that join a Dask cluster (`--scheduler ADDRESS`): the cluster section's `dask scheduler`
+  and `dask worker` are not run here; tests/test_engine_cluster.py starts such a cluster.
 
 Substituted (SUBSTITUTIONS, whole arguments only): the placeholders of the lines that run, e.g.
 DIR, the workspace a command reads, becomes a small simulated workspace that has run once.
@@ -82,6 +84,8 @@ def readme_lines(readme: Path = README) -> list[Line]:
             skip = "not an atcrf command"
         elif grammar_summary(text):
             skip = "grammar summary"
+        elif "--scheduler" in tokens:
+            skip = "needs a running Dask cluster"
         else:
             skip = None
         lines.append(Line(block, number, text, tuple(tokens), skip))
