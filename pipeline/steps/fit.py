@@ -145,8 +145,8 @@ def anticipation_params() -> dict[str, float | int | str]:
 
 STEP = Step(
     name="fit",
-    version=5,  # 3: the temperature chosen on the fold; 4: features by hand role, additive temporal edges;
-    # 5: C and loss by inner cross-validation
+    version=6,  # 3: the temperature chosen on the fold; 4: features by hand role, additive temporal edges;
+    # 5: C and loss by inner cross-validation; 6: BLAS pinned to one thread (the same weights on every executor)
     expand="fold",
     func=run,
     params={
