@@ -170,7 +170,7 @@ STEP = Step(
     version=7,  # 3: the temperature chosen on the fold; 4: features by hand role, additive temporal edges;
     # 5: C and loss by inner cross-validation; 6: the temperature chosen over futures from the current
     # segment's likely labels, one median length per segment; 7: the motion model (affordance
-    # potentials, trajectories)
+    # potentials, trajectories), BLAS pinned to one thread (the same weights on every executor)
     expand="fold",
     func=run,
     params={
