@@ -3,7 +3,8 @@
 Parquet results are views (read at query time, hive partitions restored): sessions, frames,
 object_frames, predictions, fold_metrics, hyperparameters (the fit step's inner cross-validation
 and chosen C and loss per fold), anticipations (runs of anticipated future frames with
-their truth), object_anticipations, next_segment. The ledger is copied into tables: runs, steps. The
+their truth), object_anticipations, next_segment, decisions (the robot's response decisions).
+The ledger is copied into tables: runs, steps. The
 file is built beside the workspace's state and renamed into place, so a reader never sees a
 half-built catalog and two runs finishing at once simply replace each other's (equal) catalogs.
 """
@@ -31,6 +32,7 @@ PARQUET_VIEWS: dict[str, tuple[str, str, bool]] = {
         False,
     ),
     "next_segment": ("next_segment/*.parquet", "schemas.anticipation_tables:NEXT_SEGMENT_SCHEMA", False),
+    "decisions": ("decisions/*.parquet", "schemas.response_tables:DECISIONS_SCHEMA", False),
 }
 
 

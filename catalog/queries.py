@@ -23,6 +23,18 @@ NAMED_QUERIES: dict[str, str] = {
         "max(n) filter (where metric = 'top3') as frames from metrics where task = 'anticipation' "
         "group by all order by method, segmentation, target, horizon_s, subject"
     ),
+    # the robot's response (paper section 8.4) per instruction kind and policy, e.g. success rate per
+    # scenario kind: select kind, policy, success_rate, decisions from response_success
+    "response_success": (
+        "select run_id, target as kind, method as policy, "
+        "max(value) filter (where metric = 'success_rate') as success_rate, "
+        "max(value) filter (where metric = 'false_negative_rate') as false_negative_rate, "
+        "max(value) filter (where metric = 'false_positive_rate') as false_positive_rate, "
+        "max(value) filter (where metric = 'opened_in_time_rate') as opened_in_time_rate, "
+        "max(value) filter (where metric = 'median_lead_time_s') as median_lead_time_s, "
+        "max(n) filter (where metric = 'success_rate') as decisions from metrics where task = 'response' "
+        "group by all order by kind, policy"
+    ),
     # the SSVM's C and loss the fit step chose per fold, with the inner cross-validation's criterion there
     "chosen_hyperparameters": (
         "select h.fold, h.C, h.loss, avg(s.criterion) as inner_criterion, count(s.criterion) as inner_folds "

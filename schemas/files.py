@@ -24,3 +24,6 @@ SESSION_FILE = "session.json"  # object ids and types, activity, `labelled`
 ANTICIPATIONS_FILE = "anticipations.parquet"
 OBJECT_ANTICIPATIONS_FILE = "object_anticipations.parquet"
 NEXT_SEGMENT_FILE = "next_segment.parquet"
+
+# the respond step's decisions (schemas.response_tables), which evaluate_response scores
+DECISIONS_FILE = "decisions.parquet"

@@ -47,6 +47,7 @@ STAGES_LAYERS = (
     {"detection"},
     {"segmentation"},
     {"anticipation"},
+    {"response"},
     {"export"},
 )
 

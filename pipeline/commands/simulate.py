@@ -139,6 +139,13 @@ def register_robot(worlds) -> None:
         metavar="RATE",
         help="share of /tf messages out of order and duplicated (default 0.01; 0: a tidy log)",
     )
+    p.add_argument(
+        "--scenario",
+        choices=("pour", "door", "mixed"),
+        help="the paper's robot experiment (section 8.4): pour-or-wait tasks with 4 'pour' instructions each, "
+        "door tasks and distractors with 'door' instructions, or both alternately, on /instructions "
+        "(default: none, the ten activities in turn)",
+    )
     options.add_json(p)
     p.set_defaults(func=run_robot)
 
@@ -151,15 +158,20 @@ def run_robot(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     started = time.perf_counter()
-    logs = simulate_robot_logs(args.out, args.bag_format, args.count, args.seed, args.untidiness)
+    logs = simulate_robot_logs(
+        args.out, args.bag_format, args.count, args.seed, args.untidiness, scenario=args.scenario
+    )
     seconds = time.perf_counter() - started
     frames = sum(log.frames for log in logs)
+    instructions = sum(log.instructions for log in logs)
     if args.json:
         doc = {"simulated": True, "out": str(args.out), "logs": len(logs), "frames": frames}
+        doc |= {"scenario": args.scenario, "instructions": instructions}
         print(json.dumps(doc | {"format": args.bag_format, "seed": args.seed, "seconds": round(seconds, 3)}))
         return EXIT_OK
     print(
         f"simulated {len(logs)} robot logs ({frames} frames at 30 Hz) into {args.out} in {seconds:.1f} s, "
         f"{frames / max(seconds, 1e-9):.0f} frames/s; ground truth on /atcrf/simulated_ground_truth"
+        + (f"; {instructions} {args.scenario} instructions on /instructions" if args.scenario else "")
     )
     return EXIT_OK

@@ -15,11 +15,13 @@ from pipeline.steps import (
     convert,
     evaluate,
     evaluate_anticipation,
+    evaluate_response,
     evaluate_segmentation,
     features,
     fit,
     frames,
     label,
+    respond,
     segment,
     simulate,
 )
@@ -36,6 +38,8 @@ PIPELINE: tuple[Step, ...] = (
     evaluate_segmentation.STEP,
     anticipate.STEP,
     evaluate_anticipation.STEP,
+    respond.STEP,
+    evaluate_response.STEP,
     annotate.STEP,
 )
 

@@ -10,6 +10,8 @@ Topics, as openni_tracker, a 3D object detector and a Kinect driver publish them
 - `/atcrf/simulated_ground_truth`: atcrf_msgs/SegmentLabels, once, when labels are given. Its
   topic name says that these labels are simulated ground truth, not a human's annotation. Its
   header stamp is that of the recording's frame 1, which the segments' frame numbers count from.
+- `/instructions`: atcrf_msgs/Instruction, one per instruction given (a scenario's "pour" and
+  "door" decisions), stamped in the robot's clock like the sensors' headers.
 `BagLayout` varies the rest: ROS 2 storage (MCAP or sqlite3), objects as tf frames, "/" prefixes.
 
 Each message is recorded (bag time) a few milliseconds after its header stamp. `Untidiness`
@@ -49,12 +51,23 @@ T = TypeVar("T")
 TF_TOPIC = "/tf"
 OBJECTS_TOPIC = "/objects"
 CAMERA_INFO_TOPIC = "/camera/depth/camera_info"
+INSTRUCTIONS_TOPIC = "/instructions"
+INSTRUCTION_TYPE = "atcrf_msgs/msg/Instruction"
 JOINT_STAMP_STEP_NS = 20_000  # openni_tracker calls now() per joint: stamps a few us apart
 TF_LATENCY_NS = 3_000_000  # recorded this long after the stamp
 SENSOR_LATENCY_NS = 5_000_000
 SECOND_USER_OFFSET_M = np.array([0.0, 1.2, 0.0])  # a bystander 1.2 m to the person's left
 SECOND_USER_SHARE = 0.3  # ... tracked during the first 30% of the log
 OPENNI_NAME = {JOINT_INDEX[cad]: name for name, cad in OPENNI_JOINTS.items()}
+
+
+@dataclass(frozen=True)
+class Instruction:
+    """What the robot is asked at `stamp_ns` (schemas/msg/Instruction.msg)."""
+
+    stamp_ns: int
+    kind: str  # "pour" | "door"
+    object_id: int = 0  # the object it is about; 0: none known
 
 
 @dataclass
@@ -71,6 +84,7 @@ class RobotRecording:
     object_extents: np.ndarray | None = None  # (N, K, 3)
     ground_truth: Labeling | None = None
     user: int = 1
+    instructions: tuple[Instruction, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -396,6 +410,11 @@ class _Messages:
             segments=segments,
         )
 
+    def instruction(self, stamp_ns: int, instruction: Instruction) -> Any:
+        return self.t[INSTRUCTION_TYPE](
+            header=self.header(stamp_ns, self.parent), kind=instruction.kind, object_id=instruction.object_id
+        )
+
 
 def _write(
     path: Path,
@@ -423,6 +442,8 @@ def _write(
         typenames[OBJECTS_TOPIC] = ros_types.DETECTION3D_ARRAY
     if recording.ground_truth is not None:
         typenames[SIMULATED_GROUND_TRUTH_TOPIC] = "atcrf_msgs/msg/SegmentLabels"
+    if recording.instructions:
+        typenames[INSTRUCTIONS_TOPIC] = INSTRUCTION_TYPE
     # (bag time, topic rank, row) for every message; sorted, this is the recording order.
     n = len(header_stamps)
     sensor_log = clock + SENSOR_LATENCY_NS
@@ -432,6 +453,14 @@ def _write(
         events.append(np.stack([sensor_log, np.full(n, 2, np.int64), np.arange(n)], axis=1))
     if recording.ground_truth is not None:
         events.append(np.array([[clock[0], 3, 0]], dtype=np.int64))
+    # an instruction is stamped in the headers' clock (with the clock jump of the frame it falls in),
+    # recorded as it is given
+    instruction_stamps = np.array([i.stamp_ns for i in recording.instructions], dtype=np.int64)
+    falls_in = np.clip(np.searchsorted(clock, instruction_stamps), 0, n - 1)
+    instruction_headers = instruction_stamps + header_stamps[falls_in] - clock[falls_in]
+    if len(instruction_stamps):
+        rows = np.arange(len(instruction_stamps))
+        events.append(np.stack([instruction_stamps + SENSOR_LATENCY_NS, np.full(len(rows), 4), rows], axis=1))
     order = np.concatenate(events)
     order = order[np.lexsort((order[:, 2], order[:, 1], order[:, 0]))]
     topic_of_rank = (
@@ -439,6 +468,7 @@ def _write(
         CAMERA_INFO_TOPIC,
         TF_TOPIC if objects_as_tf else OBJECTS_TOPIC,
         SIMULATED_GROUND_TRUTH_TOPIC,
+        INSTRUCTIONS_TOPIC,
     )
     object_frames = [f"{layout.frame_prefix}{t}_{i}" for i, t in zip(recording.object_ids, recording.object_types)]
     no_rotation = np.broadcast_to([0.0, 0.0, 0.0, 1.0], (len(object_frames), 4))
@@ -480,10 +510,12 @@ def _write(
                     _given(recording.object_centroids, "object_centroids", recording)[row],
                     _given(recording.object_extents, "object_extents", recording)[row],
                 )
-            else:
+            elif rank == 3:
                 message = build.segment_labels(
                     int(header_stamps[0]), _given(recording.ground_truth, "ground_truth", recording)
                 )
+            else:
+                message = build.instruction(int(instruction_headers[row]), recording.instructions[row])
             writer.write(connections[topic], log_ns, build.serialize(message, typenames[topic]))
     finally:
         writer.close()

@@ -7,13 +7,14 @@ failures are taken from the latest source frame, and segments keep their times. 
 - joints: openni_tracker's frame (stages.ingest.openni_tf), orientations as it publishes them;
 - objects: true centroids and the axis-aligned extents of the rotated object boxes in the
   canonical frame; an object the tracker has lost (the video's tracker failures) is not detected;
-- labels: the video's segments as simulated ground truth (their own topic; see robot_bag_writer).
+- labels: the video's segments as simulated ground truth (their own topic; see robot_bag_writer);
+- instructions (a scenario's, stages.ingest.robot_scenarios): on /instructions.
 Deterministic for a seed; every log is flagged as simulated.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +42,7 @@ class SimulatedLog:
     activity: str
     frames: int
     injected: Injected
+    instructions: int = 0
 
 
 def _resample_index(n_source: int, source_hz: float, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
@@ -92,29 +94,47 @@ def recording_from_video(
 
 
 def simulate_robot_logs(
-    out: Path, fmt: BagFormat = "ros1", sessions: int = 1, seed: int = 0, untidiness_rate: float = 0.01, progress=None
+    out: Path,
+    fmt: BagFormat = "ros1",
+    sessions: int = 1,
+    seed: int = 0,
+    untidiness_rate: float = 0.01,
+    progress=None,
+    scenario: str | None = None,
 ) -> list[SimulatedLog]:
     """Write `sessions` simulated robot logs into `out`: OUT/robot_<n>_<activity>.bag (ROS1) or
     OUT/robot_<n>_<activity>/ (ROS 2, MCAP storage). Session n performs activity n mod 10 by
     subject n mod 4 (CAD-120's subjects and styles), the same scripted activities as the CAD-120
-    simulator's, in other performances (FIRST_PERFORMANCE)."""
+    simulator's, in other performances (FIRST_PERFORMANCE). With a `scenario`
+    (stages.ingest.robot_scenarios) the activities are the scenario's tasks, each log carries its
+    instructions, and the log's clock does not jump (an instruction's stamp then maps onto the
+    session's frames as recorded)."""
+    from stages.ingest.robot_scenarios import scenario_instructions, scenario_tasks
     from stages.ingest.simulate import SimulationConfig, simulate_video
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     config = SimulationConfig(seed=seed, depth=False)
     untidiness = Untidiness.every_kind(untidiness_rate) if untidiness_rate > 0 else Untidiness()
+    tasks: list[tuple[str | None, str]] = [(None, ACTIVITIES[n % len(ACTIVITIES)]) for n in range(sessions)]
+    if scenario is not None:
+        tasks = list(scenario_tasks(scenario, sessions))
+        untidiness = replace(untidiness, clock_jump_s=0.0)
     logs: list[SimulatedLog] = []
     start_ns = CLOCK_START_NS
-    for n in range(sessions):
-        activity = ACTIVITIES[n % len(ACTIVITIES)]
+    for n, (kind, activity) in enumerate(tasks):
         subject = SUBJECTS[n % len(SUBJECTS)]
         video = simulate_video(config, subject, activity, FIRST_PERFORMANCE + n // len(ACTIVITIES))
         name = f"robot_{n:03d}_{activity}"
         recording = recording_from_video(video, name, config.rate_hz, start_ns)
+        if kind is not None:
+            rng = np.random.default_rng([seed, n, 17])
+            recording = replace(recording, instructions=scenario_instructions(recording, kind, rng))
         path = out / (f"{name}.bag" if fmt == "ros1" else name)
         injected = write_robot_bag(path, recording, fmt, untidiness, seed=seed * 100_003 + n)
-        logs.append(SimulatedLog(path, subject, activity, len(recording.stamps_ns), injected))
+        logs.append(
+            SimulatedLog(path, subject, activity, len(recording.stamps_ns), injected, len(recording.instructions))
+        )
         start_ns = int(recording.stamps_ns[-1]) + int(BETWEEN_LOGS_S * 1e9)
         if progress:
             progress(n + 1, sessions)

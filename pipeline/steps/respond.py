@@ -1,0 +1,118 @@
+"""respond: a robot log's instructions decided by every response policy (paper section 8.4;
+stages.response), with the model of the fold that tests the session (for a robot log, the model of
+every training subject).
+
+Reads the instructions from the log itself (`/instructions`; conversion does not carry them),
+the session MCAP at the model's nominal rate, and the fold's detection and anticipation models.
+Each decision sees the session up to the instruction's stamp only. Writes one row per
+instruction and policy (schemas.response_tables), its truth from the session's ground truth
+(none known: truth false).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pipeline.engine.step import SOURCE, Input, Step, StepContext
+from pipeline.steps import code
+from pipeline.steps.frames import NOMINAL_RATE_HZ
+from schemas.files import DECISIONS_FILE, SESSION_MCAP
+
+
+def run(ctx: StepContext) -> dict[str, Any]:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from schemas.response_tables import DECISIONS_SCHEMA
+    from stages.anticipation.models import AnticipationModel
+    from stages.anticipation.truth import frame_truth
+    from stages.detection.model import DetectionModel
+    from stages.resample import resample_session
+    from stages.response.instructions import read_instructions
+    from stages.response.policies import ALWAYS_POUR, PolicyConfig, decide
+    from stages.session_mcap import read_session_mcap
+
+    p = ctx.params
+    config = PolicyConfig(
+        window_s=p["window_s"],
+        cup_affordances=tuple(p["cup_affordances"]),
+        door_affordances=tuple(p["door_affordances"]),
+        top_k=p["top_k"],
+        segmentation=p["segmentation"],
+        n_hypotheses=p["n_hypotheses"],
+        seed=p["seed"],
+        rate_hz=p["rate_hz"],
+    )
+    session = resample_session(read_session_mcap(ctx.inputs["session"] / SESSION_MCAP), config.rate_hz)
+    detection = DetectionModel.load(ctx.inputs["model"])
+    model = AnticipationModel.load(ctx.inputs["model"])
+    _, truth_aff = frame_truth(session.ground_truth, session.frames, session.n_objects)
+    instructions = read_instructions(ctx.session.locator)
+    decisions = [
+        decide(session, instruction, policy, detection, model, config, truth_aff)
+        for instruction in instructions
+        for policy in p["policies"]
+        if not (policy == ALWAYS_POUR and instruction.kind != "pour")
+    ]
+    columns: dict[str, list] = {name: [] for name in DECISIONS_SCHEMA.names}
+    for d in decisions:
+        row = {
+            "session_id": d.session_id,
+            "subject": session.info.subject,
+            "fold": f"fold-{session.info.subject}",  # the fold testing the session: its subject's
+            "instruction_stamp_ns": d.stamp_ns,
+            "kind": d.kind,
+            "policy": d.policy,
+            "decision": d.decision,
+            "object_id": d.object_id,
+            "observed_until_frame": d.observed_until,
+            "window_s": d.window_s,
+            "anticipations": list(d.anticipations),
+            "truth": d.truth,
+            "first_use_frame": d.first_use,
+            "lead_s": d.lead_s(config.rate_hz),
+            "correct": d.correct,
+        }
+        for name, value in row.items():
+            columns[name].append(value)
+    pq.write_table(pa.table(columns, schema=DECISIONS_SCHEMA), ctx.output(DECISIONS_FILE), compression="zstd")
+    return {"instructions": len(instructions), "decisions": len(decisions)}
+
+
+STEP = Step(
+    name="respond",
+    version=1,
+    expand="session",
+    func=run,
+    params={
+        "policies": ["atcrf_discrete", "markov", "always_pour"],
+        "window_s": 3.0,
+        "cup_affordances": ["reachable", "movable", "drinkable", "pourto"],
+        "door_affordances": ["reachable", "openable"],
+        "top_k": 3,
+        "segmentation": "heuristic",
+        "n_hypotheses": 10,
+        "seed": 0,
+        "rate_hz": NOMINAL_RATE_HZ,
+    },
+    inputs=(Input("source", SOURCE), Input("session", "convert"), Input("model", "fit", sessions="fold")),
+    outputs=(DECISIONS_FILE,),
+    source_kinds=frozenset({"rosbag"}),
+    publish={DECISIONS_FILE: "decisions/{session_id}.parquet"},
+    code=(
+        "pipeline.steps.respond",
+        *code.MODEL,
+        *code.FEATURES,
+        *code.SESSION_IO,
+        *code.ANTICIPATION,
+        "stages.ingest.openni_tf",
+        "stages.ingest.robot_bag_writer",
+        "stages.ingest.robot_scenarios",
+        "stages.ingest.ros_types",
+        "stages.ingest.rosbag",
+        "stages.ingest.rosbag_profile",
+        "stages.ingest.tf_decode",
+        "stages.response",
+    ),
+    doc="each instruction of a robot log decided by every response policy, from the past only",
+)

@@ -1,0 +1,97 @@
+"""Scenarios of the paper's robot experiment (section 8.4) for the simulated robot logs.
+
+- pour: interaction tasks on the table, about half of them reaching for the cup and drinking
+  (having_meal, taking_medicine), the others with no cup (making_cereal, stacking, arranging,
+  unstacking); each log carries INSTRUCTIONS_PER_TASK "pour" instructions at uniformly random
+  instants (at least MARGIN_S from either end): 10 logs give the paper's 40 decisions.
+- door: tasks that go to the microwave's door (microwaving_food, taking_food, cleaning_objects)
+  and distractor tasks that never do (arranging, stacking); a door task's "door" instructions fall
+  half in the `DOOR_LEAD_S` before the person first reaches the door, half anywhere.
+- mixed: pour and door tasks alternately.
+The scripted world has CAD-120's activities only: the person stands behind the table (no walk
+towards a fridge) and opens the microwave with an empty hand; a task without a cup (a door) holds
+no such object. The ground truth (/atcrf/simulated_ground_truth) says whether and when the cup is
+used or the door reached (stages.response.truth).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from stages.ingest.robot_bag_writer import Instruction, RobotRecording
+from stages.session import Labeling
+
+SCENARIOS = ("pour", "door", "mixed")
+POUR_TASKS = (
+    "having_meal",
+    "making_cereal",
+    "taking_medicine",
+    "stacking_objects",
+    "having_meal",
+    "arranging_objects",
+    "taking_medicine",
+    "unstacking_objects",
+    "having_meal",
+    "making_cereal",
+)
+DOOR_TASKS = ("microwaving_food", "arranging_objects", "taking_food", "stacking_objects", "cleaning_objects")
+INSTRUCTIONS_PER_TASK = 4
+MARGIN_S = 1.0  # no instruction in the first and last second of a log
+DOOR_LEAD_S = 3.0
+DOOR_OBJECT_TYPES = ("microwave",)  # CAD-120's only object with a door (no fridge in its vocabulary)
+AT_THE_DOOR = ("reachable", "openable")  # the door's object reached or opened: the person is there
+
+
+def door_reach(labeling: Labeling | None, object_ids: Sequence[int], object_id: int) -> int | None:
+    """The 0-based frame (of the labeling's 1-based numbering) at which the person first reaches
+    or opens the door of `object_id`; None when they never do."""
+    if labeling is None or object_id not in object_ids:
+        return None
+    column = list(object_ids).index(object_id)
+    return next((s.start_frame - 1 for s in labeling.segments if s.affordances[column] in AT_THE_DOOR), None)
+
+
+def scenario_tasks(scenario: str, count: int) -> list[tuple[str, str]]:
+    """(instruction kind, activity) of the `count` logs of a scenario."""
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario {scenario!r} (expected one of {', '.join(SCENARIOS)})")
+    out = []
+    for n in range(count):
+        kind = scenario if scenario != "mixed" else ("pour", "door")[n % 2]
+        tasks = POUR_TASKS if kind == "pour" else DOOR_TASKS
+        out.append((kind, tasks[(n // 2 if scenario == "mixed" else n) % len(tasks)]))
+    return out
+
+
+def _object_id(recording: RobotRecording, types: Sequence[str]) -> int:
+    return next((i for i, t in zip(recording.object_ids, recording.object_types) if t in types), 0)
+
+
+def _uniform(stamps: np.ndarray, k: int, rng: np.random.Generator, low_ns: int, high_ns: int) -> list[int]:
+    low, high = max(low_ns, int(stamps[0] + MARGIN_S * 1e9)), min(high_ns, int(stamps[-1] - MARGIN_S * 1e9))
+    if high <= low:
+        return []
+    return [int(x) for x in rng.integers(low, high, size=k)]
+
+
+def scenario_instructions(recording: RobotRecording, kind: str, rng: np.random.Generator) -> tuple[Instruction, ...]:
+    """The instructions of one log of a scenario (module docstring), in stamp order."""
+    stamps = np.asarray(recording.stamps_ns, dtype=np.int64)
+    anywhere = (int(stamps[0]), int(stamps[-1]))
+    if kind == "pour":
+        object_id = _object_id(recording, ("cup",))
+        chosen = _uniform(stamps, INSTRUCTIONS_PER_TASK, rng, *anywhere)
+    elif kind == "door":
+        object_id = _object_id(recording, DOOR_OBJECT_TYPES)
+        reach = door_reach(recording.ground_truth, recording.object_ids, object_id)
+        near = INSTRUCTIONS_PER_TASK // 2 if reach is not None else 0
+        chosen = []
+        if reach is not None:
+            at = int(stamps[min(reach, len(stamps) - 1)])
+            chosen = _uniform(stamps, near, rng, at - int(DOOR_LEAD_S * 1e9), at - int(0.3e9))
+        chosen += _uniform(stamps, INSTRUCTIONS_PER_TASK - len(chosen), rng, *anywhere)
+    else:
+        raise ValueError(f"unknown instruction kind {kind!r} (expected pour or door)")
+    return tuple(Instruction(s, kind, object_id) for s in sorted(chosen))

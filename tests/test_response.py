@@ -1,0 +1,120 @@
+"""Reactive response (stages.response): instructions on /instructions through both bag formats,
+the scenarios' tasks, truth and scoring by known values, and the online discipline of a policy:
+its decision at an instruction is the same when nothing after the instruction's stamp exists."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from stages.anticipation.observe import truncate_session
+from stages.anticipation.truth import frame_truth
+from stages.errors import InputError
+from stages.ingest.robot_bag_writer import Instruction, write_robot_bag
+from stages.ingest.robot_scenarios import POUR_TASKS, door_reach, scenario_instructions, scenario_tasks
+from stages.response.decisions import Decision
+from stages.response.instructions import instruction_position, read_instructions
+from stages.response.policies import ALWAYS_POUR, PolicyConfig, decide
+from stages.response.scoring import response_metrics
+from stages.response.truth import truth_within
+from tests.anticipation_data import fold_models, simulated_session
+from tests.rosbag_data import START_NS, recording
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "ros2"])
+def test_instructions_round_trip_through_both_bag_formats(tmp_path, fmt):
+    given = (Instruction(START_NS + 2_000_000_000, "pour", 1), Instruction(START_NS + 5_500_000_000, "door", 0))
+    path = tmp_path / ("log.bag" if fmt == "ros1" else "log")
+    write_robot_bag(path, replace(recording(), instructions=given), fmt)
+    assert read_instructions(path) == given
+
+
+def test_a_log_without_instructions_has_none_and_a_non_log_is_refused(tmp_path):
+    path = tmp_path / "log.bag"
+    write_robot_bag(path, recording())
+    assert read_instructions(path) == ()
+    (tmp_path / "x.txt").write_text("no bag")
+    with pytest.raises(InputError, match="x.txt: unknown log type"):
+        read_instructions(tmp_path / "x.txt")
+
+
+def test_an_unknown_instruction_kind_is_refused_naming_the_message(tmp_path):
+    path = tmp_path / "log.bag"
+    write_robot_bag(path, replace(recording(), instructions=(Instruction(START_NS + 10**9, "sing", 0),)))
+    with pytest.raises(InputError, match=r"/instructions message 0: unknown kind 'sing'"):
+        read_instructions(path)
+
+
+def test_scenario_tasks_half_with_the_cup_and_mixed_alternating():
+    pour = scenario_tasks("pour", 10)
+    assert [k for k, _ in pour] == ["pour"] * 10 and [a for _, a in pour] == list(POUR_TASKS)
+    assert sum(a in ("having_meal", "taking_medicine") for _, a in pour) == 5
+    assert [k for k, _ in scenario_tasks("mixed", 4)] == ["pour", "door", "pour", "door"]
+    with pytest.raises(ValueError, match="unknown scenario 'walk'"):
+        scenario_tasks("walk", 1)
+
+
+def test_pour_instructions_four_per_task_inside_the_log_and_about_the_cup():
+    rec = recording(n=300)
+    chosen = scenario_instructions(rec, "pour", np.random.default_rng(0))
+    assert len(chosen) == 4 and all(i.kind == "pour" and i.object_id == 1 for i in chosen)
+    stamps = [i.stamp_ns for i in chosen]
+    assert (
+        stamps == sorted(stamps) and rec.stamps_ns[0] + 10**9 <= stamps[0] and stamps[-1] <= rec.stamps_ns[-1] - 10**9
+    )
+
+
+def test_truth_within_the_window_and_door_reaches():
+    aff = frame_truth(recording().ground_truth, np.arange(1, 241), 2)[1]  # cup reachable 0..119, movable 120..
+    assert truth_within(aff, 0, 10, 5, ("movable",)).used is False
+    assert truth_within(aff, 0, 115, 10, ("movable",)).first_position == 120
+    assert truth_within(aff, None, 115, 10, ("movable",)).used is False
+    assert truth_within(aff, 1, 0, 240, ("reachable",)).used is False  # the bowl stays stationary
+    assert door_reach(recording().ground_truth, (1, 2), 1) == 0  # the cup "reached" in frame 1
+    assert door_reach(recording().ground_truth, (1, 2), 2) is None and door_reach(None, (1, 2), 1) is None
+
+
+def decision(kind: str, policy: str, decided: str, truth: bool, t: int = 10, first_use: int = -1) -> Decision:
+    acted = decided in ("wait", "open")
+    return Decision("s", 0, kind, policy, decided, 1, t, 3.0, (), truth, first_use, acted == truth)
+
+
+def test_scores_by_known_values():
+    decisions = [
+        decision("pour", "markov", "wait", True),
+        decision("pour", "markov", "wait", False),  # a false negative: waited, cup not touched
+        decision("pour", "markov", "pour", True),  # a false positive: poured while in use
+        decision("pour", "markov", "pour", False),
+        decision("door", "markov", "open", True, t=10, first_use=24),
+        decision("door", "markov", "open", True, t=10, first_use=52),
+        decision("door", "markov", "keep_closed", True),
+        decision("door", "markov", "keep_closed", False),
+    ]
+    got = {(r["target"], r["metric"]): (r["value"], r["n"]) for r in response_metrics(decisions, 14.0)}
+    assert got[("pour", "success_rate")] == (0.5, 4)
+    assert got[("pour", "false_negative_rate")] == (0.25, 4)
+    assert got[("pour", "false_positive_rate")] == (0.25, 4)
+    assert got[("door", "success_rate")] == (0.75, 4)
+    assert got[("door", "opened_in_time_rate")] == (pytest.approx(2 / 3), 3)
+    assert got[("door", "median_lead_time_s")] == (pytest.approx(2.0), 2)  # leads of 1 s and 3 s
+
+
+def test_the_decision_is_unchanged_when_nothing_after_the_instruction_exists():
+    """The session as converted from a log cut at the instruction's stamp decides the same."""
+    detection, model = fold_models()
+    session = simulated_session(5, "having_meal")
+    _, aff = frame_truth(session.ground_truth, session.frames, session.n_objects)
+    config = PolicyConfig(segmentation="heuristic")
+    decided = []
+    for t in (60, 110, 170):
+        instruction = Instruction(int(session.stamps_ns[t]) + 1_000, "pour", 1)
+        assert instruction_position(session, instruction.stamp_ns) == t
+        for policy in ("atcrf_discrete", "markov"):
+            whole = decide(session, instruction, policy, detection, model, config, aff)
+            cut = decide(truncate_session(session, t + 1), instruction, policy, detection, model, config, aff)
+            assert whole == cut and len(whole.anticipations) == 3
+            decided.append(whole.decision)
+    assert decide(session, instruction, ALWAYS_POUR, None, None, config, aff).decision == "pour"
+    assert set(decided) <= {"pour", "wait"}
