@@ -3,8 +3,9 @@
 Parquet results are views (read at query time, hive partitions restored): sessions, frames,
 object_frames, predictions, fold_metrics, hyperparameters (the fit step's inner cross-validation
 and chosen C and loss per fold), anticipations (runs of anticipated future frames with
-their truth), object_anticipations, next_segment, online_detection (Table 3's labels) and trajectory_errors
-(Fig. 13's distances). The ledger is copied into tables: runs, steps. The
+their truth), object_anticipations, next_segment, online_detection (Table 3's labels),
+trajectory_errors (Fig. 13's distances) and decisions (the robot's response decisions). The
+ledger is copied into tables: runs, steps. The
 file is built beside the workspace's state and renamed into place, so a reader never sees a
 half-built catalog and two runs finishing at once simply replace each other's (equal) catalogs;
 a full disk removes the half-built file and keeps the previous catalog.
@@ -40,6 +41,7 @@ PARQUET_VIEWS: dict[str, tuple[str, str, bool]] = {
         "schemas.anticipation_tables:TRAJECTORY_ERRORS_SCHEMA",
         False,
     ),
+    "decisions": ("decisions/*.parquet", "schemas.response_tables:DECISIONS_SCHEMA", False),
 }
 
 

@@ -27,3 +27,6 @@ NEXT_SEGMENT_FILE = "next_segment.parquet"
 # the detect_online step's tables (schemas.anticipation_tables)
 ONLINE_DETECTION_FILE = "online_detection.parquet"
 TRAJECTORY_ERRORS_FILE = "trajectory_errors.parquet"
+
+# the respond step's decisions (schemas.response_tables), which evaluate_response scores
+DECISIONS_FILE = "decisions.parquet"

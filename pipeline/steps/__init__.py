@@ -16,11 +16,13 @@ from pipeline.steps import (
     detect_online,
     evaluate,
     evaluate_anticipation,
+    evaluate_response,
     evaluate_segmentation,
     features,
     fit,
     frames,
     label,
+    respond,
     segment,
     simulate,
 )
@@ -38,6 +40,8 @@ PIPELINE: tuple[Step, ...] = (
     anticipate.STEP,
     evaluate_anticipation.STEP,
     detect_online.STEP,
+    respond.STEP,
+    evaluate_response.STEP,
     annotate.STEP,
 )
 
