@@ -505,7 +505,8 @@ def _ros2_claimed(folder: Path) -> tuple[int, int] | None:
 
 def salvage_log(path: Path, work: Path) -> tuple[Path, Recovery] | None:
     """None for an intact log (a .bag, .mcap or .db3 file, or a ROS 2 folder of one storage
-    file); else the path of a repaired copy under `work` to read instead, and the Recovery."""
+    file); else the path of a repaired copy under `work` (an empty scratch folder) to read
+    instead, and the Recovery."""
     path = Path(path)
     if path.is_dir():
         storage = sorted(p for p in path.iterdir() if p.suffix in (".mcap", ".db3"))

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import shutil
 import sqlite3
+from collections import Counter
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -52,12 +53,17 @@ def raw_messages(log: Path) -> list[bytes]:
 
 def complete_before(data: bytes, raws: list[bytes], cut: int) -> int:
     """Messages of an uncompressed log whose bytes end before `cut` (a message record's data
-    is its last field, so where its bytes end the record ends)."""
-    pos, count = 0, 0
-    for raw in raws:
-        at = data.index(raw, pos)
-        pos = at + len(raw)
-        count += pos <= cut
+    is its last field, so where its bytes end the record ends). The reader gives messages in
+    time order, not storage order, so each distinct payload's occurrences are found in the file
+    and its n messages take its first n of them (equal bytes are indistinguishable)."""
+    count = 0
+    for raw, n in Counter(raws).items():
+        ends, pos = [], 0
+        while len(ends) < n:
+            at = data.index(raw, pos)  # every message's bytes are in an uncompressed log
+            ends.append(at + len(raw))
+            pos = at + max(len(raw), 1)
+        count += sum(end <= cut for end in ends)
     return count
 
 
@@ -183,7 +189,8 @@ def test_third_party_bag_cut_in_half(third_party: Path, tmp_path: Path) -> None:
     data = (third_party / "example.bag").read_bytes()
     expected = complete_before(data, raw_messages(third_party / "example.bag"), len(data) // 2)
     bag.write_bytes(data[: len(data) // 2])
-    salvaged = salvage_log(bag, tmp_path)
+    (tmp_path / "scratch").mkdir()
+    salvaged = salvage_log(bag, tmp_path / "scratch")
     assert salvaged is not None and salvaged[1].messages_read == expected
 
 
