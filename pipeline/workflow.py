@@ -30,7 +30,7 @@ class RunOptions:
     jobs: int | None = None
     scheduler: str | None = None
     quiet: bool = False
-    strict: bool = False  # refuse damaged recordings (the convert step's parameter strict)
+    strict: bool = False  # refuse entries made from damaged recordings (pipeline.engine.step.DAMAGE_FACT)
     command: str = "atcrf run"
 
 
@@ -49,17 +49,14 @@ def pipeline_steps() -> Sequence[Step]:
     return PIPELINE
 
 
-def build_graph(ws: Workspace, until: str | None = None, sessions: str | None = None, strict: bool = False) -> Graph:
+def build_graph(ws: Workspace, until: str | None = None, sessions: str | None = None) -> Graph:
     from pipeline.steps import check_sources
 
     steps = pipeline_steps()
     ws.check_step_params(steps)
     found = discover_sessions(ws.sources)
     check_sources(found)
-    params = ws.step_params()
-    if strict:
-        params["convert"] = {**params.get("convert", {}), "strict": True}
-    return expand(steps, found, params, until=until, session_glob=sessions)
+    return expand(steps, found, ws.step_params(), until=until, session_glob=sessions)
 
 
 def run(ws: Workspace, options: RunOptions) -> Summary:
@@ -73,7 +70,7 @@ def run(ws: Workspace, options: RunOptions) -> Summary:
         from stages.errors import UsageError
 
         raise UsageError(f"--jobs {options.jobs}: expected at least 1")
-    graph = build_graph(ws, options.until, options.sessions, options.strict)
+    graph = build_graph(ws, options.until, options.sessions)
     store = Store(ws.cache_dir)
     store.sweep()
     jobs = options.jobs or (1 if options.executor == "serial" else default_jobs())
@@ -88,6 +85,7 @@ def run(ws: Workspace, options: RunOptions) -> Summary:
         progress,
         max_in_flight=1 if serial else 2 * jobs,
         cpus_per_task=default_jobs() if serial else max(1, default_jobs() // jobs),
+        refuse_damaged=options.strict,
     )
     status = "interrupted"
     try:

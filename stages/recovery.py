@@ -24,6 +24,14 @@ class DamagedInput(InputError):
         )
 
 
+RECOVERED = "recovered from damage"  # in every Recovery line, so a session's notes show which one it is
+
+
+def recovery_notes(notes: tuple[str, ...] | list[str]) -> list[str]:
+    """The Recovery lines among a session's notes."""
+    return [n for n in notes if f": {RECOVERED} (" in n]
+
+
 @dataclass(frozen=True)
 class Recovery:
     """A damaged recording read as far as valid: what was found, kept and lost.
@@ -47,7 +55,7 @@ class Recovery:
         dropped = "an unknown number of" if self.dropped_messages is None else f"{about}{self.dropped_messages}"
         lost = "an unknown time" if self.lost_seconds is None else f"{about}{self.lost_seconds:.3f} s"
         return (
-            f"{self.path}: recovered from damage ({self.damage}): read {self.messages_read} messages, "
+            f"{self.path}: {RECOVERED} ({self.damage}): read {self.messages_read} messages, "
             f"dropped {dropped} messages ({self.dropped_bytes} bytes), lost {lost} at the end"
         )
 

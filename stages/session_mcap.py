@@ -273,8 +273,9 @@ def labeling_from_message(msg) -> Labeling:
 
 
 def message_count(path: Path) -> int:
-    """How many messages an MCAP file holds, from its summary when it has one (InputError when it
-    does not open as MCAP)."""
+    """How many messages an MCAP file holds, from its summary when it has one, a damaged file's
+    as far as a linear scan finds complete records (InputError when it does not open as MCAP
+    and no message of it can be recovered)."""
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
 
@@ -286,7 +287,13 @@ def message_count(path: Path) -> int:
             stream.seek(0)
             return sum(1 for _ in make_reader(stream).iter_messages())
     except (McapError, OSError, ValueError, KeyError, EOFError, struct.error) as exc:
-        raise InputError(path, None, f"not a readable MCAP file: {exc}") from None
+        scan = McapScan(size=path.stat().st_size) if path.is_file() else None
+        if scan is not None:
+            for _ in mcap_records(path, scan):
+                pass
+        if scan is None or not scan.messages:
+            raise InputError(path, None, f"not a readable MCAP file: {exc}") from None
+        return scan.messages
 
 
 READ_ERRORS = (OSError, ValueError, KeyError, EOFError, struct.error)

@@ -200,3 +200,26 @@ def test_sessions_parquet_has_the_recovery_columns(tmp_path: Path) -> None:
     pq.write_table(session_row(session), tmp_path / "s.parquet")
     row = pq.read_table(tmp_path / "s.parquet").to_pylist()[0]
     assert (row["recovered"], row["dropped_messages"], row["lost_seconds"]) == (False, None, None)
+
+
+def test_a_strict_run_refuses_a_damaged_log_it_shares_the_cache_with(capsys, tmp_path: Path) -> None:
+    """`atcrf run` converts a cut log as far as valid; `atcrf run --strict` refuses the same
+    cache entry (the damage is a fact of the entry, not a key ingredient, so nothing reruns)."""
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    log, _ = make_log(logs, "ros1")
+    data = log.read_bytes()
+    log.write_bytes(data[: len(data) // 2])
+    ws = tmp_path / "ws"
+    assert cli.main(["init", "--workspace", str(ws), "--source", f"rosbag:{logs}"]) == 0
+    capsys.readouterr()
+    assert cli.main(["run", "--workspace", str(ws), "--until", "convert", "--quiet", "--json"]) == 0
+    first = json.loads(capsys.readouterr().out)
+    assert (first["ran"], first["failed"]) == (1, 0)
+    assert cli.main(["run", "--workspace", str(ws), "--until", "convert", "--quiet", "--strict", "--json"]) == 1
+    out, err = capsys.readouterr()
+    strict = json.loads(out)
+    assert (strict["ran"], strict["failed"]) == (0, 1)
+    assert f"{log}: recovered from damage" in err and "refused by --strict" in err
+    assert cli.main(["run", "--workspace", str(ws), "--until", "convert", "--quiet", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["cached"] == 1

@@ -37,7 +37,7 @@ from pipeline.engine.executors import one_thread
 from pipeline.engine.graph import Graph, Instance, InstanceId
 from pipeline.engine.keys import code_digest, instance_key
 from pipeline.engine.ledger import RunRecord, utc_now
-from pipeline.engine.step import Fold, NotRunnable, Ready, SessionRef, Step, StepContext
+from pipeline.engine.step import DAMAGE_FACT, Fold, NotRunnable, Ready, SessionRef, Step, StepContext
 from pipeline.engine.store import Entry, Store
 from stages.disk import is_no_space, step_output_error
 from stages.errors import AtcrfError
@@ -326,8 +326,10 @@ class Runner:
         progress: Progress,
         max_in_flight: int = 1,
         cpus_per_task: int = 1,
+        refuse_damaged: bool = False,
     ):
         self.graph = graph
+        self.refuse_damaged = refuse_damaged  # --strict: an entry made from damaged input fails
         self.max_in_flight = max(1, max_in_flight)
         self.cpus_per_task = max(1, cpus_per_task)
         step_rank = {name: i for i, name in enumerate(dict.fromkeys(iid[0] for iid in graph.instances))}
@@ -382,6 +384,9 @@ class Runner:
     ) -> None:
         if entry is not None:
             self.entries[inst.id] = entry
+            damage = entry.manifest.get("facts", {}).get(DAMAGE_FACT)
+            if damage and self.refuse_damaged:
+                status, error = FAILED, f"{damage} (refused by --strict; without it the intact part is used)"
         if status == FAILED:
             self.failed.add(inst.id)
         self.outcomes.append(Outcome(inst.id, status, key, seconds, error))

@@ -10,6 +10,8 @@ The step's function is plain: `func(ctx: StepContext) -> dict | None` reads `ctx
 small facts learnt on the way (a session's subject read from its file), kept in the manifest
 and used to name published results. It knows nothing of keys, caches or
 executors, and it must be a module-level function (executors pickle it by reference).
+A fact named DAMAGE_FACT says its input was damaged and read as far as valid; a strict run
+refuses such an entry, fresh or cached, without it entering the key (`atcrf run --strict`).
 """
 
 from __future__ import annotations
@@ -26,6 +28,9 @@ Expansion = Literal["session", "fold", "global"]
 # Input.step value meaning "the session's own source files" (or, for a session a producer step
 # makes, such as a simulated video, that producer's output).
 SOURCE = "source"
+
+# The fact a step returns, with a one-line account of what was lost, when its input was damaged.
+DAMAGE_FACT = "damage"
 
 # Which sessions an input covers: "same" (the same session, or for a per-fold step the same
 # fold), "all", a fold's "train" or "test" sessions, or "fold" (for a per-session step: the

@@ -3,19 +3,23 @@
 How depends on the session's source kind (CONVERTERS); a simulated video is a CAD-120 folder
 the simulate step wrote. Conversion findings that make the input invalid fail the step with the
 reader's message; the other findings are kept as `findings.txt` beside the MCAP. A damaged
-recording is read as far as valid (what was lost is in the session and findings.txt), or, with
-the parameter strict (`atcrf run --strict`), fails the step.
+recording is read as far as valid: what was lost is in the session, findings.txt and the fact
+DAMAGE_FACT, which `atcrf run --strict` refuses (so strict and lenient runs share cache entries).
 """
 
 from __future__ import annotations
 
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from pipeline.engine.step import SOURCE, Input, Step, StepContext
+from pipeline.engine.step import DAMAGE_FACT, SOURCE, Input, Step, StepContext
 from schemas.files import SESSION_MCAP
 from stages.errors import InputError
+from stages.recovery import recovery_notes
+
+if TYPE_CHECKING:
+    from stages.session import Session
 
 FINDINGS = "findings.txt"
 # the fact (in the manifest) naming the objects without a 3D position in any frame, which the
@@ -50,17 +54,13 @@ def convert_mcap(ctx: StepContext, root: Path) -> dict[str, Any]:
     from stages.session_mcap import read_session_mcap, write_session_mcap
 
     path = ctx.session.locator
-    session = read_session_mcap(path, strict=ctx.params["strict"])
+    session = read_session_mcap(path)
     if session.info.recovered:  # read from a damaged file: what was read, written whole
         write_session_mcap(ctx.output(SESSION_MCAP), session)
     else:
         shutil.copyfile(path, ctx.output(SESSION_MCAP))
-    ctx.output(FINDINGS).write_text("".join(f"{n}\n" for n in session.info.notes if "recovered from damage" in n))
-    return {
-        "subject": session.info.subject,
-        "activity": session.info.activity,
-        UNPLACED_OBJECTS: session.unplaced_objects(),
-    }
+    ctx.output(FINDINGS).write_text("".join(f"{n}\n" for n in recovery_notes(session.info.notes)))
+    return session_facts(session)
 
 
 def convert_rosbag(ctx: StepContext, root: Path) -> dict[str, Any]:
@@ -68,14 +68,24 @@ def convert_rosbag(ctx: StepContext, root: Path) -> dict[str, Any]:
     from stages.ingest.rosbag import read_rosbag
     from stages.session_mcap import write_session_mcap
 
-    session, report = read_rosbag(ctx.session.locator, strict=ctx.params["strict"])
+    session, report = read_rosbag(ctx.session.locator)
     write_session_mcap(ctx.output(SESSION_MCAP), session)
     ctx.output(FINDINGS).write_text("".join(f"{line}\n" for line in report.summary_lines()))
-    return {
+    return session_facts(session)
+
+
+def session_facts(session: Session) -> dict[str, Any]:
+    """A converted recording's facts: subject, activity, unplaced objects, and the damage it was
+    recovered from (DAMAGE_FACT), if any."""
+    facts: dict[str, Any] = {
         "subject": session.info.subject,
         "activity": session.info.activity,
         UNPLACED_OBJECTS: session.unplaced_objects(),
     }
+    damage = recovery_notes(session.info.notes)
+    if damage:
+        facts[DAMAGE_FACT] = damage[0]
+    return facts
 
 
 CONVERTERS = {"cad120": convert_cad120, "simulated": convert_cad120, "mcap": convert_mcap, "rosbag": convert_rosbag}
@@ -87,10 +97,11 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="convert",
-    version=6,  # 6: damaged recordings read as far as valid, or refused with strict (earlier: this file's git log)
+    version=5,  # 5: depth_lift's footprint prior for the remote only (earlier versions: this file's git log); a
+    # damaged recording read as far as valid left version 5: every input that converted before gives the same bytes
     expand="session",
     func=run,
-    params={"rate_hz": 14.0, "depth_scale": 1.0, "strict": False},
+    params={"rate_hz": 14.0, "depth_scale": 1.0},
     inputs=(Input("source", SOURCE),),
     outputs=(SESSION_MCAP, FINDINGS),
     source_kinds=frozenset(CONVERTERS),

@@ -187,8 +187,16 @@ def _open_reader(path: Path):
 
 
 def message_count(path: Path) -> int:
-    """How many messages a log holds (InputError when it does not open as a ROS bag)."""
-    reader = _open_reader(path)
+    """How many messages a log holds, a damaged one as far as it is valid (stages.salvage;
+    InputError when it does not open as a ROS bag and nothing of it can be recovered)."""
+    try:
+        reader = _open_reader(path)
+    except InputError:
+        with tempfile.TemporaryDirectory(prefix="atcrf-salvage-") as work:
+            salvaged = salvage_log(path, Path(work))
+        if salvaged is None:
+            raise
+        return salvaged[1].messages_read
     try:
         return reader.message_count
     finally:
