@@ -144,6 +144,8 @@ def load(root: Path | str) -> Workspace:
         )
     try:
         doc = tomllib.loads(path.read_text())
+    except UnicodeDecodeError as exc:
+        raise UsageError(f"{path}: byte {exc.start}: not UTF-8 text (expected a TOML file)") from None
     except tomllib.TOMLDecodeError as exc:
         raise UsageError(f"{path}: {exc}") from None
     sources = []

@@ -14,9 +14,15 @@ EXIT_USAGE = 2  # bad command-line use or configuration
 
 
 class AtcrfError(Exception):
-    """Base of every error atcrf reports to a user as one line, without a traceback."""
+    """Base of every error atcrf reports to a user as one line, without a traceback.
+
+    str() joins a message of several lines (a YAML or TOML parser's, quoted in it) into one.
+    """
 
     exit_code = EXIT_INPUT
+
+    def __str__(self) -> str:
+        return " ".join(line.strip() for line in super().__str__().splitlines() if line.strip())
 
 
 class UsageError(AtcrfError):

@@ -25,10 +25,116 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from stages.errors import InputError
 from stages.recovery import Recovery, estimate
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 ROS1_MAGIC = b"#ROSBAG V2.0\n"
+MAX_CHUNK_BYTES = 1 << 30  # the most a chunk may claim uncompressed (recorders write a few MB)
+
+
+class OversizedRecord(InputError):
+    """A record or chunk claiming more bytes than the file holds, or a chunk claiming more than
+    MAX_CHUNK_BYTES uncompressed: refused from its header, before anything is allocated for it."""
+
+    def __init__(self, path: Path | str, offset: int, what: str, claimed: int, limit: int, bound: str):
+        super().__init__(path, f"byte {offset}", f"{what} claims {claimed} bytes", f"at most {limit}, {bound}")
+
+
+def check_claim(path: Path, offset: int, what: str, claimed: int, limit: int = MAX_CHUNK_BYTES) -> None:
+    """OversizedRecord unless `claimed` is at most `limit` (by default MAX_CHUNK_BYTES)."""
+    if claimed > limit:
+        bound = "the chunk size atcrf reads" if limit == MAX_CHUNK_BYTES else "the bytes the file holds"
+        raise OversizedRecord(path, offset, what, claimed, limit, bound)
+
+
+def frame_claim(compression: str, head: bytes) -> int | None:
+    """The content size a zstd or lz4 frame header declares (its decompressor allocates that
+    much at once), None when it declares none or does not parse."""
+    if compression == "zstd":
+        import zstandard
+
+        try:
+            size = zstandard.get_frame_parameters(head).content_size
+        except zstandard.ZstdError:
+            return None
+        return None if size in (0, zstandard.CONTENTSIZE_UNKNOWN, zstandard.CONTENTSIZE_ERROR) else size
+    if compression == "lz4":
+        from lz4.frame import get_frame_info
+
+        try:
+            return get_frame_info(head).get("content_size") or None
+        except RuntimeError:
+            return None
+    return None
+
+
+class BoundedFile:
+    """A binary file whose read(n) never asks for more than the bytes left in it, so that a
+    length field read from the file allocates at most the file's size."""
+
+    def __init__(self, stream, size: int):
+        self._stream = stream
+        self._size = size
+
+    def read(self, n: int = -1) -> bytes:
+        left = max(self._size - self._stream.tell(), 0)
+        return self._stream.read(left if n is None or n < 0 else min(n, left))
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return self._stream.seek(offset, whence)
+
+    def tell(self) -> int:
+        return self._stream.tell()
+
+
+def check_mcap_bounds(path: Path) -> None:
+    """Refuse (OversizedRecord) an MCAP whose chunks, chunk indexes or their compressed frames
+    claim more than MAX_CHUNK_BYTES uncompressed or bytes outside the file, from the record
+    headers alone (every top-level record is stepped over, none is read whole). A record the
+    file ends inside ends the check: the file is cut, and stages.salvage reads what came before."""
+    path = Path(path)
+    size = path.stat().st_size
+    with open(path, "rb") as stream:
+        pos = len(MCAP_MAGIC)
+        while pos + 9 <= size:
+            stream.seek(pos)
+            opcode, length = struct.unpack("<BQ", stream.read(9))
+            if length > size - pos - 9 or opcode == 0x02:  # cut, or the footer
+                return
+            body = stream.read(min(length, 4096))
+            if opcode == 0x06:
+                _check_chunk(path, pos, length, body)
+            elif opcode == 0x08:
+                _check_chunk_index(path, pos, size, body)
+            pos += 9 + length
+
+
+def _check_chunk(path: Path, pos: int, length: int, body: bytes) -> None:
+    if len(body) < 32:
+        return
+    (claimed,) = struct.unpack_from("<Q", body, 16)
+    check_claim(path, pos, "the chunk", claimed)
+    (name_len,) = struct.unpack_from("<I", body, 28)
+    head = body[32 + name_len + 8 : 32 + name_len + 8 + 32]
+    declared = frame_claim(body[32 : 32 + name_len].decode("ascii", "replace"), head)
+    if declared is not None:
+        check_claim(path, pos, "the chunk's compressed frame", declared, min(claimed, MAX_CHUNK_BYTES))
+
+
+def _check_chunk_index(path: Path, pos: int, size: int, body: bytes) -> None:
+    if len(body) < 36:
+        return
+    _, _, start, length, map_len = struct.unpack_from("<QQQQI", body, 0)
+    check_claim(path, pos, f"the chunk index of the chunk at byte {start}", start + length, size)
+    at = 36 + map_len + 8
+    if at + 4 > len(body):
+        return
+    (name_len,) = struct.unpack_from("<I", body, at)
+    if at + 4 + name_len + 16 <= len(body):
+        compressed, claimed = struct.unpack_from("<QQ", body, at + 4 + name_len)
+        check_claim(path, pos, f"the chunk index of the chunk at byte {start}", compressed, length)
+        check_claim(path, pos, f"the chunk index of the chunk at byte {start}", claimed)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -58,7 +164,9 @@ def mcap_records(path: Path, scan: McapScan) -> Iterator[Any]:
     from mcap.records import Chunk, Footer, Message
     from mcap.stream_reader import StreamReader, breakup_chunk
 
-    with open(path, "rb") as stream:
+    check_mcap_bounds(path)
+    with open(path, "rb") as raw:
+        stream = BoundedFile(raw, scan.size)
         reader = StreamReader(stream, emit_chunks=True, validate_crcs=True, record_size_limit=scan.size)
         records = reader.records
         footer = False
@@ -96,9 +204,11 @@ def _cut_chunk_records(stream, scan: McapScan) -> Iterator[Any]:
     (length,) = struct.unpack_from("<Q", data, 1)
     if 9 + length <= len(data):  # complete but unreadable (a CRC or a record inside failed): dropped whole
         return
+    (claimed,) = struct.unpack_from("<Q", data, 1 + 8 + 16)
     (name_len,) = struct.unpack_from("<I", data, head - 4)
     compression = data[head : head + name_len].decode("ascii", "replace")
-    content = _decompress_prefix(compression.encode() or b"none", data[head + name_len + 8 :])
+    limit = min(claimed, MAX_CHUNK_BYTES)
+    content = _decompress_prefix(compression.encode() or b"none", data[head + name_len + 8 :], limit)
     readers = {0x03: Schema.read, 0x04: Channel.read}
     start, pos = scan.good_end + head + name_len + 8, 0
     while pos + 9 <= len(content):
@@ -205,7 +315,13 @@ def salvage_mcap(path: Path, work: Path, claimed: tuple[int, int] | None = None)
 # ---------------------------------------------------------------------------------------------
 # ROS 1 bag
 
-_OP_MSG, _OP_HEADER, _OP_CHUNK, _OP_CONNECTION = 0x02, 0x03, 0x05, 0x07
+_OP_MSG, _OP_HEADER, _OP_CHUNK, _OP_CHUNK_INFO, _OP_CONNECTION = 0x02, 0x03, 0x05, 0x06, 0x07
+
+
+def _uint(fields: dict[str, bytes], name: str, width: int = 4) -> int:
+    """A little-endian unsigned header field, 0 when it is missing or not `width` bytes."""
+    value = fields.get(name, b"")
+    return int.from_bytes(value, "little") if len(value) == width else 0
 
 
 def _fields(data: bytes | memoryview) -> dict[str, bytes]:
@@ -237,33 +353,38 @@ def _ros1_records(data: bytes | memoryview, pos: int) -> Iterator[tuple[dict[str
             return
         (dlen,) = struct.unpack_from("<I", view, pos + 4 + hlen)
         start = pos + 8 + hlen
-        if "op" not in header or start + dlen > len(view):
+        if len(header.get("op", b"")) != 1 or start + dlen > len(view):
             return
         yield header, view[start : start + dlen], start + dlen
         pos = start + dlen
 
 
-def _decompress_prefix(compression: bytes, data: bytes) -> bytes:
-    """As much of a chunk's content as its (possibly cut) bytes give."""
+def _decompress_prefix(compression: bytes, data: bytes, limit: int) -> bytes:
+    """As much of a chunk's content as its (possibly cut) bytes give, at most `limit` bytes
+    (what the chunk claims: a chunk that inflates past its claim stops there)."""
     if compression == b"none":
-        return data
+        return data[:limit]
     if compression == b"bz2":
         try:
-            return bz2.BZ2Decompressor().decompress(data)
+            return bz2.BZ2Decompressor().decompress(data, max_length=limit)
         except (OSError, EOFError):
             return b""
     if compression == b"zstd":
         import zstandard
 
+        pieces: list[bytes] = []
+        reader = zstandard.ZstdDecompressor().stream_reader(io.BytesIO(data))
         try:
-            return zstandard.ZstdDecompressor().decompressobj().decompress(data)
+            while (got := sum(map(len, pieces))) < limit and (piece := reader.read(min(limit - got, 1 << 20))):
+                pieces.append(piece)
         except zstandard.ZstdError:
-            return b""
+            pass
+        return b"".join(pieces)
     if compression == b"lz4":
         from lz4.frame import LZ4FrameDecompressor
 
         try:
-            return LZ4FrameDecompressor().decompress(data)
+            return LZ4FrameDecompressor().decompress(data, max_length=limit)
         except RuntimeError:
             return b""
     return b""
@@ -282,29 +403,47 @@ def _ros1_time(value: bytes) -> int:
     return sec * 1_000_000_000 + nsec
 
 
-def _ros1_intact(data: bytes) -> bool:
-    """True when the bag header's index position points at a complete index section."""
+def _ros1_intact(path: Path, data: bytes) -> bool:
+    """True when the bag header's index position points at a complete index section whose chunk
+    infos point at chunks, each compressed one inflating to exactly what it claims (rosbags
+    inflates a chunk whole). OversizedRecord for a chunk claiming more than MAX_CHUNK_BYTES."""
     first = next(_ros1_records(data, len(ROS1_MAGIC)), None)
     if first is None or first[0].get("op") != bytes([_OP_HEADER]):
         return False
-    index_pos = struct.unpack("<Q", first[0].get("index_pos", b"\0" * 8))[0]
+    index_pos = _uint(first[0], "index_pos", 8)
     if index_pos == 0 or index_pos >= len(data):
         return False
-    conn_count = struct.unpack("<I", first[0].get("conn_count", b"\0\0\0\0"))[0]
-    chunk_count = struct.unpack("<I", first[0].get("chunk_count", b"\0\0\0\0"))[0]
+    chunks: dict[int, tuple[dict[str, bytes], memoryview]] = {}
+    start = len(ROS1_MAGIC)
+    for header, body, end in _ros1_records(data, start):
+        if header["op"] == bytes([_OP_CHUNK]):
+            check_claim(path, start, "the chunk", _uint(header, "size"))
+            chunks[start] = header, body
+        start = end
     tail = list(_ros1_records(data, index_pos))
-    return len(tail) == conn_count + chunk_count and (not tail or tail[-1][2] == len(data))
+    if len(tail) != _uint(first[0], "conn_count") + _uint(first[0], "chunk_count"):
+        return False
+    if tail and tail[-1][2] != len(data):
+        return False
+    if any(h["op"] == bytes([_OP_CHUNK_INFO]) and _uint(h, "chunk_pos", 8) not in chunks for h, _, _ in tail):
+        return False
+    for header, body in chunks.values():
+        compression, claimed = header.get("compression", b"none"), _uint(header, "size")
+        if compression != b"none" and len(_decompress_prefix(compression, bytes(body), claimed + 1)) != claimed:
+            return False
+    return True
 
 
 def _take_chunk(found: _Ros1Salvage, header: dict[str, bytes], body: bytes | memoryview) -> tuple[int, int]:
     """Keep the complete records of a chunk (cut or not); (their end in the content, the
     content's size the chunk header claims)."""
-    content = _decompress_prefix(header.get("compression", b"none"), bytes(body))
+    claimed = _uint(header, "size")
+    content = _decompress_prefix(header.get("compression", b"none"), bytes(body), min(claimed, MAX_CHUNK_BYTES))
     end = 0
     for inner, inner_body, record_end in _ros1_records(content, 0):
         _take_ros1(found, inner, inner_body)
         end = record_end
-    return end, struct.unpack("<I", header.get("size", b"\0\0\0\0"))[0]
+    return end, claimed
 
 
 def _reindex_ros1(data: bytes) -> _Ros1Salvage:
@@ -339,14 +478,14 @@ def _reindex_ros1(data: bytes) -> _Ros1Salvage:
 
 def _take_ros1(found: _Ros1Salvage, header: dict[str, bytes], body: memoryview) -> None:
     op = header["op"][0]
-    if op == _OP_CONNECTION and "conn" in header:
-        conn = struct.unpack("<I", header["conn"])[0]
+    if op == _OP_CONNECTION and len(header.get("conn", b"")) == 4:
+        conn = _uint(header, "conn")
         try:
             found.connections.setdefault(conn, _fields(body) | {"topic": header.get("topic", b"")})
         except ValueError:
             return
-    elif op == _OP_MSG and "conn" in header and "time" in header:
-        conn = struct.unpack("<I", header["conn"])[0]
+    elif op == _OP_MSG and len(header.get("conn", b"")) == 4 and len(header.get("time", b"")) == 8:
+        conn = _uint(header, "conn")
         if conn in found.connections:
             found.messages.append((conn, _ros1_time(header["time"]), bytes(body)))
 
@@ -356,7 +495,7 @@ def salvage_ros1(path: Path, work: Path) -> tuple[Path, Recovery] | None:
     from rosbags.rosbag1 import Writer
 
     data = Path(path).read_bytes()
-    if not data.startswith(ROS1_MAGIC) or _ros1_intact(data):
+    if not data.startswith(ROS1_MAGIC) or _ros1_intact(path, data):
         return None
     found = _reindex_ros1(data)
     if not found.connections:  # no record readable: nothing to recover, the plain reader says why
@@ -417,7 +556,7 @@ def _whole_pages(path: Path, copy: Path) -> Path:
     data = bytearray(Path(path).read_bytes())
     if len(data) >= 100:
         page_size = struct.unpack(">H", data[16:18])[0]
-        page_size = 65536 if page_size == 1 else page_size
+        page_size = 65536 if page_size == 1 else max(page_size, 512)  # sqlite's smallest page
         pages = len(data) // page_size
         del data[pages * page_size :]
         data[28:32] = struct.pack(">I", pages)
@@ -441,7 +580,7 @@ def _intact_rows(src: sqlite3.Connection, name: str) -> tuple[list[tuple], str |
             row = src.execute(query + " LIMIT 1", (kept[-1][0] if kept else -(2**63),)).fetchone()
         except sqlite3.DatabaseError:
             break
-        if row is None:
+        if row is None or (kept and row[0] <= kept[-1][0]):  # a damaged b-tree stepping back ends it
             break
         kept.append(row)
     return [row[1:] for row in kept], problem

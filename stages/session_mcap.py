@@ -24,7 +24,7 @@ from schemas.vocab import N_JOINTS, N_ORIENTED_JOINTS
 from stages.errors import InputError
 from stages.fileio import atomic_output
 from stages.recovery import DamagedInput, Recovery
-from stages.salvage import McapScan, mcap_records, mcap_recovery
+from stages.salvage import BoundedFile, McapScan, check_mcap_bounds, mcap_records, mcap_recovery
 from stages.session import Labeling, SegmentLabel, Session, SessionInfo
 
 CHUNK_SIZE = 4 * 1024 * 1024
@@ -298,12 +298,14 @@ def _session_messages(
     """(topic, schema name, data) of every message on `topics`, the `atcrf` metadata and, for a
     damaged file (cut, no summary, a chunk failing its CRC), the Recovery of a linear scan of
     every complete record before the damage."""
-    from mcap.reader import make_reader
+    from mcap.reader import SeekingReader
     from mcap.records import Channel, Message, Metadata, Schema
 
+    check_mcap_bounds(path)
+    size = path.stat().st_size
     try:
-        with open(path, "rb") as stream:
-            reader = make_reader(stream, validate_crcs=True)
+        with open(path, "rb") as raw:
+            reader = SeekingReader(BoundedFile(raw, size), validate_crcs=True, record_size_limit=size)
             items: list[tuple[str, str, bytes]] = [
                 (channel.topic, schema.name if schema else "", message.data)
                 for schema, channel, message in reader.iter_messages(topics=topics)
@@ -313,7 +315,7 @@ def _session_messages(
     except Exception as exc:  # mcap, zstd, lz4 and the OS raise many types for a damaged file
         failure: Exception = exc
     try:
-        scan = McapScan(size=path.stat().st_size)
+        scan = McapScan(size=size)
         schemas: dict[int, str] = {}
         channels: dict[int, tuple[str, str]] = {}
         items = []

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import shutil
+from pathlib import Path
+
 import numpy as np
 
 from schemas.vocab import JOINT_INDEX, N_JOINTS
-from stages.ingest.robot_bag_writer import RobotRecording
+from stages.ingest.robot_bag_writer import BagLayout, RobotRecording, write_robot_bag
 from stages.session import Labeling, SegmentLabel
 
 # A standing person 2.2 m in front of the sensor, canonical metres (x depth, y left, z up).
@@ -66,3 +69,24 @@ def recording(n: int = 240, session_id: str = "robot_log") -> RobotRecording:
         object_extents=np.broadcast_to([0.08, 0.08, 0.12], (n, 2, 3)).copy(),
         ground_truth=labels,
     )
+
+
+KINDS = ("ros1", "ros2-sqlite3", "ros2-mcap", "mcap")
+
+
+def make_log(tmp_path: Path, kind: str) -> tuple[Path, Path]:
+    """(the log to convert, its storage file), a small simulated robot log of `kind`."""
+    if kind == "ros1":
+        log = tmp_path / "robot.bag"
+        write_robot_bag(log, recording(60), "ros1")
+        return log, log
+    storage = "sqlite3" if kind == "ros2-sqlite3" else "mcap"
+    folder = tmp_path / "robot"
+    write_robot_bag(folder, recording(60), "ros2", layout=BagLayout(ros2_storage=storage))
+    part = next(p for p in folder.iterdir() if p.suffix in (".db3", ".mcap"))
+    if kind == "mcap":  # a bare robot MCAP file
+        bare = tmp_path / "robot.mcap"
+        shutil.copyfile(part, bare)
+        shutil.rmtree(folder)
+        return bare, bare
+    return folder, part

@@ -5,41 +5,19 @@ by the code under test) and says what it lost; --strict refuses; inspect reports
 from __future__ import annotations
 
 import json
-import shutil
 import sqlite3
 from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
-from rosbag_data import recording
+from rosbag_data import KINDS, make_log
 
 import pipeline.cli as cli
 from stages.frames import session_row
-from stages.ingest.robot_bag_writer import BagLayout, write_robot_bag
 from stages.ingest.rosbag import read_rosbag
 from stages.recovery import DamagedInput
 from stages.salvage import salvage_log
 from stages.session_mcap import read_session_mcap
-
-KINDS = ("ros1", "ros2-sqlite3", "ros2-mcap", "mcap")
-
-
-def make_log(tmp_path: Path, kind: str) -> tuple[Path, Path]:
-    """(the log to convert, its storage file), a small simulated robot log of `kind`."""
-    if kind == "ros1":
-        log = tmp_path / "robot.bag"
-        write_robot_bag(log, recording(60), "ros1")
-        return log, log
-    storage = "sqlite3" if kind == "ros2-sqlite3" else "mcap"
-    folder = tmp_path / "robot"
-    write_robot_bag(folder, recording(60), "ros2", layout=BagLayout(ros2_storage=storage))
-    part = next(p for p in folder.iterdir() if p.suffix in (".db3", ".mcap"))
-    if kind == "mcap":  # a bare robot MCAP file
-        bare = tmp_path / "robot.mcap"
-        shutil.copyfile(part, bare)
-        shutil.rmtree(folder)
-        return bare, bare
-    return folder, part
 
 
 def raw_messages(log: Path) -> list[bytes]:

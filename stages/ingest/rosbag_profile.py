@@ -101,6 +101,8 @@ class RosbagProfile:
             data = tomllib.loads(path.read_text())
         except OSError as exc:
             raise InputError(path, None, f"cannot read the profile: {exc.strerror}") from None
+        except UnicodeDecodeError as exc:
+            raise InputError(path, f"byte {exc.start}", "not UTF-8 text", "a TOML file") from None
         except tomllib.TOMLDecodeError as exc:
             raise InputError(path, None, f"not valid TOML: {exc}") from None
         sections = {f.name: f.type for f in fields(cls)}
