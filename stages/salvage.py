@@ -23,7 +23,7 @@ from collections.abc import Iterator
 from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any, cast
 
 from stages.errors import InputError
 from stages.recovery import Recovery, estimate
@@ -71,7 +71,8 @@ def frame_claim(compression: str, head: bytes) -> int | None:
 
 class BoundedFile:
     """A binary file whose read(n) never asks for more than the bytes left in it, so that a
-    length field read from the file allocates at most the file's size."""
+    length field read from the file allocates at most the file's size (no io base class: mcap
+    would put a RawIOBase behind a BufferedReader, which allocates what it is asked for)."""
 
     def __init__(self, stream, size: int):
         self._stream = stream
@@ -86,6 +87,9 @@ class BoundedFile:
 
     def tell(self) -> int:
         return self._stream.tell()
+
+    def seekable(self) -> bool:
+        return True
 
 
 def check_mcap_bounds(path: Path) -> None:
@@ -167,7 +171,9 @@ def mcap_records(path: Path, scan: McapScan) -> Iterator[Any]:
     check_mcap_bounds(path)
     with open(path, "rb") as raw:
         stream = BoundedFile(raw, scan.size)
-        reader = StreamReader(stream, emit_chunks=True, validate_crcs=True, record_size_limit=scan.size)
+        reader = StreamReader(
+            cast(IO[bytes], stream), emit_chunks=True, validate_crcs=True, record_size_limit=scan.size
+        )
         records = reader.records
         footer = False
         while True:
@@ -602,19 +608,24 @@ def salvage_sqlite(path: Path, work: Path, claimed: tuple[int, int] | None = Non
             indexes = src.execute("SELECT sql FROM sqlite_master WHERE type = 'index' AND sql IS NOT NULL").fetchall()
         except sqlite3.DatabaseError as exc:
             tables, indexes, damage = [], [], f"unreadable schema ({exc})"
-        for name, sql in tables:
-            dst.execute(sql)
-            kept, problem = _intact_rows(src, name)
-            damage = problem or damage
-            if kept:
-                dst.executemany(f'INSERT INTO "{name}" VALUES ({", ".join("?" * len(kept[0]))})', kept)
-            columns = [row[1] for row in src.execute(f'PRAGMA table_info("{name}")')]
-            if name == "messages":
-                read = len(kept)
-                if "timestamp" in columns:
-                    stamps = [row[columns.index("timestamp")] for row in kept]
-        for (sql,) in indexes:
-            dst.execute(sql)
+        try:
+            for name, sql in tables:
+                dst.execute(sql)
+                kept, problem = _intact_rows(src, name)
+                damage = problem or damage
+                if kept:
+                    dst.executemany(f'INSERT INTO "{name}" VALUES ({", ".join("?" * len(kept[0]))})', kept)
+                columns = [row[1] for row in src.execute(f'PRAGMA table_info("{name}")')]
+                if name == "messages":
+                    read = len(kept)
+                    if "timestamp" in columns:
+                        stamps = [row[columns.index("timestamp")] for row in kept]
+            for (sql,) in indexes:
+                dst.execute(sql)
+        except sqlite3.DatabaseError as exc:  # a damaged schema, or rows its constraints refuse
+            raise InputError(
+                path, None, f"damaged beyond its intact rows: {exc}", "a ROS 2 sqlite3 bag whose rows fit its schema"
+            ) from None
         dst.commit()
     if not tables:  # no schema readable: nothing to recover, the plain reader says why
         return None

@@ -14,6 +14,7 @@ import struct
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import IO, cast
 
 import numpy as np
 
@@ -305,7 +306,8 @@ def _session_messages(
     size = path.stat().st_size
     try:
         with open(path, "rb") as raw:
-            reader = SeekingReader(BoundedFile(raw, size), validate_crcs=True, record_size_limit=size)
+            bounded = cast(IO[bytes], BoundedFile(raw, size))  # read, seek and tell are all the reader uses
+            reader = SeekingReader(bounded, validate_crcs=True, record_size_limit=size)
             items: list[tuple[str, str, bytes]] = [
                 (channel.topic, schema.name if schema else "", message.data)
                 for schema, channel, message in reader.iter_messages(topics=topics)
