@@ -398,7 +398,7 @@ def _decompress_prefix(compression: bytes, data: bytes, limit: int) -> bytes:
 
 @dataclass
 class _Ros1Salvage:
-    connections: dict[int, dict[str, bytes]] = field(default_factory=dict)
+    connections: dict[int, dict[str, str]] = field(default_factory=dict)
     messages: list[tuple[int, int, bytes]] = field(default_factory=list)  # (conn, time ns, data)
     good_end: int = 0
     cut_chunk: bool = False
@@ -487,13 +487,27 @@ def _take_ros1(found: _Ros1Salvage, header: dict[str, bytes], body: memoryview) 
     if op == _OP_CONNECTION and len(header.get("conn", b"")) == 4:
         conn = _uint(header, "conn")
         try:
-            found.connections.setdefault(conn, _fields(body) | {"topic": header.get("topic", b"")})
+            info = _connection_info(_fields(body) | {"topic": header.get("topic", b"")})
         except ValueError:
             return
+        if info is not None:
+            found.connections.setdefault(conn, info)
     elif op == _OP_MSG and len(header.get("conn", b"")) == 4 and len(header.get("time", b"")) == 8:
         conn = _uint(header, "conn")
         if conn in found.connections:
             found.messages.append((conn, _ros1_time(header["time"]), bytes(body)))
+
+
+def _connection_info(fields: dict[str, bytes]) -> dict[str, str] | None:
+    """A connection record's fields as text, None when a damaged one could not be written again
+    (not UTF-8, no md5sum, a type without its package, a latching flag that is not a number)."""
+    try:
+        info = {name: value.decode() for name, value in fields.items()}
+    except UnicodeDecodeError:
+        return None
+    if not info.get("md5sum") or "/" not in info.get("type", "") or not (info.get("latching") or "0").isdigit():
+        return None
+    return info
 
 
 def salvage_ros1(path: Path, work: Path) -> tuple[Path, Recovery] | None:
@@ -511,17 +525,20 @@ def salvage_ros1(path: Path, work: Path) -> tuple[Path, Recovery] | None:
     writer.open()
     try:
         conns = {}
+        added: dict[tuple, Any] = {}  # a connection twice under two ids (a damaged id) is written once
         for conn, f in sorted(found.connections.items()):
-            msgtype = f.get("type", b"").decode()
-            pkg, _, name = msgtype.partition("/")
-            conns[conn] = writer.add_connection(
-                f["topic"].decode(),
-                f"{pkg}/msg/{name}",
-                msgdef=f.get("message_definition", b"").decode(),
-                md5sum=f.get("md5sum", b"").decode(),
-                callerid=f["callerid"].decode() if "callerid" in f else None,
-                latching=int(f["latching"].decode() or 0) if "latching" in f else None,
-            )
+            pkg, _, name = f["type"].partition("/")
+            key = (f["topic"], f["type"], f["md5sum"], f.get("callerid"), f.get("latching"))
+            if key not in added:
+                added[key] = writer.add_connection(
+                    f["topic"],
+                    f"{pkg}/msg/{name}",
+                    msgdef=f.get("message_definition", ""),
+                    md5sum=f["md5sum"],
+                    callerid=f.get("callerid"),
+                    latching=int(f["latching"] or 0) if "latching" in f else None,
+                )
+            conns[conn] = added[key]
         for conn, stamp, raw in found.messages:
             writer.write(conns[conn], stamp, raw)
     finally:
