@@ -100,17 +100,29 @@ def test_bad_video_is_reported_and_the_other_converted(
 
 
 def test_truncated_file_converts_up_to_the_cut(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A file cut inside a line (a recorder that died) is read as far as valid: the cut line is
+    dropped, the loss said on stderr and kept in the session; --strict refuses it instead."""
     video = write_video(tmp_path / "in")
     text = video.skeleton.read_text()
-    video.skeleton.write_text(text[: text.index("\n20,") + 40])  # cut inside the line of frame 20
-    assert main(["convert", "cad120", str(tmp_path / "in"), "--out", str(tmp_path / "out")]) == 1
+    cut = text.index("\n20,") + 40
+    video.skeleton.write_text(text[:cut])  # cut inside the line of frame 20
+    assert main(["convert", "cad120", str(tmp_path / "in"), "--out", str(tmp_path / "out")]) == 0
     captured = capsys.readouterr()
-    assert captured.err == (
-        f"{video.skeleton}:20: file ends without END; read 19 complete lines up to the cut (expected a last line END)\n"
+    line = (
+        f"{video.skeleton}: recovered from damage (line 20 is cut and no END follows): read 19 messages, "
+        f"dropped 1 messages ({cut - text.index(chr(10) + '20,') - 1} bytes), lost an unknown time at the end"
     )
-    session = read_session_mcap(tmp_path / "out" / "Subject1" / "making_cereal" / f"{VIDEO_ID}.mcap")
+    assert captured.err == line + "\n"
+    out = tmp_path / "out" / "Subject1" / "making_cereal" / f"{VIDEO_ID}.mcap"
+    session = read_session_mcap(out)
     assert session.n_frames == 19 and session.ground_truth.segments[-1].end_frame == 19
-    assert any("file ends without END" in note for note in session.info.notes)
+    assert session.info.recovered and session.info.dropped_messages == 1 and session.info.lost_seconds is None
+    assert line in session.info.notes
+    out.unlink()
+    assert main(["convert", "cad120", str(tmp_path / "in"), "--out", str(tmp_path / "out"), "--strict"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"{video.skeleton}: damaged: line 20 is cut and no END follows") and "--strict" in err
+    assert not out.exists()
 
 
 def test_stale_output_of_a_now_invalid_video_is_removed(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

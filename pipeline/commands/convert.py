@@ -32,6 +32,7 @@ class Outcome:
     source: str
     frames: int | None
     problems: tuple[str, ...]
+    recoveries: tuple[str, ...] = ()  # read as far as valid from damaged input: said on stderr, not a failure
 
 
 def report_outcomes(
@@ -45,7 +46,7 @@ def report_outcomes(
     """Print each problem on stderr and a summary on stdout (with as_json, one JSON document
     with the summary lines, the totals and each outcome); the exit code of the conversion."""
     problems = [p for o in outcomes for p in o.problems]
-    for line in problems:
+    for line in [r for o in outcomes for r in o.recoveries] + problems:
         print(line, file=sys.stderr)
     converted = [o for o in outcomes if o.frames is not None]
     frames = sum(o.frames for o in converted)
@@ -127,6 +128,7 @@ def register_cad120(sources) -> None:
         help="millimetres per unit of the depth PNGs (default 1; not settled for the real dataset, "
         "one public reader uses 1/12.5)",
     )
+    add_strict(p)
     options.add_json(p)
     p.set_defaults(func=run_cad120)
 
@@ -138,6 +140,7 @@ class Cad120Task:
     out_dir: Path
     rate_hz: float
     depth_scale: float
+    strict: bool = False
 
     def __call__(self, ref) -> Outcome:
         from stages.errors import InputError
@@ -145,11 +148,11 @@ class Cad120Task:
 
         out = output_path(self.out_dir, ref)
         try:
-            result = convert_video(ref, out, rate_hz=self.rate_hz, depth_scale=self.depth_scale)
+            result = convert_video(ref, out, self.rate_hz, self.depth_scale, self.strict)
         except InputError as exc:
             out.unlink(missing_ok=True)  # a stale file from an earlier run would pass for this input
             return Outcome(str(ref.skeleton_path), None, (str(exc),))
-        return Outcome(str(ref.skeleton_path), result.frames, result.problems)
+        return Outcome(str(ref.skeleton_path), result.frames, result.problems, result.recoveries)
 
 
 def run_cad120(args: argparse.Namespace) -> int:
@@ -164,7 +167,9 @@ def run_cad120(args: argparse.Namespace) -> int:
             f"{args.root}: no videos in its Subject<N>_annotations folders (expected <activity>/<video_id>.txt files)"
         )
     started = time.perf_counter()
-    outcomes = run_parallel(Cad120Task(args.out, args.rate, args.depth_scale), refs, args.jobs, kind="videos")
+    outcomes = run_parallel(
+        Cad120Task(args.out, args.rate, args.depth_scale, args.strict), refs, args.jobs, kind="videos"
+    )
     return report_outcomes(outcomes, args.out, time.perf_counter() - started, kind="videos", as_json=args.json)
 
 
@@ -229,8 +234,7 @@ def run_rosbag(args: argparse.Namespace) -> int:
         summary = []
     else:
         summary = report.summary_lines()
-        outcome = Outcome(str(args.path), session.n_frames, ())
-        if report.recovery is not None:  # read as far as valid: said on stderr, not a failure
-            print(report.recovery.line(), file=sys.stderr)
+        recoveries = () if report.recovery is None else (report.recovery.line(),)
+        outcome = Outcome(str(args.path), session.n_frames, (), recoveries)
     seconds = time.perf_counter() - started
     return report_outcomes([outcome], args.out, seconds, kind="logs", as_json=args.json, summary=summary)

@@ -42,11 +42,14 @@ def convert_cad120(ctx: StepContext, root: Path) -> dict[str, Any]:
     if result.problems:
         raise InputError(ref.skeleton_path, None, "; ".join(result.problems))
     ctx.output(FINDINGS).write_text("".join(f"{w}\n" for w in result.warnings))
-    return {
+    facts: dict[str, Any] = {
         "subject": ref.subject_name,
         "activity": ref.activity_folder,
         UNPLACED_OBJECTS: list(result.unplaced_objects),
     }
+    if result.recoveries:
+        facts[DAMAGE_FACT] = result.recoveries[0]
+    return facts
 
 
 def convert_mcap(ctx: StepContext, root: Path) -> dict[str, Any]:

@@ -42,6 +42,7 @@ from stages.ingest.depth_lift import (
     png_depth,
     rawtext_depth,
 )
+from stages.recovery import DamagedInput, Recovery, recovery_notes
 from stages.session import Labeling, SegmentLabel, Session, SessionInfo
 from stages.session_mcap import write_session_mcap
 
@@ -130,6 +131,7 @@ class ConversionResult:
     problems: tuple[str, ...]  # the findings that mean the input is not valid (exit 1)
     seconds: float
     unplaced_objects: tuple[int, ...] = ()  # objects without a 3D centroid in any frame (Session.unplaced_objects)
+    recoveries: tuple[str, ...] = ()  # the Recovery lines of files cut short (read as far as valid)
 
 
 @dataclass
@@ -138,9 +140,14 @@ class Findings:
 
     messages: list[str] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
+    recoveries: list[Recovery] = field(default_factory=list)
 
     def note(self, text: str) -> None:
         self.messages.append(text)
+
+    def recovered(self, recovery: Recovery) -> None:
+        self.messages.append(recovery.line())
+        self.recoveries.append(recovery)
 
     def problem(self, text: str) -> None:
         self.messages.append(text)
@@ -397,8 +404,9 @@ def read_numeric_file(
 ) -> np.ndarray:
     """(N, n_values) float64 of a CAD-120 numeric file: one line per frame and a last line END.
 
-    Without END the file is taken to be cut: complete lines are kept, a problem is recorded.
-    The file's bytes are kept in `read` when given (for the source digest).
+    Without END the file is taken to be cut: complete lines are kept, a cut last line is
+    dropped, and a Recovery says so (what comes after the cut is not known). The file's bytes
+    are kept in `read` when given (for the source digest).
     """
     data = _read_bytes(path)
     if read is not None:
@@ -414,9 +422,10 @@ def read_numeric_file(
             body_end = end
         lines = data.count(b"\n", 0, end) + 1
         kept = data.count(b"\n", 0, body_end) + (body_end == 0 or data[body_end - 1] != ord("\n"))
-        findings.problem(
-            f"{path}:{lines}: file ends without END; read {kept} complete lines up to the cut "
-            "(expected a last line END)"
+        findings.recovered(
+            Recovery(
+                str(path), f"line {lines} is cut and no END follows", kept, lines - kept, len(data) - body_end, None
+            )
         )
     stop = _stripped_stop(data, body_end, b"\r\n")
     if stop == 0:
@@ -720,12 +729,13 @@ def lift_video_objects(
 
 
 def read_video(
-    ref: VideoRef, rate_hz: float = DEFAULT_RATE_HZ, depth_scale: float = DEFAULT_DEPTH_SCALE
+    ref: VideoRef, rate_hz: float = DEFAULT_RATE_HZ, depth_scale: float = DEFAULT_DEPTH_SCALE, strict: bool = False
 ) -> tuple[Session, list[str]]:
     """One video as a Session, with one-line findings; InputError when its input is invalid.
 
-    The findings that mean invalid input (a cut file, a wrong depth scale) are also listed in
-    session.extra["problems"].
+    The findings that mean invalid input (a wrong depth scale) are also listed in
+    session.extra["problems"]. A file cut short is read as far as valid (session.info.recovered),
+    or refused with DamagedInput when strict.
     """
     findings = Findings()
     read: dict[Path, bytes] = {}  # the numeric files' bytes: the source digest hashes them without reading them again
@@ -735,6 +745,8 @@ def read_video(
     n = len(frames)
     objects = read_objects(ref, label, frames, findings, read)
     labeling = read_labeling(ref, label, frames, findings)
+    if strict and findings.recoveries:
+        raise DamagedInput(findings.recoveries[0].path, findings.recoveries[0].damage)
 
     joints_mm = np.ascontiguousarray(skeleton[:, POSITION_COLS])  # (N, 15, 3)
     tracked = np.any(joints_mm != 0, axis=(1, 2))
@@ -771,6 +783,8 @@ def read_video(
         simulated=ref.simulated,
         has_depth=bool(lifted.any()),
         notes=tuple(findings.messages),
+        recovered=bool(findings.recoveries),
+        dropped_messages=sum(r.dropped_messages or 0 for r in findings.recoveries) if findings.recoveries else None,
     )
     session = Session(
         info=info,
@@ -793,11 +807,15 @@ def read_video(
 
 
 def convert_video(
-    ref: VideoRef, out_path: Path, rate_hz: float = DEFAULT_RATE_HZ, depth_scale: float = DEFAULT_DEPTH_SCALE
+    ref: VideoRef,
+    out_path: Path,
+    rate_hz: float = DEFAULT_RATE_HZ,
+    depth_scale: float = DEFAULT_DEPTH_SCALE,
+    strict: bool = False,
 ) -> ConversionResult:
     """Read one video and write its session MCAP (atomically) at out_path."""
     started = time.perf_counter()
-    session, warnings = read_video(ref, rate_hz=rate_hz, depth_scale=depth_scale)
+    session, warnings = read_video(ref, rate_hz=rate_hz, depth_scale=depth_scale, strict=strict)
     write_session_mcap(Path(out_path), session)
     return ConversionResult(
         session_id=session.info.session_id,
@@ -807,6 +825,7 @@ def convert_video(
         problems=tuple(session.extra["problems"]),
         seconds=time.perf_counter() - started,
         unplaced_objects=tuple(session.unplaced_objects()),
+        recoveries=tuple(recovery_notes(warnings)),
     )
 
 
