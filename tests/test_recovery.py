@@ -201,3 +201,26 @@ def test_a_strict_run_refuses_a_damaged_log_it_shares_the_cache_with(capsys, tmp
     assert f"{log}: recovered from damage" in err and "refused by --strict" in err
     assert cli.main(["run", "--workspace", str(ws), "--until", "convert", "--quiet", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["cached"] == 1
+
+
+def test_a_chunk_claiming_a_terabyte_is_refused_before_anything_is_allocated(tmp_path: Path) -> None:
+    """The first chunk's uncompressed_size (after opcode, length and two stamps) set to 2**40:
+    refused from the header, naming the file, the byte and the bound, by the check and by the
+    readers that run it."""
+    import struct
+
+    from stages.salvage import MAX_CHUNK_BYTES, OversizedRecord, check_mcap_bounds
+
+    log, _ = make_log(tmp_path, "mcap")
+    data = bytearray(log.read_bytes())
+    pos = 8  # after the magic
+    while data[pos] != 0x06:  # step over the records before the first chunk
+        pos += 9 + struct.unpack_from("<Q", data, pos + 1)[0]
+    struct.pack_into("<Q", data, pos + 9 + 16, 1 << 40)
+    log.write_bytes(bytes(data))
+    expected = f"{log}:byte {pos}: the chunk claims {1 << 40} bytes (expected at most {MAX_CHUNK_BYTES}"
+    with pytest.raises(OversizedRecord) as caught:
+        check_mcap_bounds(log)
+    assert str(caught.value).startswith(expected)
+    with pytest.raises(OversizedRecord):
+        read_rosbag(log)
