@@ -11,9 +11,11 @@ import numpy as np
 from schemas.vocab import N_JOINTS, N_ORIENTED_JOINTS
 from stages.anticipation.models import DEFAULT_CONTACT_M, AnticipationModel, fit_anticipation_model
 from stages.anticipation.motion import MotionModel, fit_motion_model
-from stages.detection.examples import SessionFeatures, labels_of
+from stages.crf.energy import energy
+from stages.crf.graph import Labels
+from stages.detection.examples import SessionFeatures, labels_of, session_graph
 from stages.detection.model import DetectionModel, fit_detection_model
-from stages.features.segment import raw_features
+from stages.features.segment import features_for_segments, raw_features
 from stages.geometry import openni_mm_to_canonical
 from stages.ingest.simulate import SimulationConfig, simulate_video
 from stages.session import Labeling, Session, SessionInfo, empty_object_arrays
@@ -87,3 +89,21 @@ def fold_models() -> tuple[DetectionModel, AnticipationModel]:
 def fold_motion() -> MotionModel:
     """The motion model of the fold trained on TRAIN."""
     return fit_motion_model([simulated_session(s, a) for s, a in TRAIN], DEFAULT_CONTACT_M)
+
+
+def augmented_energy(past, detection: DetectionModel, frames, chain) -> float:
+    """The full CRF energy of the past graph augmented with `chain`'s future segments over
+    `frames` (the observed ones followed by the future's), computed from scratch: the independent
+    reference of the anticipation code's future energies."""
+    numbers = frames.frame_numbers
+    segments = [(int(numbers[a]), int(numbers[b])) for a, b in zip(past.starts, past.ends)]
+    position = past.observed_until + 1 + chain.remaining
+    for length in chain.lengths:
+        segments.append((int(numbers[position]), int(numbers[position + length - 1])))
+        position += length
+    graph = session_graph(features_for_segments(frames, segments, past.features.stride), detection.thresholds, False)
+    labels = Labels(
+        np.r_[past.labels.sub_activity[:-1], chain.current, chain.subs].astype(np.int64),
+        np.vstack([past.labels.affordance, np.array(chain.affs)]).astype(np.int64),
+    )
+    return energy(graph, detection.weights["full"], labels)

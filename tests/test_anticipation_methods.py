@@ -22,12 +22,8 @@ from stages.anticipation.methods import (
 )
 from stages.anticipation.observe import observe
 from stages.anticipation.proposal import weighted_median
-from stages.crf.energy import energy
-from stages.crf.graph import Labels
-from stages.detection.examples import session_graph
-from stages.features.segment import features_for_segments
 from stages.features.stride import SampledSegments
-from tests.anticipation_data import TEST, fold_models, fold_motion, simulated_session
+from tests.anticipation_data import TEST, augmented_energy, fold_models, fold_motion, simulated_session
 
 
 @pytest.fixture(scope="module")
@@ -136,22 +132,7 @@ def test_future_energy_is_the_augmented_crf_energy(setting) -> None:
     )
     got = got + current_label_terms(past, detection)[[c.current for c in chains]]
     frames = repeat_last_frame(past.frames, 40)
-    numbers = frames.frame_numbers
-    expected = []
-    for c in chains:
-        segments = [(int(numbers[a]), int(numbers[b])) for a, b in zip(past.starts, past.ends)]
-        position = t + 1 + c.remaining
-        for length in c.lengths:
-            segments.append((int(numbers[position]), int(numbers[position + length - 1])))
-            position += length
-        graph = session_graph(
-            features_for_segments(frames, segments, past.features.stride), detection.thresholds, False
-        )
-        labels = Labels(
-            np.r_[past.labels.sub_activity[:-1], c.current, c.subs].astype(np.int64),
-            np.vstack([past.labels.affordance, np.array(c.affs)]).astype(np.int64),
-        )
-        expected.append(energy(graph, weights, labels))
+    expected = [augmented_energy(past, detection, frames, c) for c in chains]
     assert np.allclose(np.diff(got), np.diff(expected))
     assert (
         future.origin + future.current_middle

@@ -11,11 +11,7 @@ from stages.anticipation.observe import observe
 from stages.anticipation.particles import Particle, particle_energies, path_of
 from stages.anticipation.proposal import Chain
 from stages.anticipation.trajectories import RIGHT_HAND, future_frames
-from stages.crf.energy import energy
-from stages.crf.graph import Labels
-from stages.detection.examples import session_graph
-from stages.features.segment import features_for_segments
-from tests.anticipation_data import TEST, fold_models, fold_motion, simulated_session
+from tests.anticipation_data import TEST, augmented_energy, fold_models, fold_motion, simulated_session
 
 
 @pytest.fixture(scope="module")
@@ -47,27 +43,13 @@ def test_particle_energies_are_the_augmented_crf_energy(setting) -> None:
         particles.append(Particle(chain, mover, path_of(chain, first, curve), 0.0))
     got = particle_energies(past, particles, detection)
     got = got + current_label_terms(past, detection)[[p.chain.current for p in particles]]
-    weights = detection.weights["full"]
     expected = []
     for p in particles:
         c = p.chain
         span = c.remaining + sum(c.lengths) + 2
         path = p.path if p.mover is not None else np.repeat(past.frames.centroids[t, :1], span, axis=0)
         frames = future_frames(past.frames, path, 0 if p.mover is None else p.mover)
-        numbers = frames.frame_numbers
-        segments = [(int(numbers[a]), int(numbers[b])) for a, b in zip(past.starts, past.ends)]
-        position = t + 1 + c.remaining
-        for length in c.lengths:
-            segments.append((int(numbers[position]), int(numbers[position + length - 1])))
-            position += length
-        graph = session_graph(
-            features_for_segments(frames, segments, past.features.stride), detection.thresholds, False
-        )
-        labels = Labels(
-            np.r_[past.labels.sub_activity[:-1], c.current, c.subs].astype(np.int64),
-            np.vstack([past.labels.affordance, np.array(c.affs)]).astype(np.int64),
-        )
-        expected.append(energy(graph, weights, labels))
+        expected.append(augmented_energy(past, detection, frames, c))
     assert np.allclose(np.diff(got), np.diff(expected))
     assert abs(np.diff(got)).max() > 1e-6  # the particles differ: the test can fail
 
