@@ -9,13 +9,14 @@ import pytest
 from stages.anticipation.observe import observe
 from stages.anticipation.online import anticipation_points
 from stages.anticipation.online_detection import (
+    FUTURES,
     RECENT_SEGMENTS,
     NextSegmentFutures,
     joint_labels,
     scored_rows,
     segment_labels,
 )
-from tests.anticipation_data import TEST, fold_models, simulated_session
+from tests.anticipation_data import TEST, fold_models, fold_motion, simulated_session
 from tests.test_anticipation_online import changed_after
 
 
@@ -34,12 +35,15 @@ def rows_up_to(session, labels, points, f):
     return list(zip(*rows.values()))
 
 
-def test_labels_at_a_point_do_not_change_when_later_frames_change(models, session) -> None:
+@pytest.mark.parametrize(
+    "methods", [("full", "atcrf_discrete"), pytest.param(("atcrf",), marks=pytest.mark.slow)], ids=["", "atcrf"]
+)
+def test_labels_at_a_point_do_not_change_when_later_frames_change(models, session, methods) -> None:
     detection, model = models
     points = anticipation_points(session)
     f = points[len(points) // 2]
-    before = segment_labels(session, detection, model)
-    after = segment_labels(changed_after(session, f), detection, model)
+    before = segment_labels(session, detection, model, methods, motion=fold_motion())
+    after = segment_labels(changed_after(session, f), detection, model, methods, motion=fold_motion())
     assert rows_up_to(session, before, points, f) == rows_up_to(session, after, points, f)
     # the test can fail: the whole session's later labels do follow the changed frames
     assert scored_rows(session, before, points) != scored_rows(session, after, points)
@@ -64,7 +68,7 @@ def test_without_futures_the_joint_labels_are_the_crf_ones(models, session) -> N
 def test_rows_score_the_three_most_recent_ended_segments(models, session) -> None:
     detection, model = models
     points = anticipation_points(session)
-    labels = segment_labels(session, detection, model)
+    labels = segment_labels(session, detection, model, ("full", "atcrf_discrete"))
     rows = scored_rows(session, labels, points)
     ends = np.searchsorted(session.frames, [s.end_frame for s in session.ground_truth.segments])
     for method in ("full", "atcrf_discrete"):
@@ -74,3 +78,21 @@ def test_rows_score_the_three_most_recent_ended_segments(models, session) -> Non
         assert last == [int(i) for i in np.flatnonzero(ends < t)][-RECENT_SEGMENTS:]
         k = session.n_objects
         assert rows["target"].count("affordance") == k * rows["target"].count("sub_activity")
+
+
+def test_the_particle_futures_of_the_next_segment(models, session) -> None:
+    detection, model = models
+    t = int(np.searchsorted(session.frames, session.ground_truth.segments[2].end_frame))
+    past = observe(session, t, "ground_truth", detection, model.stride, model.contact_m)
+    built = [FUTURES["atcrf"](past, model, detection, np.random.default_rng(4), fold_motion()) for _ in range(2)]
+    futures = built[0]
+    assert futures.weights.sum() == pytest.approx(1.0) and (futures.weights > 0).all()
+    assert futures.temporal_sub.shape == (len(futures.weights), 10)
+    assert futures.temporal_aff.shape == (len(futures.weights), past.n_objects, 12)
+    # seeded: the same draw gives the same futures; and they are what joint_labels reads
+    assert all(np.array_equal(getattr(futures, f), getattr(built[1], f)) for f in ("weights", "temporal_sub"))
+    assert joint_labels(past, detection, futures).sub_activity.shape == past.labels.sub_activity.shape
+    with pytest.raises(ValueError, match="need the fold's motion model"):
+        FUTURES["atcrf"](past, model, detection, np.random.default_rng(4), None)
+    with pytest.raises(ValueError, match="needs the fold's motion model"):
+        segment_labels(session, detection, model, ("atcrf",))

@@ -6,15 +6,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from stages.anticipation.trajectories import LEFT_HAND, RIGHT_HAND, mover_positions
 from stages.anticipation.trajectory_error import (
+    PARTICLE_ESTIMATES,
     aligned,
     kalman_path,
     modified_hausdorff,
+    mover_trajectory,
+    particle_trajectories,
     trajectory_error_rows,
+    trajectory_mover,
     trajectory_queries,
 )
 from stages.features.frame import frame_quantities
-from tests.anticipation_data import TEST, simulated_session
+from tests.anticipation_data import TEST, fold_models, fold_motion, simulated_session
 
 
 def test_modified_hausdorff_of_hand_made_curves() -> None:
@@ -59,3 +64,34 @@ def test_rows_per_query_and_horizon_in_cm() -> None:
     still = [c[q.observed_until][None] for c, q in truth]
     rows = trajectory_error_rows("still", [q for _, q in truth], still, frames, (1.0,), 14.0)
     assert max(rows["mhd_cm"]) > 1.0
+
+
+def test_a_trajectory_moves_the_thing_it_starts_at() -> None:
+    session = simulated_session(*TEST[0])
+    frames = frame_quantities(session)
+    t = 40
+    for mover in (1, RIGHT_HAND, LEFT_HAND):
+        start = mover_positions(frames, mover)[t]
+        curve = start + np.linspace(0.0, 0.3, 8)[:, None] * np.array([1.0, 0.0, 0.0])
+        assert trajectory_mover(frames, t, curve[1:]) == mover
+        assert np.array_equal(mover_trajectory(frames, t, mover, curve, 3), curve[:3])
+    # a trajectory of another thing, or none, leaves the mover where it was
+    held = mover_trajectory(frames, t, 0, mover_positions(frames, 1)[t][None], 4)
+    assert np.array_equal(held, np.repeat(frames.centroids[t, 0][None], 4, axis=0))
+    assert np.array_equal(mover_trajectory(frames, t, 0, None, 2), held[:2])
+
+
+def test_the_particles_trajectories_of_full() -> None:
+    detection, model = fold_models()
+    session = simulated_session(*TEST[0])
+    frames = frame_quantities(session)
+    queries = trajectory_queries(session, frames, list(range(30, session.n_frames, 40)))[:3]
+    assert len(queries) == 3
+    found = particle_trajectories(session, queries, detection, model, fold_motion(), 20, keep=1)
+    assert [len(found[e]) for e in PARTICLE_ESTIMATES] == [len(queries)] * 2
+    assert all(p.shape == (20, 3) for p in found["full_map"])
+    # one particle kept: its trajectory is the mean
+    assert all(np.array_equal(a, b) for a, b in zip(found["full_map"], found["full_mean"]))
+    several = particle_trajectories(session, queries, detection, model, fold_motion(), 20)
+    assert np.array_equal(several["full_map"][0], found["full_map"][0])  # seeded per point: the same best
+    assert not all(np.array_equal(a, b) for a, b in zip(several["full_map"], several["full_mean"]))

@@ -1,5 +1,5 @@
 """detect_online: one fold's online detection of the past (Table 3) and trajectory errors of the
-baselines (Fig. 13), over its labelled test sessions with the ground-truth segmentation
+particles of 'full' and the baselines (Fig. 13), over its labelled test sessions with the ground-truth segmentation
 (../shared/ANTICIPATION.md's protocol; stages.anticipation.online_detection and
 stages.anticipation.trajectory_error).
 
@@ -20,7 +20,7 @@ from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
 from schemas.files import ONLINE_DETECTION_FILE, SESSION_MCAP, TRAJECTORY_ERRORS_FILE
 
-METHODS = ["full", "atcrf_discrete"]
+METHODS = ["full", "atcrf_discrete", "atcrf"]
 METRICS_FILE = "metrics.parquet"
 
 
@@ -74,10 +74,20 @@ def run(ctx: StepContext) -> dict[str, Any]:
             continue
         info = session.info
         points = anticipation_points(session, p["every_s"], p["rate_hz"])
-        labels = segment_labels(session, detection, model, p["methods"], p["seed"])
+        labels = segment_labels(session, detection, model, p["methods"], p["seed"], motion)
         found = scored_rows(session, labels, points)
         found = {**found, "segmentation": ["ground_truth"] * len(found["method"])}
-        trajectories = session_trajectory_errors(session, points, detection, model, motion, p["horizons_s"], p["seed"])
+        trajectories = session_trajectory_errors(
+            session,
+            points,
+            detection,
+            model,
+            motion,
+            p["horizons_s"],
+            p["seed"],
+            p["n_particles"],
+            p["keep_particles"],
+        )
         for into, part in ((online, found), (errors, trajectories)):
             n = len(part["method"])
             for name in into:
@@ -95,10 +105,18 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="detect_online",
-    version=1,
+    version=2,  # 2: 'atcrf' (the particles of the next segment), full_map and full_mean trajectory errors
     expand="fold",
     func=run,
-    params={"methods": METHODS, "horizons_s": [1.0, 3.0, 10.0], "every_s": 0.5, "seed": 0, "rate_hz": NOMINAL_RATE_HZ},
+    params={
+        "methods": METHODS,
+        "horizons_s": [1.0, 3.0, 10.0],
+        "every_s": 0.5,
+        "n_particles": 40,
+        "keep_particles": 20,
+        "seed": 0,
+        "rate_hz": NOMINAL_RATE_HZ,
+    },
     inputs=(Input("model", "fit"), Input("test", "convert", sessions="test")),
     outputs=(ONLINE_DETECTION_FILE, TRAJECTORY_ERRORS_FILE, METRICS_FILE),
     publish={
@@ -116,5 +134,5 @@ STEP = Step(
         "stages.detection.store",
         "stages.evaluation",
     ),
-    doc="online detection of the past (Table 3) and the Kalman baselines' trajectory errors (Fig. 13), per fold",
+    doc="online detection of the past (Table 3) and the trajectory errors of full and the Kalman baselines (Fig. 13)",
 )

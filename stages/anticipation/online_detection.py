@@ -11,7 +11,8 @@ from then on:
   averaged over the futures' normalised weights (the expected energy of the augmented graph),
   are added to the ended segment's node terms and the whole past is labelled again.
   `NextSegmentFutures` is what a method hands over: 'atcrf_discrete' builds them from part 1's
-  discrete futures (`discrete_futures`); a particle method registers its own builder in `FUTURES`.
+  discrete futures (`discrete_futures`), 'atcrf' from the ATCRF particles of the next segment
+  (`particle_futures`); each builder is registered in `FUTURES`.
 A segment that ends before every object has been seen in 3D is not labelled (an unseen object
 has no features) and not scored.
 
@@ -31,8 +32,11 @@ from schemas.vocab import AFFORDANCES, SUB_ACTIVITIES
 from stages.anticipation.augmented import FutureEnergy
 from stages.anticipation.methods import current_label_terms, discrete_scores
 from stages.anticipation.models import AnticipationModel
+from stages.anticipation.motion import MotionModel
 from stages.anticipation.observe import ObservedPast, observe
 from stages.anticipation.online import all_objects_placed, check_inputs, point_seed
+from stages.anticipation.particles import DEFAULT_KEEP, DEFAULT_N_PARTICLES, atcrf
+from stages.anticipation.proposal import Context, Proposal
 from stages.anticipation.truth import frame_truth
 from stages.crf.energy import compute_potentials
 from stages.crf.graph import Labels, allowed_from_types
@@ -81,36 +85,25 @@ def joint_labels(past: ObservedPast, detection: DetectionModel, futures: NextSeg
     return infer(potentials, allowed_from_types(past.graph)).labels
 
 
-def discrete_futures(
-    past: ObservedPast, model: AnticipationModel, detection: DetectionModel, rng: np.random.Generator
+def temporal_futures(
+    past: ObservedPast,
+    detection: DetectionModel,
+    weights: np.ndarray,
+    lengths: np.ndarray,
+    subs: np.ndarray,
+    affs: np.ndarray,
 ) -> NextSegmentFutures:
-    """ATCRF-discrete's futures of the next segment: for every sub-activity c the ended segment may
-    take, part 1's discrete futures from c (stages.anticipation.methods.discrete_scores, the
-    segment known to end), pooled with weights exp(own(c) / T) q(f | c) exp(E(c, f) / T), own(c)
-    the CRF terms of c given the past's other labels (methods.current_label_terms): the joint
-    posterior over (c, future) on the beams, so that the futures do not all follow the MAP label.
-    The temporal edges' terms come from the augmented graph's potentials
-    (stages.anticipation.augmented). The discrete futures draw nothing, so `rng` is unused."""
-    own = current_label_terms(past, detection)
-    allowed = np.flatnonzero(allowed_from_types(past.graph).sub_activity[-1])
-    chains, log_weights = [], []
-    for c in allowed:
-        sub = past.labels.sub_activity.copy()
-        sub[-1] = c
-        given = replace(past, labels=Labels(sub, past.labels.affordance))
-        found, log_q, energies = discrete_scores(given, model, detection, 1, current_ends=True)
-        chains += found
-        log_weights.append((own[c] + energies) / model.temperature + log_q)
-    log_weight = np.concatenate(log_weights)
-    weights = np.exp(log_weight - log_weight.max())
+    """The futures whose first segments start after the observed frame with these lengths (F,),
+    sub-activities (F,) and affordances (F, K), weighted by `weights` (normalised here): their
+    temporal edges' terms from the augmented graph's potentials (stages.anticipation.augmented,
+    the future's frames repeating the last observed one)."""
     energy = FutureEnergy(past, detection.thresholds, detection.weights["full"])
-    starts = np.full(len(chains), past.observed_until + 1, dtype=np.int64)
-    lengths = np.array([c.lengths[0] for c in chains], dtype=np.int64)
-    middles, rows = np.unique(energy.first_middles(starts, lengths), return_inverse=True)
+    starts = np.full(len(lengths), past.observed_until + 1, dtype=np.int64)
+    middles, rows = np.unique(energy.first_middles(starts, np.asarray(lengths, dtype=np.int64)), return_inverse=True)
     pot = energy.potentials(middles)
-    rows = rows.ravel()  # the temporal row of each chain's edge into its first segment
-    subs = np.array([c.subs[0] for c in chains], dtype=np.int64)
-    affs = np.array([c.affs[0] for c in chains], dtype=np.int64).reshape(len(chains), past.n_objects)
+    rows = rows.ravel()  # the temporal row of each future's edge into its first segment
+    subs = np.asarray(subs, dtype=np.int64)
+    affs = np.asarray(affs, dtype=np.int64).reshape(len(subs), past.n_objects)
     objects = np.arange(past.n_objects)
     return NextSegmentFutures(
         weights=weights / weights.sum(),
@@ -119,9 +112,80 @@ def discrete_futures(
     )
 
 
-FutureBuilder = Callable[[ObservedPast, AnticipationModel, DetectionModel, np.random.Generator], NextSegmentFutures]
-FUTURES: dict[str, FutureBuilder] = {"atcrf_discrete": discrete_futures}
+def ended_as(past: ObservedPast, c: int) -> ObservedPast:
+    """The past with its ended segment labelled `c`."""
+    sub = past.labels.sub_activity.copy()
+    sub[-1] = c
+    return replace(past, labels=Labels(sub, past.labels.affordance))
+
+
+def discrete_futures(
+    past: ObservedPast,
+    model: AnticipationModel,
+    detection: DetectionModel,
+    rng: np.random.Generator,
+    motion: MotionModel | None = None,
+) -> NextSegmentFutures:
+    """ATCRF-discrete's futures of the next segment: for every sub-activity c the ended segment may
+    take, part 1's discrete futures from c (stages.anticipation.methods.discrete_scores, the
+    segment known to end), pooled with weights exp(own(c) / T) q(f | c) exp(E(c, f) / T), own(c)
+    the CRF terms of c given the past's other labels (methods.current_label_terms): the joint
+    posterior over (c, future) on the beams, so that the futures do not all follow the MAP label.
+    The discrete futures draw nothing and move nothing, so `rng` and `motion` are unused."""
+    own = current_label_terms(past, detection)
+    chains, log_weights = [], []
+    for c in np.flatnonzero(allowed_from_types(past.graph).sub_activity[-1]):
+        found, log_q, energies = discrete_scores(ended_as(past, int(c)), model, detection, 1, current_ends=True)
+        chains += found
+        log_weights.append((own[c] + energies) / model.temperature + log_q)
+    log_weight = np.concatenate(log_weights)
+    return temporal_futures(
+        past,
+        detection,
+        np.exp(log_weight - log_weight.max()),
+        np.array([c.lengths[0] for c in chains]),
+        np.array([c.subs[0] for c in chains]),
+        np.array([c.affs[0] for c in chains]),
+    )
+
+
+def particle_futures(
+    past: ObservedPast,
+    model: AnticipationModel,
+    detection: DetectionModel,
+    rng: np.random.Generator,
+    motion: MotionModel | None = None,
+) -> NextSegmentFutures:
+    """ATCRF's futures of the next segment: for every sub-activity c the ended segment may take,
+    the kept particles of 'atcrf' from c (stages.anticipation.particles, the segment known to
+    end; DEFAULT_N_PARTICLES drawn, DEFAULT_KEEP kept), pooled with weights p(c) w(f | c):
+    p(c) proportional to exp(own(c) / T) as in `discrete_futures`, w the particles' normalised
+    weights (the particles' own scores, trajectories and all, which hand back no evidence term
+    per c). A particle's first segment lasts the beam's median length of its sub-activity (what
+    'atcrf' gives it); its temporal edge's terms are those of `temporal_futures`."""
+    if motion is None:
+        raise ValueError(f"session {past.session_id}: the 'atcrf' futures need the fold's motion model")
+    own = current_label_terms(past, detection)
+    allowed = np.flatnonzero(allowed_from_types(past.graph).sub_activity[-1])
+    prior = np.exp((own[allowed] - own[allowed].max()) / model.temperature)
+    weights, subs, affs = [], [], []
+    for c, p_c in zip(allowed, prior / prior.sum()):
+        ctx = Context(model, detection, rng, True, motion, DEFAULT_N_PARTICLES, DEFAULT_KEEP)
+        for weight, sub, aff, _ in atcrf(ended_as(past, int(c)), ctx, 1, DEFAULT_KEEP):
+            weights.append(p_c * weight)
+            subs.append(int(sub[0]))
+            affs.append(aff[0])
+    proposal = Proposal(past, model, 2)
+    lengths = np.array([proposal.length(s) for s in subs])
+    return temporal_futures(past, detection, np.array(weights), lengths, np.array(subs), np.array(affs))
+
+
+FutureBuilder = Callable[
+    [ObservedPast, AnticipationModel, DetectionModel, np.random.Generator, MotionModel | None], NextSegmentFutures
+]
+FUTURES: dict[str, FutureBuilder] = {"atcrf_discrete": discrete_futures, "atcrf": particle_futures}
 ONLINE_METHODS = (WITHOUT_ANTICIPATION, *FUTURES)
+PARTICLE_FUTURES = "atcrf"
 
 
 def segment_labels(
@@ -130,12 +194,16 @@ def segment_labels(
     model: AnticipationModel,
     methods: Sequence[str] = ONLINE_METHODS,
     seed: int = 0,
+    motion: MotionModel | None = None,
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Per method, each ground-truth segment's online labels (module docstring): sub-activities
-    (S,) and affordances (S, K), -1 for a segment that ended before every object was placed."""
+    (S,) and affordances (S, K), -1 for a segment that ended before every object was placed;
+    `motion`, the fold's motion model, for 'atcrf'."""
     unknown = [m for m in methods if m not in ONLINE_METHODS]
     if unknown:
         raise ValueError(f"unknown online-detection methods {unknown} (expected some of {ONLINE_METHODS})")
+    if motion is None and PARTICLE_FUTURES in methods:
+        raise ValueError(f"online detection by {PARTICLE_FUTURES!r} needs the fold's motion model")
     check_inputs(session, detection, model, [], "ground_truth", model.rate_hz)
     truth = session.ground_truth
     if truth is None or not truth.segments:
@@ -153,7 +221,7 @@ def segment_labels(
                 labels = past.labels
             else:
                 rng = np.random.default_rng(point_seed(seed, session.info.session_id, f"online:{method}", t))
-                labels = joint_labels(past, detection, FUTURES[method](past, model, detection, rng))
+                labels = joint_labels(past, detection, FUTURES[method](past, model, detection, rng, motion))
             sub[i], aff[i] = labels.sub_activity[-1], labels.affordance[-1]
     return out
 

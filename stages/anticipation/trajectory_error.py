@@ -25,6 +25,11 @@ t + 1, ...) per query. The baselines:
   as 'placeable' does); a hand, or an affordance without a heatmap, has no target and the
   prediction is the plain filter's. The prediction's length is the duration model's median
   remaining time of the CRF's sub-activity given the time spent (at least one frame).
+And ATCRF's (`particle_trajectories`): the kept particles of the method 'full' at the point
+(stages.anticipation.particles, seeded as the anticipate step seeds 'full'), each giving the
+query's mover the trajectory it anticipates for the thing it moves when that is the mover
+(`trajectory_mover`), else the mover's position at t held (the particle leaves it where it is):
+'full_map' the best particle's, 'full_mean' the weight-averaged one per future frame.
 """
 
 from __future__ import annotations
@@ -42,13 +47,17 @@ from stages.anticipation.models import AnticipationModel
 from stages.anticipation.motion import MotionModel
 from stages.anticipation.observe import ObservedPast, observe
 from stages.anticipation.online import check_inputs, point_seed
+from stages.anticipation.particles import DEFAULT_KEEP, DEFAULT_N_PARTICLES, full
+from stages.anticipation.proposal import Context
 from stages.anticipation.supports import observed_surfaces
-from stages.anticipation.trajectories import moved_thing, mover_positions
+from stages.anticipation.trajectories import LEFT_HAND, moved_thing, mover_positions
 from stages.detection.model import DetectionModel
 from stages.features.frame import FrameQuantities, frame_quantities
 from stages.session import Session
 
 BASELINES = ("kalman", "kalman_target")
+PARTICLE_ESTIMATES = ("full_map", "full_mean")
+PARTICLE_METHOD = "full"
 PROGRESS_TENTHS = 10
 POSITION_SD_M = 0.01  # measurement noise of an observed position
 ACCELERATION_SD_M = 0.005  # process noise: random acceleration per frame, m / frame^2
@@ -250,6 +259,55 @@ def baseline_trajectories(
     return out
 
 
+def trajectory_mover(frames: FrameQuantities, t: int, trajectory: np.ndarray) -> int:
+    """What an anticipated trajectory moves: the thing (object index, or RIGHT_HAND / LEFT_HAND)
+    whose position at `t` is nearest to the trajectory's first point. A particle's trajectory
+    starts where its mover was at the observed frame (at it while the current segment runs on,
+    one Bezier step from it otherwise); the particles do not hand their mover over."""
+    things = [*range(frames.n_objects), *range(-1, LEFT_HAND - 1, -1)]
+    positions = np.array([mover_positions(frames, m)[t] for m in things])
+    distance = np.linalg.norm(positions - np.asarray(trajectory)[0], axis=1)
+    return things[int(np.nanargmin(distance))]
+
+
+def mover_trajectory(frames: FrameQuantities, t: int, mover: int, trajectory: np.ndarray | None, n: int) -> np.ndarray:
+    """(n, 3): `trajectory` if it moves `mover`, else the mover's position at t held."""
+    if trajectory is not None and trajectory_mover(frames, t, trajectory) == mover:
+        return aligned(trajectory, n)
+    return np.repeat(mover_positions(frames, mover)[t][None], n, axis=0)
+
+
+def particle_trajectories(
+    session: Session,
+    queries: Sequence[TrajectoryQuery],
+    detection: DetectionModel,
+    model: AnticipationModel,
+    motion: MotionModel,
+    n_future: int,
+    seed: int = 0,
+    n_particles: int = DEFAULT_N_PARTICLES,
+    keep: int = DEFAULT_KEEP,
+) -> dict[str, list[np.ndarray]]:
+    """Per PARTICLE_ESTIMATES, the (n_future, 3) trajectory of every query's mover from the kept
+    particles of 'full' (module docstring), from positions 0..t of the session only."""
+    check_inputs(session, detection, model, [PARTICLE_METHOD], "ground_truth", model.rate_hz)
+    out: dict[str, list[np.ndarray]] = {e: [] for e in PARTICLE_ESTIMATES}
+    pasts: dict[int, tuple[ObservedPast, list]] = {}
+    for query in queries:
+        t = query.observed_until
+        if t not in pasts:
+            past = observe(session, t, "ground_truth", detection, model.stride, model.contact_m)
+            rng = np.random.default_rng(point_seed(seed, query.session_id, PARTICLE_METHOD, t))
+            ctx = Context(model, detection, rng, False, motion, n_particles, keep)
+            pasts[t] = (past, full(past, ctx, n_future, keep))
+        past, futures = pasts[t]
+        paths = np.array([mover_trajectory(past.frames, t, query.mover, f[3], n_future) for f in futures])
+        weights = np.array([f[0] for f in futures])
+        out["full_map"].append(paths[0])
+        out["full_mean"].append(np.einsum("f,fnd->nd", weights / weights.sum(), paths))
+    return out
+
+
 def session_trajectory_errors(
     session: Session,
     points: Sequence[int],
@@ -258,10 +316,18 @@ def session_trajectory_errors(
     motion: MotionModel,
     horizons_s: Sequence[float] = (1.0, 3.0, 10.0),
     seed: int = 0,
+    n_particles: int = DEFAULT_N_PARTICLES,
+    keep: int = DEFAULT_KEEP,
 ) -> dict[str, list]:
-    """The baselines' trajectory-error rows of one labelled session at `points`."""
+    """The trajectory-error rows of one labelled session at `points`: the baselines' and those of
+    the particles of 'full' (`particle_trajectories`)."""
     frames = frame_quantities(session)
     queries = trajectory_queries(session, frames, points)
     found = baseline_trajectories(session, queries, detection, model, motion, seed)
-    parts = [trajectory_error_rows(b, queries, found[b], frames, horizons_s, model.rate_hz) for b in BASELINES]
+    n_future = horizon_frames(max(horizons_s), model.rate_hz)
+    found |= particle_trajectories(session, queries, detection, model, motion, n_future, seed, n_particles, keep)
+    parts = [
+        trajectory_error_rows(m, queries, found[m], frames, horizons_s, model.rate_hz)
+        for m in (*PARTICLE_ESTIMATES, *BASELINES)
+    ]
     return {name: [v for part in parts for v in part[name]] for name in parts[0]}
