@@ -3,7 +3,7 @@
 Parquet results are views (read at query time, hive partitions restored): sessions, frames,
 object_frames, predictions, fold_metrics, hyperparameters (the fit step's inner cross-validation
 and chosen C and loss per fold), anticipations (runs of anticipated future frames with
-their truth), object_anticipations, next_segment, online_detection (Table 3's labels),
+their truth), object_anticipations, next_segment, anticipated_trajectories, online_detection (Table 3's labels),
 trajectory_errors (Fig. 13's distances) and decisions (the robot's response decisions). The
 ledger is copied into tables: runs, steps. The
 file is built beside the workspace's state and renamed into place, so a reader never sees a
@@ -35,6 +35,11 @@ PARQUET_VIEWS: dict[str, tuple[str, str, bool]] = {
         False,
     ),
     "next_segment": ("next_segment/*.parquet", "schemas.anticipation_tables:NEXT_SEGMENT_SCHEMA", False),
+    "anticipated_trajectories": (
+        "anticipated_trajectories/*.parquet",
+        "schemas.anticipation_tables:ANTICIPATED_TRAJECTORIES_SCHEMA",
+        False,
+    ),
     "online_detection": ("online_detection/*.parquet", "schemas.anticipation_tables:ONLINE_DETECTION_SCHEMA", False),
     "trajectory_errors": (
         "trajectory_errors/*.parquet",

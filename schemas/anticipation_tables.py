@@ -103,3 +103,22 @@ TRAJECTORY_ERRORS_SCHEMA = pa.schema(
         ("mhd_cm", pa.float64()),
     ]
 )
+
+# The anticipated trajectories (stages.anticipation.trajectory_outputs): one row per top-3
+# hypothesis with a trajectory (the particle methods'), keyed as the anticipations rows are:
+# mover (object index, -1 right hand, -2 left hand) and its object_id (null for a hand),
+# positions of future frames first_frame..last_frame (observed_until_frame + 1 .. + H), row-major
+# x, y, z in metres (canonical frame), and the target: where its motion ends within the horizon
+# (the heatmap's sampled target, or the centroid a hand reaches for), null where it is still
+# moving at the horizon.
+ANTICIPATED_TRAJECTORIES_SCHEMA = pa.schema(
+    [
+        *_KEYS,
+        ("mover", pa.int32()),
+        ("object_id", pa.int64()),
+        ("positions", pa.list_(pa.float64())),
+        ("target_x", pa.float64()),
+        ("target_y", pa.float64()),
+        ("target_z", pa.float64()),
+    ]
+)

@@ -24,6 +24,7 @@ SESSION_FILE = "session.json"  # object ids and types, activity, `labelled`
 ANTICIPATIONS_FILE = "anticipations.parquet"
 OBJECT_ANTICIPATIONS_FILE = "object_anticipations.parquet"
 NEXT_SEGMENT_FILE = "next_segment.parquet"
+ANTICIPATED_TRAJECTORIES_FILE = "anticipated_trajectories.parquet"
 # the detect_online step's tables (schemas.anticipation_tables)
 ONLINE_DETECTION_FILE = "online_detection.parquet"
 TRAJECTORY_ERRORS_FILE = "trajectory_errors.parquet"

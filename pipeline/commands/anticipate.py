@@ -58,7 +58,7 @@ def register(subparsers) -> None:
         default=DEFAULT_METHOD,
         metavar="M",
         help=f"the anticipation method (default {DEFAULT_METHOD}; chance, nn_exemplar, co_occurrence, markov, "
-        "atcrf_discrete)",
+        "atcrf_discrete, atcrf, full, full_no_types)",
     )
     p.add_argument(
         "--fold",
@@ -219,11 +219,14 @@ def run(args: argparse.Namespace) -> int:
     from schemas.messages import TOPIC_ANTICIPATION
     from stages.anticipation.methods import METHODS
     from stages.anticipation.models import AnticipationModel
-    from stages.anticipation.online import anticipate_session
+    from stages.anticipation.motion import MotionModel
+    from stages.anticipation.online import anticipate_methods
     from stages.anticipation.scoring import anticipation_tables
+    from stages.anticipation.trajectory_outputs import trajectory_table
     from stages.anticipation.truth import frame_truth
     from stages.detection.model import DetectionModel
     from stages.export.annotate import write_annotated_mcap
+    from stages.features.frame import frame_quantities
     from stages.resample import resample_session
     from stages.session_mcap import read_session_mcap
 
@@ -239,6 +242,7 @@ def run(args: argparse.Namespace) -> int:
     segmentation = choose_segmentation(source, args.segmentation, args.log)
     chosen = choose_model(ws, info.subject, args.fold)
     detection, model = DetectionModel.load(chosen.folder), AnticipationModel.load(chosen.folder)
+    motion = MotionModel.load(chosen.folder)  # the particle methods' (atcrf, full, full_no_types)
     session = resample_session(source, model.rate_hz)
     if session is not source:
         print(
@@ -256,11 +260,11 @@ def run(args: argparse.Namespace) -> int:
             f"(expected a position in that range)"
         )
     try:
-        anticipations = anticipate_session(
+        anticipations = anticipate_methods(
             session,
             detection,
             model,
-            args.method,
+            [args.method],
             segmentation,
             horizons_s=horizons,
             every_s=params["every_s"],
@@ -268,7 +272,10 @@ def run(args: argparse.Namespace) -> int:
             seed=params["seed"],
             at=None if args.at is None else [args.at],
             n_hypotheses=params["n_hypotheses"],
-        )
+            motion=motion,
+            n_particles=params["n_particles"],
+            keep=params["keep_particles"],
+        )[args.method]
     except ValueError as exc:  # the session does not fit the model (objects, rate, thresholds)
         raise InputError(args.log, None if args.at is None else f"frame {args.at}", str(exc)) from None
     counts: dict[str, int] = {}
@@ -277,7 +284,10 @@ def run(args: argparse.Namespace) -> int:
         tables = anticipation_tables(
             anticipations, *truth, chosen.fold.number, info.subject, info.object_ids, k=params["top_k"]
         )
-        counts = write_annotated_mcap(args.out, session, [], tables)
+        moved = trajectory_table(
+            anticipations, frame_quantities(session), chosen.fold.number, info.subject, info.object_ids, params["top_k"]
+        )
+        counts = write_annotated_mcap(args.out, session, [], (*tables, moved))
     doc: dict[str, Any] = {
         "session": info.session_id,
         "subject": info.subject,

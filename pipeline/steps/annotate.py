@@ -12,7 +12,8 @@ colours the object boxes, so the order of `methods` matters.
 
 Another source of predictions (e.g. a segmentation step's labels over detected segments) is
 one more entry in PREDICTION_SOURCES, and one more input.
-The fold's anticipations (the anticipate step's top-3 of every method) go in as /anticipation.
+The fold's anticipations (the anticipate step's top-3 of every method, with their anticipated
+trajectories) go in as /anticipation.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from typing import Any
 from pipeline.engine.step import Input, Step, StepContext
 from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
-from schemas.files import ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE
+from schemas.files import ANTICIPATED_TRAJECTORIES_FILE, ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE
 
 ANNOTATED_MCAP = "annotated.mcap"
 
@@ -70,7 +71,8 @@ def run(ctx: StepContext) -> dict[str, Any]:
     folder = ctx.inputs["anticipations"]
     only_this = [("session_id", "=", sid)]
     anticipations = tuple(
-        pq.read_table(folder / name, filters=only_this) for name in (ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE)
+        pq.read_table(folder / name, filters=only_this)
+        for name in (ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE, ANTICIPATED_TRAJECTORIES_FILE)
     )
     write_annotated_mcap(ctx.output(ANNOTATED_MCAP), session, detections, anticipations)
     return {
@@ -83,7 +85,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="annotate",
-    version=4,
+    version=5,  # 5: the anticipated trajectories in /anticipation
     expand="session",
     func=run,
     params={"methods": ["full", "additive"], "rate_hz": NOMINAL_RATE_HZ},

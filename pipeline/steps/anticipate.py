@@ -4,7 +4,8 @@ observed frame (labelled sessions) and by the heuristic segmentation of the obse
 
 Reads the fold's detection, anticipation and motion models (`fit`) and the test sessions' MCAPs
 (`convert`, at the model's nominal rate like the features step). Writes the top-3 hypotheses of
-every anticipation as runs with their truth (anticipations, object_anticipations), and the
+every anticipation as runs with their truth (anticipations, object_anticipations), the
+trajectories of those hypotheses that have one (anticipated_trajectories), and the
 next-segment protocol's predictions of the labelled sessions (next_segment), for
 evaluate_anticipation. An unlabelled session has no ground-truth segmentation: it is anticipated
 over the heuristic one only, its truth null.
@@ -17,7 +18,13 @@ from typing import Any
 from pipeline.engine.step import Input, Step, StepContext
 from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
-from schemas.files import ANTICIPATIONS_FILE, NEXT_SEGMENT_FILE, OBJECT_ANTICIPATIONS_FILE, SESSION_MCAP
+from schemas.files import (
+    ANTICIPATED_TRAJECTORIES_FILE,
+    ANTICIPATIONS_FILE,
+    NEXT_SEGMENT_FILE,
+    OBJECT_ANTICIPATIONS_FILE,
+    SESSION_MCAP,
+)
 
 METHODS = ["chance", "nn_exemplar", "co_occurrence", "markov", "atcrf_discrete", "atcrf", "full", "full_no_types"]
 SEGMENTATIONS = ["ground_truth", "heuristic"]
@@ -27,14 +34,21 @@ def run(ctx: StepContext) -> dict[str, Any]:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from schemas.anticipation_tables import ANTICIPATIONS_SCHEMA, NEXT_SEGMENT_SCHEMA, OBJECT_ANTICIPATIONS_SCHEMA
+    from schemas.anticipation_tables import (
+        ANTICIPATED_TRAJECTORIES_SCHEMA,
+        ANTICIPATIONS_SCHEMA,
+        NEXT_SEGMENT_SCHEMA,
+        OBJECT_ANTICIPATIONS_SCHEMA,
+    )
     from stages.anticipation.models import AnticipationModel
     from stages.anticipation.motion import MotionModel
     from stages.anticipation.online import anticipate_methods, next_segment_methods
     from stages.anticipation.scoring import anticipation_tables, next_segment_rows
+    from stages.anticipation.trajectory_outputs import trajectory_table
     from stages.anticipation.truth import frame_truth
     from stages.detection.model import DetectionModel
     from stages.detection.store import has_ground_truth
+    from stages.features.frame import frame_quantities
     from stages.resample import resample_session
     from stages.session_mcap import read_session_mcap
 
@@ -46,6 +60,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
     tables: list[pa.Table] = []
     object_tables: list[pa.Table] = []
     next_tables: list[pa.Table] = []
+    trajectory_tables: list[pa.Table] = []
     points = 0
     for _, path in sorted(ctx.inputs["test"].items()):
         session = resample_session(read_session_mcap(path / SESSION_MCAP), p["rate_hz"])
@@ -79,6 +94,11 @@ def run(ctx: StepContext) -> dict[str, Any]:
         )
         tables.append(table)
         object_tables.append(object_table)
+        trajectory_tables.append(
+            trajectory_table(
+                anticipations, frame_quantities(session), fold, info.subject, info.object_ids, k=p["top_k"]
+            )
+        )
         if labelled and session.ground_truth is not None:
             predicted = next_segment_methods(session, detection, model, p["methods"], seed=p["seed"], motion=motion)
             for method, (sub, aff) in predicted.items():
@@ -97,6 +117,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
         (ANTICIPATIONS_FILE, tables, ANTICIPATIONS_SCHEMA),
         (OBJECT_ANTICIPATIONS_FILE, object_tables, OBJECT_ANTICIPATIONS_SCHEMA),
         (NEXT_SEGMENT_FILE, next_tables, NEXT_SEGMENT_SCHEMA),
+        (ANTICIPATED_TRAJECTORIES_FILE, trajectory_tables, ANTICIPATED_TRAJECTORIES_SCHEMA),
     ):
         table = pa.concat_tables(parts) if parts else schema.empty_table()
         pq.write_table(table.cast(schema), ctx.output(name), compression="zstd")
@@ -105,9 +126,9 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="anticipate",
-    version=4,  # 2: features name hands by role, temporal edges carry distances moved; 3: futures from the
+    version=5,  # 2: features name hands by role, temporal edges carry distances moved; 3: futures from the
     # current segment's likely labels, one median length per segment; 4: the particle methods atcrf, full,
-    # full_no_types (the motion model)
+    # full_no_types (the motion model); 5: anticipated_trajectories
     expand="fold",
     func=run,
     params={
@@ -123,11 +144,12 @@ STEP = Step(
         "rate_hz": NOMINAL_RATE_HZ,
     },
     inputs=(Input("model", "fit"), Input("test", "convert", sessions="test")),
-    outputs=(ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE, NEXT_SEGMENT_FILE),
+    outputs=(ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE, NEXT_SEGMENT_FILE, ANTICIPATED_TRAJECTORIES_FILE),
     publish={
         ANTICIPATIONS_FILE: "anticipations/{target}.parquet",
         OBJECT_ANTICIPATIONS_FILE: "object_anticipations/{target}.parquet",
         NEXT_SEGMENT_FILE: "next_segment/{target}.parquet",
+        ANTICIPATED_TRAJECTORIES_FILE: "anticipated_trajectories/{target}.parquet",
     },
     code=(
         "pipeline.steps.anticipate",

@@ -265,19 +265,27 @@ class VisualMessages:
 
 
 def session_anticipation_messages(
-    session: Session, anticipations: pa.Table, object_anticipations: pa.Table
+    session: Session,
+    anticipations: pa.Table,
+    object_anticipations: pa.Table,
+    trajectories: pa.Table | None = None,
 ) -> list[tuple[int, Any]]:
     """The /anticipation messages of the tables' rows of `session` (at its own rate: the
-    positions the tables count are its frames)."""
+    positions the tables count are its frames), with the anticipated_trajectories rows when given."""
     import pyarrow.compute as pc
 
     sid = session.info.session_id
+
+    def own(table: pa.Table) -> pa.Table:
+        return table.filter(pc.equal(table["session_id"], sid))
+
     return anticipation_messages(
-        anticipations.filter(pc.equal(anticipations["session_id"], sid)),
-        object_anticipations.filter(pc.equal(object_anticipations["session_id"], sid)),
+        own(anticipations),
+        own(object_anticipations),
         session.stamps_ns,
         session.info.object_ids,
         rate_hz=session.info.rate_hz,
+        trajectories=None if trajectories is None else own(trajectories),
     )
 
 
@@ -285,11 +293,12 @@ def write_annotated_mcap(
     out: Path,
     session: Session,
     detections: list[Labeling],
-    anticipations: tuple[pa.Table, pa.Table] | None = None,
+    anticipations: tuple[pa.Table, ...] | None = None,
 ) -> dict[str, int]:
     """Write the annotated MCAP of `session` with `detections` at `out`, atomically.
 
-    `anticipations`, when given, are the (anticipations, object_anticipations) tables
+    `anticipations`, when given, are the (anticipations, object_anticipations) tables, and
+    optionally anticipated_trajectories,
     (schemas.anticipation_tables; rows of other sessions are left out) to write as
     `/anticipation`; without them the file is what it was before anticipation existed.
     Returns the number of messages written per topic.

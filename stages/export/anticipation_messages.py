@@ -14,7 +14,11 @@ run of its own label and the truth null.
 
 Positions are 0-based over the session's frames at the nominal rate; the stamp of a future
 position past the session's end is extrapolated at `rate_hz` from the last frame's stamp.
-Trajectories are part 2's: part 1 writes every run with moved_object -1 and no positions.
+Trajectories (the anticipated_trajectories table, the particle methods'): a hypothesis with one
+gives each run its mover (moved_object: the object's index, -2 / -3 for the right / left hand)
+and its positions over the run's frames, and the hypothesis its target; the others have runs
+with moved_object -1 and no positions, and no target. `trajectories_from_messages` gives the
+table back.
 """
 
 from __future__ import annotations
@@ -27,11 +31,41 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from schemas import messages as m
-from schemas.anticipation_tables import ANTICIPATIONS_SCHEMA, OBJECT_ANTICIPATIONS_SCHEMA
+from schemas.anticipation_tables import (
+    ANTICIPATED_TRAJECTORIES_SCHEMA,
+    ANTICIPATIONS_SCHEMA,
+    OBJECT_ANTICIPATIONS_SCHEMA,
+)
+from stages.anticipation.trajectory_outputs import trajectory_positions
 
 HYPOTHESIS_KEYS = ("observed_until_frame", "method", "segmentation", "fold", "horizon_s", "rank")
 """What names one hypothesis of a session, in the order messages and hypotheses are sorted by."""
 NO_MOVED_OBJECT = -1
+TARGET_COLUMNS = ("target_x", "target_y", "target_z")
+
+
+def moved_object_code(mover: int) -> int:
+    """AnticipatedRun.moved_object of a mover (object index, -1 / -2 the right / left hand)."""
+    return mover if mover >= 0 else mover - 1
+
+
+def mover_of_code(code: int) -> int:
+    return code if code >= 0 else code + 1
+
+
+def _trajectories_by_key(trajectories: pa.Table | None) -> dict[tuple, tuple[int, np.ndarray, np.ndarray]]:
+    """Per hypothesis (HYPOTHESIS_KEYS as Python values): its mover, positions (n, 3) and target (3,) or (0,)."""
+    if trajectories is None or not trajectories.num_rows:
+        return {}
+    _check_table(trajectories, "anticipated_trajectories", [*HYPOTHESIS_KEYS, "mover", "positions"])
+    keys = zip(*(trajectories.column(k).to_pylist() for k in HYPOTHESIS_KEYS))
+    targets = np.column_stack([trajectories.column(c).to_numpy(zero_copy_only=False) for c in TARGET_COLUMNS])
+    out = {}
+    for key, mover, positions, target in zip(
+        keys, trajectories.column("mover").to_pylist(), trajectory_positions(trajectories), targets.astype(np.float64)
+    ):
+        out[key] = (int(mover), positions, target if np.isfinite(target).all() else np.zeros(0))
+    return out
 
 
 def _check_table(table: pa.Table, name: str, columns: Sequence[str]) -> None:
@@ -43,6 +77,11 @@ def _check_table(table: pa.Table, name: str, columns: Sequence[str]) -> None:
     with_nulls = [c for c in columns if table.column(c).null_count]
     if with_nulls:
         raise ValueError(f"the {name} table has nulls in {with_nulls}: only truth may be null")
+
+
+def _python(value: Any) -> Any:
+    """A numpy scalar as the Python value pyarrow's to_pylist gives."""
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def _numpy(table: pa.Table, column: str) -> np.ndarray:
@@ -200,12 +239,14 @@ def anticipation_messages(
     object_ids: Sequence[int],
     *,
     rate_hz: float,
+    trajectories: pa.Table | None = None,
 ) -> list[tuple[int, Any]]:
     """(log time, atcrf_msgs/Anticipation) of every anticipation of one session's table rows.
 
     `stamps_ns` are the stamps of the session's frames at `rate_hz` (the positions the tables
-    count), `object_ids` its objects in order. ValueError when the rows do not describe whole
-    hypotheses of this session (the message names the hypothesis)."""
+    count), `object_ids` its objects in order, `trajectories` the session's
+    anticipated_trajectories rows (module docstring). ValueError when the rows do not describe
+    whole hypotheses of this session (the message names the hypothesis)."""
     if rate_hz <= 0:
         raise ValueError(f"rate_hz must be positive, got {rate_hz}")
     if anticipations.num_rows == 0 and object_anticipations.num_rows == 0:
@@ -230,26 +271,50 @@ def anticipation_messages(
 
     sub_activities = h.sub_activities[h.sub_activity[starts]].tolist()
     affordances = h.affordances[h.affordance[starts]].tolist()
-    runs = [
-        Run(
-            first_position=first,
-            last_position=last,
-            first_stamp=m.time(first_stamp),
-            last_stamp=m.time(last_stamp),
-            sub_activity=sub_activity,
-            affordances=affordance,
-            moved_object=NO_MOVED_OBJECT,
-            moved_object_positions=no_positions,
+    hypothesis_key = [tuple(_python(h.keys[k][g]) for k in HYPOTHESIS_KEYS) for g in range(len(observed))]
+    moved = _trajectories_by_key(trajectories)
+    unknown = set(moved) - set(hypothesis_key)
+    if unknown:
+        raise ValueError(
+            f"anticipated_trajectories names a hypothesis the anticipations do not have: "
+            f"{dict(zip(HYPOTHESIS_KEYS, min(unknown)))}"
         )
-        for first, last, first_stamp, last_stamp, sub_activity, affordance in zip(
-            h.position[starts].tolist(),
-            h.position[ends].tolist(),
-            first_stamps.tolist(),
-            last_stamps.tolist(),
-            sub_activities,
-            affordances,
+
+    def moved_over(g: int, first: int, last: int) -> tuple[int, np.ndarray]:
+        """The run's moved_object and positions, of hypothesis g's trajectory."""
+        if hypothesis_key[g] not in moved:
+            return NO_MOVED_OBJECT, no_positions
+        mover, positions, _ = moved[hypothesis_key[g]]
+        rows = positions[first - h.start[g] : last - h.start[g] + 1]
+        if len(rows) != last - first + 1:
+            raise ValueError(
+                f"hypothesis ({_describe(h.keys, g)}): its trajectory covers {len(positions)} frames, its runs more"
+            )
+        return moved_object_code(mover), rows.ravel()
+
+    runs = []
+    for g, first, last, first_stamp, last_stamp, sub_activity, affordance in zip(
+        h.hypothesis[starts].tolist(),
+        h.position[starts].tolist(),
+        h.position[ends].tolist(),
+        first_stamps.tolist(),
+        last_stamps.tolist(),
+        sub_activities,
+        affordances,
+    ):
+        code, positions = moved_over(g, first, last)
+        runs.append(
+            Run(
+                first_position=first,
+                last_position=last,
+                first_stamp=m.time(first_stamp),
+                last_stamp=m.time(last_stamp),
+                sub_activity=sub_activity,
+                affordances=affordance,
+                moved_object=code,
+                moved_object_positions=positions,
+            )
         )
-    ]
 
     new_message = np.ones(len(observed), dtype=bool)
     new_message[1:] = h.message_key[1:] != h.message_key[:-1]
@@ -275,6 +340,7 @@ def anticipation_messages(
                             rank=int(h.keys["rank"][g]),
                             weight=float(h.keys["weight"][g]),
                             runs=runs[run_bounds[g] : run_bounds[g + 1]],
+                            target=moved[hypothesis_key[g]][2] if hypothesis_key[g] in moved else no_positions,
                         )
                         for g in range(first, end)
                     ],
@@ -342,3 +408,42 @@ def anticipations_from_messages(messages: Sequence[Any], session_id: str, subjec
         anticipations.sort_by([*order, ("first_frame", "ascending")]),
         objects.sort_by([*order, ("object_index", "ascending"), ("first_frame", "ascending")]),
     )
+
+
+def trajectories_from_messages(messages: Sequence[Any], session_id: str, subject: str) -> pa.Table:
+    """The anticipated_trajectories rows of decoded atcrf_msgs/Anticipation messages of one
+    session: one per hypothesis whose runs move something, in order of HYPOTHESIS_KEYS."""
+    cols: dict[str, list] = {f.name: [] for f in ANTICIPATED_TRAJECTORIES_SCHEMA}
+    for msg in messages:
+        for hyp in msg.hypotheses:
+            codes = {int(run.moved_object) for run in hyp.runs}
+            if codes == {NO_MOVED_OBJECT}:
+                continue
+            where = f"anticipation message of {msg.method}/{msg.segmentation} at position {msg.observed_until_position}"
+            if len(codes) > 1 or NO_MOVED_OBJECT in codes:
+                raise ValueError(f"{where}: rank {hyp.rank}'s runs move different things {sorted(codes)}")
+            mover = mover_of_code(codes.pop())
+            target = np.asarray(hyp.target, dtype=np.float64)
+            if target.shape not in ((0,), (3,)):
+                raise ValueError(f"{where}: rank {hyp.rank}'s target has {len(target)} values (expected 3 or none)")
+            row = {
+                "method": msg.method,
+                "segmentation": msg.segmentation,
+                "fold": msg.fold,
+                "subject": subject,
+                "session_id": session_id,
+                "observed_until_frame": int(msg.observed_until_position),
+                "horizon_s": float(msg.horizon_s),
+                "rank": int(hyp.rank),
+                "weight": float(hyp.weight),
+                "first_frame": int(hyp.runs[0].first_position),
+                "last_frame": int(hyp.runs[-1].last_position),
+                "mover": mover,
+                "object_id": int(msg.object_ids[mover]) if mover >= 0 else None,
+                "positions": np.concatenate([run.moved_object_positions for run in hyp.runs]).tolist(),
+            }
+            row |= dict(zip(TARGET_COLUMNS, target.tolist() if len(target) else [None] * 3))
+            for name, value in row.items():
+                cols[name].append(value)
+    table = pa.table(cols, schema=ANTICIPATED_TRAJECTORIES_SCHEMA)
+    return table.sort_by([(k, "ascending") for k in HYPOTHESIS_KEYS])
