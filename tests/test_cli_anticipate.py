@@ -9,6 +9,7 @@ import dataclasses
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from robot_sessions import session_at
 from test_export_anticipation import rosbags_messages
@@ -252,3 +253,42 @@ def test_at_out_of_range_an_unknown_fold_and_a_subject_without_model_are_usage_e
     stranger = session_mcap(tmp_path / "s5.mcap", read_session_mcap(fitted.subject1), subject="Subject5")
     code, _, err = atcrf(capsys, "anticipate", stranger, "--workspace", fitted.ws, "--at", 0)
     assert code == 2 and "no fold of" in err and "holds out subject Subject5" in err
+
+
+@pytest.mark.parametrize("method", ["atcrf", "full"])
+def test_the_particle_methods_anticipate_with_the_folds_motion_model(
+    fitted: Fitted, tmp_path: Path, capsys, method: str
+) -> None:
+    from stages.anticipation.motion import MotionModel
+    from stages.anticipation.online import anticipate_methods
+    from stages.export.anticipation_messages import trajectories_from_messages
+
+    at = 60
+    out = tmp_path / f"{method}.mcap"
+    doc = anticipate_json(capsys, fitted, fitted.subject1, "--at", at, "--method", method, "--out", out)
+    ws = workspace.load(fitted.ws)
+    entry = workflow.current_entries(ws, workflow.build_graph(ws, until="fit"))[("fit", "fold-Subject1")]
+    detection, model = fitted.model("fold-Subject1")
+    session = read_session_mcap(fitted.subject1)
+    expected = anticipate_methods(
+        session,
+        detection,
+        model,
+        [method],
+        "ground_truth",
+        HORIZONS,
+        at=[at],
+        motion=MotionModel.load(entry.path),
+        n_particles=40,
+        keep=20,
+    )[method]
+    assert [[s["weight"] for s in h["top"]] for h in doc["horizons"]] == [
+        [x.weight for x in a.top(3)] for a in expected
+    ]
+    decoded = rosbags_messages(out)
+    moved = trajectories_from_messages(decoded, session.info.session_id, session.info.subject)
+    with_paths = [(a.horizon_s, r) for a in expected for r, h in enumerate(a.top(3)) if h.trajectory is not None]
+    assert moved.num_rows == len(with_paths) > 0
+    horizon, rank = moved.column("horizon_s")[0].as_py(), moved.column("rank")[0].as_py()
+    first = next(a for a in expected if a.horizon_s == horizon).top(3)[rank]
+    assert np.allclose(np.reshape(moved.column("positions")[0].as_py(), (-1, 3)), first.trajectory)
