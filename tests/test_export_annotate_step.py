@@ -14,7 +14,8 @@ import pytest
 from test_export_rerun import chunks, latest_at, rerun_cli
 from workspaces import atcrf, simulated_workspace, sql
 
-from schemas.files import ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE
+from schemas.anticipation_tables import ANTICIPATED_TRAJECTORIES_SCHEMA
+from schemas.files import ANTICIPATED_TRAJECTORIES_FILE, ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE
 from stages.export.annotate import read_anticipations, read_detected_labelings
 
 MODEL_METHODS = ("full", "additive")
@@ -163,6 +164,9 @@ def test_the_step_takes_the_model_methods_of_its_session(tmp_path: Path) -> None
         (ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE), anticipation_tables_of(session, (sid, "other"))
     ):
         pq.write_table(table, tmp_path / "anticipate" / name)
+    pq.write_table(
+        ANTICIPATED_TRAJECTORIES_SCHEMA.empty_table(), tmp_path / "anticipate" / ANTICIPATED_TRAJECTORIES_FILE
+    )
     inputs = {
         "session": tmp_path / "convert",
         "predictions": tmp_path / "label",

@@ -66,18 +66,3 @@ def trajectory_table(
             for name, value in row.items():
                 cols[name].append(value)
     return pa.table(cols, schema=ANTICIPATED_TRAJECTORIES_SCHEMA)
-
-
-def trajectory_positions(table: pa.Table) -> list[np.ndarray]:
-    """Each row's positions as (last_frame - first_frame + 1, 3); ValueError naming the row where
-    their count disagrees."""
-    frames = (table.column("last_frame").to_numpy() - table.column("first_frame").to_numpy() + 1).tolist()
-    out = []
-    for i, (flat, n) in enumerate(zip(table.column("positions").to_pylist(), frames)):
-        if flat is None or len(flat) != 3 * n:
-            raise ValueError(
-                f"anticipated_trajectories row {i}: {0 if flat is None else len(flat)} position values for "
-                f"{n} frames (expected 3 per frame)"
-            )
-        out.append(np.asarray(flat, dtype=np.float64).reshape(n, 3))
-    return out

@@ -36,7 +36,6 @@ from schemas.anticipation_tables import (
     ANTICIPATIONS_SCHEMA,
     OBJECT_ANTICIPATIONS_SCHEMA,
 )
-from stages.anticipation.trajectory_outputs import trajectory_positions
 
 HYPOTHESIS_KEYS = ("observed_until_frame", "method", "segmentation", "fold", "horizon_s", "rank")
 """What names one hypothesis of a session, in the order messages and hypotheses are sorted by."""
@@ -51,6 +50,21 @@ def moved_object_code(mover: int) -> int:
 
 def mover_of_code(code: int) -> int:
     return code if code >= 0 else code + 1
+
+
+def trajectory_positions(table: pa.Table) -> list[np.ndarray]:
+    """Each row's positions as (last_frame - first_frame + 1, 3); ValueError naming the row where
+    their count disagrees."""
+    frames = (table.column("last_frame").to_numpy() - table.column("first_frame").to_numpy() + 1).tolist()
+    out = []
+    for i, (flat, n) in enumerate(zip(table.column("positions").to_pylist(), frames)):
+        if flat is None or len(flat) != 3 * n:
+            raise ValueError(
+                f"anticipated_trajectories row {i}: {0 if flat is None else len(flat)} position values for "
+                f"{n} frames (expected 3 per frame)"
+            )
+        out.append(np.asarray(flat, dtype=np.float64).reshape(n, 3))
+    return out
 
 
 def _trajectories_by_key(trajectories: pa.Table | None) -> dict[tuple, tuple[int, np.ndarray, np.ndarray]]:
