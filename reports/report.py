@@ -25,6 +25,7 @@ from reports.table1 import METRIC_NAMES, TARGET_NAMES, load_summary, table1_mark
 from reports.table2 import horizons, load_anticipation_cells, row_name, table2_markdown
 from reports.table3 import load_online_cells, table3_markdown
 from reports.timeline import choose_sessions, write_timelines
+from reports.trajectory_figure import trajectory_errors, write_trajectory_figure
 from stages.errors import InputError, MissingInputError
 
 REPORT_FILE = "report.md"
@@ -179,6 +180,21 @@ def observed_time_section(con, facts: DataFacts, figures: Path) -> str:
     )
 
 
+def trajectory_section(con, facts: DataFacts, figures: Path) -> str:
+    """Fig. 13 from the `trajectory_errors` view."""
+    errors = trajectory_errors(con)
+    title = "Trajectory error against progress (Fig. 13)"
+    if errors is None:
+        return figures_section(title, {}, {}, "No trajectory errors in the catalog (view `trajectory_errors`).")
+    path = write_trajectory_figure(errors, figures, note=facts.figure_note())
+    return (
+        figures_section(title, {"mhd": path}, {"mhd": "trajectory MHD (cm) against progress"}, "")
+        + f"\nThe moved object's modified Hausdorff distance between anticipated and true trajectory, mean over "
+        f"the folds of each fold's mean over {errors.queries} (method, query, horizon) rows; the top particle "
+        "(full_map), the weighted mean (full_mean) and the constant-velocity Kalman baselines.\n"
+    )
+
+
 def anticipation_parts(con, facts: DataFacts, figures: Path) -> list[str]:
     """Table 2 at each horizon, Fig. 11, Fig. 12 and the next-segment table; one line each when
     the workspace has no such results."""
@@ -200,6 +216,7 @@ def anticipation_parts(con, facts: DataFacts, figures: Path) -> list[str]:
             NO_ANTICIPATION,
         ),
         observed_time_section(con, facts, figures),
+        trajectory_section(con, facts, figures),
         "## Table 3: online detection of the past (mean ± standard error over folds, %)\n\n"
         "With the ground-truth segmentation, each past segment labelled when it ends from its own frames and the "
         "past; scored on the three most recent past segments at each anticipation point.\n\n"
