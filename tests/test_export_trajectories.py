@@ -89,3 +89,29 @@ def test_the_trajectories_round_trip_through_the_annotated_mcap(annotated: Path,
     back = trajectories_from_messages(decoded, SID, SUBJECT)
     expected = TRAJECTORIES.sort_by([(k, "ascending") for k in ("observed_until_frame", "method", "rank")])
     assert back.equals(expected), back.to_pylist()
+
+
+def test_the_replay_draws_the_trajectories_brighter_for_the_heavier_and_their_targets(tmp_path: Path) -> None:
+    """At the markov point of frame 20 (1 s ahead): the two moving hypotheses' curves as line
+    strips, grey levels 255 and 255 * 0.3 / 0.6 for weights 0.6 and 0.3, and the held curve's
+    target as a point."""
+    from test_export_rerun import chunks, column
+
+    from stages.export.rerun_replay import choose_anticipations, write_rrd
+
+    found = anticipation_messages(
+        *TABLES, SESSION.stamps_ns, SESSION.info.object_ids, rate_hz=14.0, trajectories=TRAJECTORIES
+    )
+    shown = choose_anticipations([msg for _, msg in found], "markov", 1.0)
+    out = tmp_path / "a.rrd"
+    write_rrd(out, SESSION, [], anticipations=shown)
+    entity = "/world/anticipated/markov/ground_truth/1s"
+    batches = chunks(out, entity)
+    frame = int(SESSION.frames[20])
+    assert column(batches, "frame") == [frame]
+    (strips,) = column(batches, "LineStrips3D:strips")
+    assert [np.allclose(np.array(s), c) for s, c in zip(strips, (CURVE, HELD))] == [True, True]
+    colours = column(batches, "LineStrips3D:colors")[0]
+    assert [(c >> 24) & 0xFF for c in colours] == [255, 128]
+    (targets,) = column(chunks(out, f"{entity}/targets"), "Points3D:positions")
+    assert np.allclose(np.array(targets), [CURVE[8]])

@@ -24,6 +24,11 @@ when the stamps are wall-clock times of a robot log):
   the horizon's end (`-` where it has no r-th), beside the detected strips; and on
   `labels/anticipated/<method>/<segmentation>/<horizon>s` an rr.TextLog per point with each
   hypothesis' weight and its sub-activities with their durations;
+- `world/anticipated/<method>/<segmentation>/<horizon>s` (the same messages): at each
+  anticipation point, rr.LineStrips3D of the hypotheses' anticipated trajectories of the moved
+  object or hand, brighter for the heavier (grey level in proportion to the weight over the
+  point's heaviest), and under `.../targets` rr.Points3D of their sampled targets; a point
+  without a moving hypothesis clears them;
 - `labels/current`: rr.TextDocument per frame with the current sub-activity of every labeling;
 - `notes`: rr.TextLog of layers left out (no depth, no detections), also logged with `logging`.
 A default blueprint lays out the 3D view, the image, the labels and the state timeline.
@@ -49,6 +54,7 @@ from schemas import messages as m
 from schemas.vocab import AFFORDANCES, BONES, JOINTS, SUB_ACTIVITIES
 from stages.errors import UsageError
 from stages.export.annotate import check_detections, visual_arrays
+from stages.export.anticipation_messages import NO_MOVED_OBJECT
 from stages.export.frame_labels import NO_LABEL, current_label_text
 from stages.export.palette import AFFORDANCE_RGBA, SUB_ACTIVITY_RGBA, packed_rgba, rgba_lookup
 from stages.fileio import atomic_output
@@ -176,6 +182,15 @@ class _Replay:
         )
         return [self.rr.TimeColumn("frame", sequence=self.s.frames[rows].astype(np.int64)), time]
 
+    def at_position(self, i: int) -> None:
+        """Set both timelines to frame position `i` (for rec.log; send_columns takes `indexes`)."""
+        self.rec.set_time("frame", sequence=int(self.s.frames[i]))
+        stamp = int(self.s.stamps_ns[i])
+        if self.wall_clock:
+            self.rec.set_time("time", timestamp=np.datetime64(stamp, "ns"))
+        else:
+            self.rec.set_time("time", duration=np.timedelta64(stamp, "ns"))
+
     def note(self, text: str) -> None:
         log.info("%s: %s", self.s.info.session_id, text)
         self.notes.append(text)
@@ -274,12 +289,7 @@ class _Replay:
             image = depth_frames(int(frame))
             if image is None:
                 continue
-            self.rec.set_time("frame", sequence=int(frame))
-            stamp = int(self.s.stamps_ns[i])
-            if self.wall_clock:
-                self.rec.set_time("time", timestamp=np.datetime64(stamp, "ns"))
-            else:
-                self.rec.set_time("time", duration=np.timedelta64(stamp, "ns"))
+            self.at_position(i)
             layer: rr.EncodedDepthImage | rr.DepthImage
             if isinstance(image, bytes):
                 layer = self.rr.EncodedDepthImage(image, media_type="image/png", meter=meter)
@@ -368,6 +378,21 @@ class _Replay:
                 indexes=self.indexes(rows),
                 columns=self.rr.TextLog.columns(text=[self.anticipation_text(msg) for msg in shown]),
             )
+            self.trajectories(f"world/anticipated/{entity.removeprefix('labels/anticipated/')}", shown)
+
+    def trajectories(self, entity: str, messages: Sequence[Any]) -> None:
+        """The anticipated trajectories and targets of each message at its observed frame."""
+        rr = self.rr
+        for msg in messages:
+            moving = [h for h in msg.hypotheses if any(int(r.moved_object) != NO_MOVED_OBJECT for r in h.runs)]
+            strips = [np.concatenate([r.moved_object_positions for r in h.runs]).reshape(-1, 3) for h in moving]
+            heaviest = max((float(h.weight) for h in moving), default=1.0) or 1.0
+            grey = [int(round(255 * float(h.weight) / heaviest)) for h in moving]
+            targets = [np.asarray(h.target, dtype=np.float64) for h in moving if len(h.target) == 3]
+            self.at_position(int(msg.observed_until_position))
+            self.rec.log(entity, rr.LineStrips3D(strips, colors=[[g, g, g] for g in grey]))
+            self.rec.log(f"{entity}/targets", rr.Points3D(np.reshape(targets, (-1, 3)), radii=0.02))
+        self.rec.reset_time()
 
     def current(self) -> None:
         text = current_label_text(self.visuals.labels, self.s.n_frames, separator="  \n").astype(str)
