@@ -25,6 +25,8 @@ SEGMENT_LABELS = f"{PACKAGE}/msg/SegmentLabels"
 ANTICIPATION = f"{PACKAGE}/msg/Anticipation"
 ANTICIPATION_HYPOTHESIS = f"{PACKAGE}/msg/AnticipationHypothesis"
 ANTICIPATED_RUN = f"{PACKAGE}/msg/AnticipatedRun"
+INSTRUCTION = f"{PACKAGE}/msg/Instruction"
+DECISION = f"{PACKAGE}/msg/Decision"
 
 # Topic names of a canonical session MCAP, one meaning per topic.
 TOPIC_SESSION = "/session"
@@ -33,6 +35,8 @@ TOPIC_OBJECTS = "/objects"
 TOPIC_GROUND_TRUTH = "/labels/ground_truth"
 TOPIC_DETECTED = "/labels/detected"
 TOPIC_ANTICIPATION = "/anticipation"
+TOPIC_INSTRUCTIONS = "/instructions"  # robot logs only (schemas/msg/Instruction.msg)
+TOPIC_DECISIONS = "/decisions"  # annotated robot logs only (schemas/msg/Decision.msg)
 FRAME_ID = "kinect"
 
 # Object flag bits (Objects.msg).

@@ -42,6 +42,19 @@ class Labeling:
     segments: tuple[SegmentLabel, ...]
 
 
+INSTRUCTION_KINDS = ("pour", "door")
+
+
+@dataclass(frozen=True)
+class Instruction:
+    """What the robot is asked at `stamp_ns` (schemas/msg/Instruction.msg): a robot log's
+    /instructions, kept in its session."""
+
+    stamp_ns: int
+    kind: str  # "pour" | "door"
+    object_id: int = 0  # the object it is about; 0: none known
+
+
 @dataclass(frozen=True)
 class SessionInfo:
     session_id: str
@@ -94,6 +107,7 @@ class Session:
     object_extents: np.ndarray  # (N, K, 3) float64 metres; NaN unknown
     object_flags: np.ndarray  # (N, K) uint8, schemas.messages.FLAG_* bits
     ground_truth: Labeling | None = None
+    instructions: tuple[Instruction, ...] = ()  # in stamp order; a robot log's, else none
     extra: dict = field(default_factory=dict)  # reader-specific details, never written
 
     @property

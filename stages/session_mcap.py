@@ -25,7 +25,7 @@ from stages.errors import InputError
 from stages.fileio import atomic_output
 from stages.recovery import DamagedInput, Recovery
 from stages.salvage import McapScan, mcap_records, mcap_recovery
-from stages.session import Labeling, SegmentLabel, Session, SessionInfo
+from stages.session import INSTRUCTION_KINDS, Instruction, Labeling, SegmentLabel, Session, SessionInfo
 
 CHUNK_SIZE = 4 * 1024 * 1024
 METADATA_NAME = "atcrf"
@@ -242,13 +242,33 @@ def write_session_header(sink: McapSink, session: Session) -> None:
         sink.write(m.TOPIC_GROUND_TRUTH, m.SEGMENT_LABELS, start, labeling_message(session.ground_truth, start))
 
 
+def instruction_writer(sink: McapSink, session: Session) -> Callable[[int], None] | None:
+    """An `after_frame` for write_session_frames that writes each of the session's instructions
+    (/instructions) after the last frame stamped before it, so every topic stays in time order;
+    None for a session without instructions (its file is then written as before they existed)."""
+    if not session.instructions:
+        return None
+    pending = list(session.instructions)
+    stamps = session.stamps_ns
+    Instruction = m.msg_class(m.INSTRUCTION)
+
+    def after_frame(i: int) -> None:
+        until = int(stamps[i + 1]) if i + 1 < len(stamps) else None
+        while pending and (until is None or pending[0].stamp_ns < until):
+            given = pending.pop(0)
+            message = Instruction(header=m.header(given.stamp_ns), kind=given.kind, object_id=given.object_id)
+            sink.write(m.TOPIC_INSTRUCTIONS, m.INSTRUCTION, given.stamp_ns, message)
+
+    return after_frame
+
+
 def write_session_mcap(path: Path, session: Session) -> None:
     """Write `session` as a canonical session MCAP at `path`, atomically."""
     session.validate()
     with atomic_output(Path(path)) as tmp, open(tmp, "wb") as stream:
         sink = McapSink(stream)
         write_session_header(sink, session)
-        write_session_frames(sink, session)
+        write_session_frames(sink, session, instruction_writer(sink, session))
         sink.finish(session_metadata(session))
 
 
@@ -349,7 +369,8 @@ def read_session_mcap(path: Path, strict: bool = False) -> Session:
     ground_truth = None
     skeletons: list = []
     objects: list = []
-    wanted = sorted({m.TOPIC_SESSION, m.TOPIC_GROUND_TRUTH, m.TOPIC_SKELETON, m.TOPIC_OBJECTS})
+    instructions: list[Instruction] = []
+    wanted = sorted({m.TOPIC_SESSION, m.TOPIC_GROUND_TRUTH, m.TOPIC_SKELETON, m.TOPIC_OBJECTS, m.TOPIC_INSTRUCTIONS})
     items, metadata, recovery = _session_messages(path, wanted)
     if recovery is not None and strict:
         raise DamagedInput(path, recovery.damage)
@@ -364,6 +385,12 @@ def read_session_mcap(path: Path, strict: bool = False) -> Session:
             ground_truth = labeling_from_message(msg)
         elif topic == m.TOPIC_SKELETON:
             skeletons.append(msg)
+        elif topic == m.TOPIC_INSTRUCTIONS:
+            if msg.kind not in INSTRUCTION_KINDS:
+                raise InputError(
+                    path, f"message {index} on {topic}", f"unknown kind {msg.kind!r}", " or ".join(INSTRUCTION_KINDS)
+                )
+            instructions.append(Instruction(m.nanoseconds(msg.header.stamp), str(msg.kind), int(msg.object_id)))
         else:
             objects.append(msg)
     if info_msg is None:
@@ -437,6 +464,7 @@ def read_session_mcap(path: Path, strict: bool = False) -> Session:
         object_extents=stack(objects, "extents", (k, 3)) if k else np.zeros((n, 0, 3)),
         object_flags=stack(objects, "flags", (k,), np.uint8) if k else np.zeros((n, 0), np.uint8),
         ground_truth=ground_truth,
+        instructions=tuple(sorted(instructions, key=lambda i: (i.stamp_ns, i.kind, i.object_id))),
     )
     session.validate()
     return session

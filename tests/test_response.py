@@ -1,4 +1,5 @@
-"""Reactive response (stages.response): instructions on /instructions through both bag formats,
+"""Reactive response (stages.response): instructions on /instructions from both bag formats into
+the session MCAP,
 the scenarios' tasks, truth and scoring by known values, and the online discipline of a policy:
 its decision at an instruction is the same when nothing after the instruction's stamp exists."""
 
@@ -8,43 +9,63 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 
 from stages.anticipation.observe import truncate_session
 from stages.anticipation.truth import frame_truth
 from stages.errors import InputError
-from stages.ingest.robot_bag_writer import Instruction, write_robot_bag
+from stages.ingest.robot_bag_writer import Instruction, Untidiness, write_robot_bag
 from stages.ingest.robot_scenarios import POUR_TASKS, door_reach, scenario_instructions, scenario_tasks
 from stages.response.decisions import Decision
-from stages.response.instructions import instruction_position, read_instructions
+from stages.ingest.rosbag import convert_rosbag, read_rosbag
+from stages.resample import resample_session
+from stages.response.instructions import instruction_position
 from stages.response.policies import ALWAYS_POUR, PolicyConfig, decide
 from stages.response.scoring import response_metrics
 from stages.response.truth import truth_within
+from stages.session_mcap import read_session_mcap
 from tests.anticipation_data import fold_models, simulated_session
 from tests.rosbag_data import START_NS, recording
 
 
 @pytest.mark.parametrize("fmt", ["ros1", "ros2"])
-def test_instructions_round_trip_through_both_bag_formats(tmp_path, fmt):
+def test_instructions_carried_from_both_bag_formats_into_the_session_mcap(tmp_path, fmt):
     given = (Instruction(START_NS + 2_000_000_000, "pour", 1), Instruction(START_NS + 5_500_000_000, "door", 0))
     path = tmp_path / ("log.bag" if fmt == "ros1" else "log")
     write_robot_bag(path, replace(recording(), instructions=given), fmt)
-    assert read_instructions(path) == given
+    out, session, _ = convert_rosbag(path, tmp_path / "out")
+    assert session.instructions == given
+    back = read_session_mcap(out)
+    assert back.instructions == given and resample_session(back, 14.0).instructions == given
+    with open(out, "rb") as stream:  # in time order among the frames, each after the last frame before it
+        log_times = [(c.topic, msg.log_time) for _, c, msg in make_reader(stream).iter_messages(log_time_order=False)]
+    assert [t for _, t in log_times] == sorted(t for _, t in log_times)
+    assert [t for topic, t in log_times if topic == "/instructions"] == [i.stamp_ns for i in given]
 
 
-def test_a_log_without_instructions_has_none_and_a_non_log_is_refused(tmp_path):
+def test_an_instruction_after_a_header_clock_jump_is_moved_back_with_the_frames(tmp_path):
+    """The skeleton's header clock jumps 2 s three quarters through: the converted instruction
+    keeps its place among the frames."""
+    rec = recording(n=240)
+    late = Instruction(int(rec.stamps_ns[200]) + 1_000, "pour", 1)
+    early = Instruction(int(rec.stamps_ns[50]) + 1_000, "pour", 1)
+    path = tmp_path / "log.bag"
+    write_robot_bag(path, replace(rec, instructions=(early, late)), untidiness=Untidiness(clock_jump_s=2.0))
+    session, report = read_rosbag(path)
+    assert report.clock_jumps and session.instructions == (early, late)
+    assert [instruction_position(session, i.stamp_ns) for i in session.instructions] == [50, 200]
+
+
+def test_a_log_without_instructions_has_none_and_an_unknown_kind_is_refused(tmp_path):
     path = tmp_path / "log.bag"
     write_robot_bag(path, recording())
-    assert read_instructions(path) == ()
-    (tmp_path / "x.txt").write_text("no bag")
-    with pytest.raises(InputError, match="x.txt: unknown log type"):
-        read_instructions(tmp_path / "x.txt")
-
-
-def test_an_unknown_instruction_kind_is_refused_naming_the_message(tmp_path):
-    path = tmp_path / "log.bag"
+    out, session, _ = convert_rosbag(path, tmp_path / "out")
+    assert session.instructions == () and read_session_mcap(out).instructions == ()
+    with open(out, "rb") as stream:
+        assert "/instructions" not in {c.topic for c in make_reader(stream).get_summary().channels.values()}
     write_robot_bag(path, replace(recording(), instructions=(Instruction(START_NS + 10**9, "sing", 0),)))
-    with pytest.raises(InputError, match=r"/instructions message 0: unknown kind 'sing'"):
-        read_instructions(path)
+    with pytest.raises(InputError, match=r"message \d+ on /instructions: unknown kind 'sing'"):
+        read_rosbag(path)
 
 
 def test_scenario_tasks_half_with_the_cup_and_mixed_alternating():

@@ -191,6 +191,8 @@ def add(
     for inp in step.inputs:
         r = resolve_input(instances, step, inp, sessions, folds, session, fold)
         if r is None:  # the upstream step does not apply to this session
+            if inp.optional:
+                continue
             return
         resolved.append(r)
     deps = tuple(dict.fromkeys(d for r in resolved for d in r.instances))

@@ -47,12 +47,14 @@ class Input:
     "train" or "test" sessions; the function then gets {session id: path}. A per-session step
     reads a per-fold step's results about it with `sessions="fold"`: the instance of the fold
     whose test sessions include this one (a session in no fold, its subject unknown, then gets no
-    instance of the step).
+    instance of the step). An `optional` input without an instance (its step does not apply to
+    the session) is left out of ctx.inputs instead, and the step runs without it.
     """
 
     name: str
     step: str
     sessions: Selection = "same"
+    optional: bool = False
 
 
 @dataclass(frozen=True)

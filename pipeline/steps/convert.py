@@ -97,8 +97,8 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="convert",
-    version=5,  # 5: depth_lift's footprint prior for the remote only (earlier versions: this file's git log); a
-    # damaged recording read as far as valid left version 5: every input that converted before gives the same bytes
+    version=6,  # 6: a robot log's /instructions carried into its session MCAP (every input without them gives
+    # the same bytes as version 5, so what depends on them stays cached); earlier versions: this file's git log
     expand="session",
     func=run,
     params={"rate_hz": 14.0, "depth_scale": 1.0},

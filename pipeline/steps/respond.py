@@ -2,8 +2,9 @@
 stages.response), with the model of the fold that tests the session (for a robot log, the model of
 every training subject).
 
-Reads the instructions from the log itself (`/instructions`; conversion does not carry them),
-the session MCAP at the model's nominal rate, and the fold's detection and anticipation models.
+Reads the converted session (a robot log, or a session MCAP source) with its instructions
+(`/instructions`, carried over by the conversion) at the model's nominal rate, and the fold's
+detection and anticipation models.
 Each decision sees the session up to the instruction's stamp only. Writes one row per
 instruction and policy (schemas.response_tables), its truth from the session's ground truth
 (none known: truth false).
@@ -13,7 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from pipeline.engine.step import SOURCE, Input, Step, StepContext
+from pipeline.engine.step import Input, Step, StepContext
 from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
 from schemas.files import DECISIONS_FILE, SESSION_MCAP
@@ -28,7 +29,6 @@ def run(ctx: StepContext) -> dict[str, Any]:
     from stages.anticipation.truth import frame_truth
     from stages.detection.model import DetectionModel
     from stages.resample import resample_session
-    from stages.response.instructions import read_instructions
     from stages.response.policies import ALWAYS_POUR, PolicyConfig, decide
     from stages.session_mcap import read_session_mcap
 
@@ -47,7 +47,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
     detection = DetectionModel.load(ctx.inputs["model"])
     model = AnticipationModel.load(ctx.inputs["model"])
     _, truth_aff = frame_truth(session.ground_truth, session.frames, session.n_objects)
-    instructions = read_instructions(ctx.session.locator)
+    instructions = session.instructions
     decisions = [
         decide(session, instruction, policy, detection, model, config, truth_aff)
         for instruction in instructions
@@ -81,7 +81,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="respond",
-    version=1,
+    version=2,
     expand="session",
     func=run,
     params={
@@ -95,9 +95,9 @@ STEP = Step(
         "seed": 0,
         "rate_hz": NOMINAL_RATE_HZ,
     },
-    inputs=(Input("source", SOURCE), Input("session", "convert"), Input("model", "fit", sessions="fold")),
+    inputs=(Input("session", "convert"), Input("model", "fit", sessions="fold")),
     outputs=(DECISIONS_FILE,),
-    source_kinds=frozenset({"rosbag"}),
+    source_kinds=frozenset({"rosbag", "mcap"}),
     publish={DECISIONS_FILE: "decisions/{session_id}.parquet"},
     code=(
         "pipeline.steps.respond",
@@ -105,13 +105,7 @@ STEP = Step(
         *code.FEATURES,
         *code.SESSION_IO,
         *code.ANTICIPATION,
-        "stages.ingest.openni_tf",
-        "stages.ingest.robot_bag_writer",
         "stages.ingest.robot_scenarios",
-        "stages.ingest.ros_types",
-        "stages.ingest.rosbag",
-        "stages.ingest.rosbag_profile",
-        "stages.ingest.tf_decode",
         "stages.response",
     ),
     doc="each instruction of a robot log decided by every response policy, from the past only",

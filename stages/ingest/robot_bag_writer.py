@@ -30,6 +30,7 @@ from typing import Any, Literal, TypeVar
 
 import numpy as np
 
+from schemas.messages import INSTRUCTION, TOPIC_INSTRUCTIONS
 from schemas.vocab import JOINT_INDEX, N_JOINTS, OBJECT_TYPES
 from stages.fileio import atomic_output
 from stages.geometry import CX, CY, FX, FY, IMAGE_HEIGHT, IMAGE_WIDTH
@@ -43,7 +44,7 @@ from stages.ingest.openni_tf import (
     matrix_to_quaternion,
 )
 from stages.ingest.rosbag_profile import SIMULATED_GROUND_TRUTH_TOPIC
-from stages.session import Labeling
+from stages.session import Instruction, Labeling
 
 BagFormat = Literal["ros1", "ros2"]
 T = TypeVar("T")
@@ -51,23 +52,14 @@ T = TypeVar("T")
 TF_TOPIC = "/tf"
 OBJECTS_TOPIC = "/objects"
 CAMERA_INFO_TOPIC = "/camera/depth/camera_info"
-INSTRUCTIONS_TOPIC = "/instructions"
-INSTRUCTION_TYPE = "atcrf_msgs/msg/Instruction"
+INSTRUCTIONS_TOPIC = TOPIC_INSTRUCTIONS
+INSTRUCTION_TYPE = INSTRUCTION
 JOINT_STAMP_STEP_NS = 20_000  # openni_tracker calls now() per joint: stamps a few us apart
 TF_LATENCY_NS = 3_000_000  # recorded this long after the stamp
 SENSOR_LATENCY_NS = 5_000_000
 SECOND_USER_OFFSET_M = np.array([0.0, 1.2, 0.0])  # a bystander 1.2 m to the person's left
 SECOND_USER_SHARE = 0.3  # ... tracked during the first 30% of the log
 OPENNI_NAME = {JOINT_INDEX[cad]: name for name, cad in OPENNI_JOINTS.items()}
-
-
-@dataclass(frozen=True)
-class Instruction:
-    """What the robot is asked at `stamp_ns` (schemas/msg/Instruction.msg)."""
-
-    stamp_ns: int
-    kind: str  # "pour" | "door"
-    object_id: int = 0  # the object it is about; 0: none known
 
 
 @dataclass

@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from schemas.messages import FLAG_CENTROID, FLAG_EXTENT, FLAG_LOST
+from schemas.messages import FLAG_CENTROID, FLAG_EXTENT, FLAG_LOST, TOPIC_INSTRUCTIONS
 from schemas.vocab import JOINT_INDEX, N_JOINTS, N_ORIENTED_JOINTS, OBJECT_TYPES
 from stages.errors import InputError
 from stages.fileio import sha256_files
@@ -57,7 +57,7 @@ from stages.ingest.rosbag_profile import RosbagProfile
 from stages.ingest.tf_decode import decode_tf
 from stages.recovery import DamagedInput, Recovery
 from stages.salvage import salvage_log
-from stages.session import Labeling, Session, SessionInfo, empty_object_arrays
+from stages.session import INSTRUCTION_KINDS, Instruction, Labeling, Session, SessionInfo, empty_object_arrays
 from stages.session_mcap import labeling_from_message, write_session_mcap
 
 SOURCE = "rosbag"
@@ -149,6 +149,7 @@ class _Rows:
     ground_truth: Labeling | None = None
     ground_truth_stamp: int = 0  # the labels' frame 1 is at this stamp
     simulated: bool = False
+    instructions: list[tuple[int, int, Instruction]] = field(default_factory=list)  # (stamp, bag time, as given)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -266,7 +267,10 @@ def _read_rows(path: Path, reader, profile: RosbagProfile, report: ConversionRep
     gt_conns = [
         c for c in reader.connections if c.topic in profile.ground_truth.topics and c.msgtype.endswith("/SegmentLabels")
     ]
-    connections = tf_conns + det_conns + gt_conns
+    instruction_conns = [
+        c for c in reader.connections if c.topic == TOPIC_INSTRUCTIONS and c.msgtype.endswith("/Instruction")
+    ]
+    connections = tf_conns + det_conns + gt_conns + instruction_conns
     report.messages_claimed = sum(c.msgcount for c in connections)
     classify = _TfClassifier(profile).classify
     rows = _Rows()
@@ -306,6 +310,16 @@ def _read_rows(path: Path, reader, profile: RosbagProfile, report: ConversionRep
         msg = decode(index, conn, raw)
         if conn in det_conns:
             _read_detections(msg, log_ns, det)
+        elif conn in instruction_conns:
+            if msg.kind not in INSTRUCTION_KINDS:
+                raise InputError(
+                    path,
+                    f"message {index} on {conn.topic}",
+                    f"unknown kind {msg.kind!r}",
+                    " or ".join(INSTRUCTION_KINDS),
+                )
+            stamp = _stamp_ns(msg.header)
+            rows.instructions.append((stamp, log_ns, Instruction(stamp, str(msg.kind), int(msg.object_id))))
         else:
             rows.ground_truth = labeling_from_message(msg)
             rows.ground_truth_stamp = _stamp_ns(msg.header)
@@ -724,6 +738,7 @@ def read_rosbag(
             report.notes.append(
                 f"ground-truth object ids {list(ground_truth.object_ids)} differ from the detected objects {list(ids)}"
             )
+    instructions = _instructions_on_one_clock(rows.instructions, jumps)
     info = SessionInfo(
         session_id=session_id_of(path),
         subject=profile.session.subject,
@@ -752,11 +767,21 @@ def read_rosbag(
         joint_orientations=orientations,
         orientation_confidence=np.repeat(confidence[:, None], N_ORIENTED_JOINTS, axis=1),
         ground_truth=ground_truth,
+        instructions=instructions,
         extra={"report": report},
         **objects,
     )
     session.validate()
     return session, report
+
+
+def _instructions_on_one_clock(
+    given: list[tuple[int, int, Instruction]], jumps: list[tuple[int, int]]
+) -> tuple[Instruction, ...]:
+    """The instructions, their stamps moved back across the header clock jumps (bag time, size)
+    recorded before them as the skeleton's were, in stamp order."""
+    moved = [replace(i, stamp_ns=stamp - sum(size for at, size in jumps if at <= log_ns)) for stamp, log_ns, i in given]
+    return tuple(sorted(moved, key=lambda i: (i.stamp_ns, i.kind, i.object_id)))
 
 
 def session_id_of(path: Path) -> str:

@@ -23,11 +23,10 @@ from stages.anticipation.hypotheses import Hypothesis, horizon_frames
 from stages.anticipation.models import AnticipationModel
 from stages.anticipation.online import all_objects_placed, anticipate_session
 from stages.detection.model import DetectionModel
-from stages.ingest.robot_bag_writer import Instruction
 from stages.response.decisions import ACTS, Decision
 from stages.response.instructions import instruction_position
 from stages.response.truth import CUP_AFFORDANCES, DOOR_AFFORDANCES, affordance_indices, truth_within
-from stages.session import Session
+from stages.session import Instruction, Session
 
 ALWAYS_POUR = "always_pour"
 
