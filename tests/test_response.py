@@ -16,9 +16,9 @@ from stages.anticipation.truth import frame_truth
 from stages.errors import InputError
 from stages.ingest.robot_bag_writer import Instruction, Untidiness, write_robot_bag
 from stages.ingest.robot_scenarios import POUR_TASKS, door_reach, scenario_instructions, scenario_tasks
-from stages.response.decisions import Decision
 from stages.ingest.rosbag import convert_rosbag, read_rosbag
 from stages.resample import resample_session
+from stages.response.decisions import Decision
 from stages.response.instructions import instruction_position
 from stages.response.policies import ALWAYS_POUR, PolicyConfig, decide
 from stages.response.scoring import response_metrics
