@@ -11,20 +11,33 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
+from schemas.vocab import AFFORDANCE_INDEX, JOINT_INDEX, SUB_ACTIVITY_INDEX
+from stages.anticipation.hypotheses import Hypothesis
 from stages.anticipation.observe import truncate_session
 from stages.anticipation.truth import frame_truth
 from stages.errors import InputError
 from stages.ingest.robot_bag_writer import Instruction, Untidiness, write_robot_bag
 from stages.ingest.robot_scenarios import POUR_TASKS, door_reach, scenario_instructions, scenario_tasks
 from stages.ingest.rosbag import convert_rosbag, read_rosbag
+from stages.ingest.simulate import SimulationConfig, simulate_video
 from stages.resample import resample_session
 from stages.response.decisions import Decision
 from stages.response.instructions import instruction_position
-from stages.response.policies import ALWAYS_POUR, PolicyConfig, decide
+from stages.response.policies import (
+    ALWAYS_POUR,
+    PolicyConfig,
+    approaches,
+    decide,
+    hand_distances,
+    holds_object,
+    opens_next,
+)
 from stages.response.scoring import response_metrics
 from stages.response.truth import truth_within
+from stages.session import Session, empty_object_arrays
 from stages.session_mcap import read_session_mcap
 from tests.anticipation_data import fold_models, simulated_session
+from tests.robot_sessions import session_at
 from tests.rosbag_data import START_NS, recording
 
 
@@ -139,3 +152,59 @@ def test_the_decision_is_unchanged_when_nothing_after_the_instruction_exists():
             decided.append(whole.decision)
     assert decide(session, instruction, ALWAYS_POUR, None, None, config, aff).decision == "pour"
     assert set(decided) <= {"pour", "wait"}
+
+
+def door_session(hand_speed_m_s: float, carried: bool) -> Session:
+    """14 Hz, 4 s: the right hand moves towards a microwave 1 m ahead at `hand_speed_m_s`, a
+    bowl in it (`carried`) or left 0.5 m away on the table."""
+    session = session_at(14.0, duration_s=4.0)
+    n = session.n_frames
+    hand = np.array([2.0, 0.0, 1.0]) + np.arange(n)[:, None] / 14.0 * [hand_speed_m_s, 0.0, 0.0]
+    session.joint_positions[:, JOINT_INDEX["RIGHT_HAND"]] = hand
+    session.joint_positions[:, JOINT_INDEX["LEFT_HAND"]] = np.nan  # untracked: the right hand decides
+    objects = empty_object_arrays(n, 2)
+    objects["object_centroids"][:, 0] = hand + [0.05, 0.0, 0.0] if carried else [2.0, 0.5, 1.0]
+    objects["object_centroids"][:, 1] = [3.0, 0.0, 1.0]
+    info = replace(session.info, object_ids=(1, 2), object_types=("bowl", "microwave"))
+    arrays = {k: v for k, v in session.frame_arrays(np.arange(n)).items() if not k.startswith("object_")}
+    return Session(
+        info=info, frames=session.frames, stamps_ns=session.stamps_ns, ground_truth=None, **arrays, **objects
+    )
+
+
+def test_the_door_rule_needs_an_object_in_the_hand_and_an_approach():
+    config = PolicyConfig()  # approach: 5 cm over the last 1 s
+    carrying = door_session(0.2, carried=True)
+    assert holds_object(carrying, 40, 1, 0.15) and approaches(carrying, 40, 1, config)
+    assert not approaches(carrying, 10, 1, config)  # less than 1 s seen: no approach judged yet
+    empty = door_session(0.2, carried=False)
+    assert not holds_object(empty, 40, 1, 0.15) and approaches(empty, 40, 1, config)
+    standing = door_session(0.03, carried=True)  # 3 cm in the last second: not approaching
+    assert holds_object(standing, 40, 1, 0.15) and not approaches(standing, 40, 1, config)
+    assert hand_distances(carrying, 40, 1)[-1] == pytest.approx(1.0 - 40 / 14.0 * 0.2)
+
+
+def hypothesis(subs: list[tuple[str, int]], door_affordance: dict[str, str]) -> Hypothesis:
+    sub = np.concatenate([[SUB_ACTIVITY_INDEX[s]] * n for s, n in subs])
+    door = np.concatenate([[AFFORDANCE_INDEX[door_affordance.get(s, "stationary")]] * n for s, n in subs])
+    return Hypothesis(1.0, sub, np.stack([np.zeros_like(door), door], axis=1))
+
+
+def test_the_next_sub_activity_opening_the_door():
+    opening = {"opening": "openable", "reaching": "reachable"}
+    assert opens_next(hypothesis([("reaching", 10), ("opening", 20)], opening), 1)  # after the current segment
+    assert opens_next(hypothesis([("opening", 30)], opening), 1)
+    assert not opens_next(hypothesis([("moving", 10), ("reaching", 10), ("opening", 10)], opening), 1)  # later
+    assert not opens_next(hypothesis([("reaching", 10), ("opening", 20)], {"reaching": "reachable"}), 1)  # another
+
+
+def test_the_door_scenario_carries_the_food_to_the_microwave_and_opens_it_holding_it():
+    video = simulate_video(SimulationConfig(seed=0, depth=False, carry_to_door=True), 1, "microwaving_food", 5)
+    mw, food = video.object_types.index("microwave"), 1 - video.object_types.index("microwave")
+    opening = next(s for s in video.segments if s.sub_activity == "opening")
+    reach = next(s for s in video.segments if s.affordances[mw] == "reachable")
+    assert reach.end_frame + 1 == opening.start_frame  # the first time at the door: reach it, then open it
+    assert (video.held_by[reach.start_frame - 1 : opening.end_frame, food] >= 0).all()  # the food in a hand
+    plain = simulate_video(SimulationConfig(seed=0, depth=False), 1, "microwaving_food", 5)
+    first = next(s for s in plain.segments if s.affordances[mw] == "reachable")
+    assert (plain.held_by[first.start_frame - 1 : first.end_frame, food] < 0).all()  # CAD-120's: empty-handed

@@ -145,8 +145,9 @@ def find_target(args: argparse.Namespace) -> Target:
 
 
 def read_mcap(path: Path):
-    """(session, detected labelings, /anticipation messages) of a session or annotated MCAP."""
-    from stages.export.annotate import read_anticipations, read_detected_labelings
+    """(session, detected labelings, /anticipation messages, /decisions messages) of a session or
+    annotated MCAP."""
+    from stages.export.annotate import read_anticipations, read_decisions, read_detected_labelings
     from stages.export.frame_labels import labeling_problem
     from stages.session_mcap import read_session_mcap
 
@@ -156,7 +157,7 @@ def read_mcap(path: Path):
         problem = labeling_problem(labeling, session)
         if problem:
             raise InputError(path, f"/labels/detected message {index}", problem)
-    return session, detections, read_anticipations(path)
+    return session, detections, read_anticipations(path), read_decisions(path)
 
 
 def depth_source(folder: Path | None, given: bool):
@@ -185,14 +186,14 @@ def run(args: argparse.Namespace) -> int:
     depth_scale = args.depth_scale or target.depth_scale or DEFAULT_DEPTH_SCALE
     for note in target.notes:
         print(f"note: {note}", file=sys.stderr)
-    session, detections, anticipations = read_mcap(target.mcap)
+    session, detections, anticipations, decisions = read_mcap(target.mcap)
     anticipations = choose_anticipations(anticipations, args.anticipation, args.horizon)
     if args.spawn:
-        notes = spawn_replay(session, detections, depth_frames, depth_scale, anticipations)
+        notes = spawn_replay(session, detections, depth_frames, depth_scale, anticipations, decisions)
         where = "the Rerun viewer"
     else:
         out = args.out or target.default_out
-        notes = write_rrd(out, session, detections, depth_frames, depth_scale, anticipations)
+        notes = write_rrd(out, session, detections, depth_frames, depth_scale, anticipations, decisions)
         where = str(out)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
@@ -202,6 +203,7 @@ def run(args: argparse.Namespace) -> int:
             "frames": session.n_frames,
             "detected_labelings": len(detections),
             "anticipations": len(anticipations),
+            "decisions": len(decisions),
         }
         print(json.dumps(doc | {"out": None if args.spawn else where, "spawned": args.spawn}))
         return 0

@@ -13,6 +13,8 @@ colours the object boxes, so the order of `methods` matters.
 Another source of predictions (e.g. a segmentation step's labels over detected segments) is
 one more entry in PREDICTION_SOURCES, and one more input.
 The fold's anticipations (the anticipate step's top-3 of every method) go in as /anticipation.
+A robot log's decisions (the respond step's, an optional input: respond runs on robot logs
+only) go in as /decisions, its instructions as /instructions.
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ from typing import Any
 from pipeline.engine.step import Input, Step, StepContext
 from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
-from schemas.files import ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE
+from schemas import messages as m
+from schemas.files import ANTICIPATIONS_FILE, DECISIONS_FILE, OBJECT_ANTICIPATIONS_FILE
 
 ANNOTATED_MCAP = "annotated.mcap"
 
@@ -72,18 +75,20 @@ def run(ctx: StepContext) -> dict[str, Any]:
     anticipations = tuple(
         pq.read_table(folder / name, filters=only_this) for name in (ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE)
     )
-    write_annotated_mcap(ctx.output(ANNOTATED_MCAP), session, detections, anticipations)
+    decisions = pq.read_table(ctx.inputs["decisions"] / DECISIONS_FILE) if "decisions" in ctx.inputs else None
+    counts = write_annotated_mcap(ctx.output(ANNOTATED_MCAP), session, detections, anticipations, decisions)
     return {
         "subject": session.info.subject,
         "activity": session.info.activity,
         "detected": [labeling_name(d) for d in detections],
         "anticipation_rows": anticipations[0].num_rows,
+        "decisions": counts.get(m.TOPIC_DECISIONS, 0),
     }
 
 
 STEP = Step(
     name="annotate",
-    version=4,
+    version=5,  # 5: /instructions and /decisions of a robot log (other sessions: the same bytes)
     expand="session",
     func=run,
     params={"methods": ["full", "additive"], "rate_hz": NOMINAL_RATE_HZ},
@@ -91,6 +96,7 @@ STEP = Step(
         Input("session", "convert"),
         *(Input(name, step, sessions="fold") for name, (step, _) in PREDICTION_SOURCES.items()),
         Input("anticipations", "anticipate", sessions="fold"),
+        Input("decisions", "respond", optional=True),  # robot logs only
     ),
     outputs=(ANNOTATED_MCAP,),
     publish={ANNOTATED_MCAP: "annotated/{session_id}.mcap"},
@@ -104,8 +110,9 @@ STEP = Step(
         "stages.detection.predictions",
         "stages.export.annotate",
         "stages.export.anticipation_messages",
+        "stages.export.decision_messages",
         "stages.export.frame_labels",
         "stages.export.palette",
     ),
-    doc="the annotated MCAP: session topics + /labels/detected, /tf, /markers",
+    doc="the annotated MCAP: session topics + /labels/detected, /tf, /markers, /anticipation, /decisions",
 )

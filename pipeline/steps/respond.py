@@ -42,6 +42,8 @@ def run(ctx: StepContext) -> dict[str, Any]:
         n_hypotheses=p["n_hypotheses"],
         seed=p["seed"],
         rate_hz=p["rate_hz"],
+        approach_s=p["approach_s"],
+        approach_m=p["approach_m"],
     )
     session = resample_session(read_session_mcap(ctx.inputs["session"] / SESSION_MCAP), config.rate_hz)
     detection = DetectionModel.load(ctx.inputs["model"])
@@ -94,6 +96,8 @@ STEP = Step(
         "n_hypotheses": 10,
         "seed": 0,
         "rate_hz": NOMINAL_RATE_HZ,
+        "approach_s": 1.0,
+        "approach_m": 0.05,
     },
     inputs=(Input("session", "convert"), Input("model", "fit", sessions="fold")),
     outputs=(DECISIONS_FILE,),

@@ -18,7 +18,11 @@ an annotated MCAP holds
   stays on screen;
 - `/anticipation` (atcrf_msgs/Anticipation), only when anticipation tables are given: one
   message per (method, segmentation, fold, anticipation point, horizon), at the observed-until
-  frame's stamp, right after that frame's messages (stages.export.anticipation_messages).
+  frame's stamp, right after that frame's messages (stages.export.anticipation_messages);
+- `/instructions` (atcrf_msgs/Instruction) of a robot log, as in its session MCAP, and
+  `/decisions` (atcrf_msgs/Decision), only when a decisions table is given: one message per
+  (instruction, response policy), at the instruction's stamp, right after the last frame
+  stamped at or before it (stages.export.decision_messages).
 Foxglove and Rerun show these without configuration. Chunked, zstd, indexed, atomic.
 
 The visual quantities are computed for all frames at once (`visual_arrays`); only the message
@@ -39,12 +43,14 @@ from schemas import messages as m
 from schemas.vocab import BONES, JOINTS
 from stages.errors import InputError
 from stages.export.anticipation_messages import anticipation_messages
+from stages.export.decision_messages import decision_messages
 from stages.export.frame_labels import FrameLabels, current_label_text, frame_labels, labeling_name, labeling_problem
 from stages.export.palette import AFFORDANCE_RGBA, rgba_lookup
 from stages.fileio import atomic_output
 from stages.session import Labeling, Session
 from stages.session_mcap import (
     McapSink,
+    instruction_writer,
     labeling_from_message,
     labeling_message,
     session_metadata,
@@ -286,24 +292,37 @@ def write_annotated_mcap(
     session: Session,
     detections: list[Labeling],
     anticipations: tuple[pa.Table, pa.Table] | None = None,
+    decisions: pa.Table | None = None,
 ) -> dict[str, int]:
     """Write the annotated MCAP of `session` with `detections` at `out`, atomically.
 
     `anticipations`, when given, are the (anticipations, object_anticipations) tables
     (schemas.anticipation_tables; rows of other sessions are left out) to write as
     `/anticipation`; without them the file is what it was before anticipation existed.
-    Returns the number of messages written per topic.
+    `decisions`, when given, is the respond step's table (schemas.response_tables) to write as
+    `/decisions`; a session without instructions and decisions gets the file it got before they
+    existed. Returns the number of messages written per topic.
     """
     session.validate()
     check_detections(session, detections)
     anticipated = session_anticipation_messages(session, *anticipations) if anticipations is not None else []
     visuals = VisualMessages(session, visual_arrays(session, detections))
     start = session_start_ns(session)
-    counts = {TOPIC_TF: 0, TOPIC_MARKERS: 0, m.TOPIC_ANTICIPATION: len(anticipated)}
+    decided = decision_messages(session, decisions) if decisions is not None else []
+    counts = {
+        TOPIC_TF: 0,
+        TOPIC_MARKERS: 0,
+        m.TOPIC_ANTICIPATION: len(anticipated),
+        m.TOPIC_INSTRUCTIONS: len(session.instructions),
+        m.TOPIC_DECISIONS: len(decided),
+    }
     pending = iter(anticipated)
     next_anticipation = next(pending, None)
+    pending_decisions = iter(decided)
+    next_decision = next(pending_decisions, None)
     with atomic_output(Path(out)) as tmp, open(tmp, "wb") as stream:
         sink = McapSink(stream)
+        write_instructions = instruction_writer(sink, session)
         write_session_header(sink, session)
         for labeling in detections:
             sink.write(m.TOPIC_DETECTED, m.SEGMENT_LABELS, start, labeling_message(labeling, start))
@@ -317,10 +336,15 @@ def write_annotated_mcap(
                 counts[TOPIC_TF] += 1
             sink.write(TOPIC_MARKERS, MARKER_ARRAY, stamp, visuals.markers(i, hdr))
             counts[TOPIC_MARKERS] += 1
-            nonlocal next_anticipation
+            nonlocal next_anticipation, next_decision
             while next_anticipation is not None and next_anticipation[1].observed_until_position == i:
                 sink.write(m.TOPIC_ANTICIPATION, m.ANTICIPATION, *next_anticipation)
                 next_anticipation = next(pending, None)
+            if write_instructions is not None:
+                write_instructions(i)
+            while next_decision is not None and next_decision[0] == i:
+                sink.write(m.TOPIC_DECISIONS, m.DECISION, *next_decision[1:])
+                next_decision = next(pending_decisions, None)
 
         write_session_frames(sink, session, after_frame=write_visuals)
         metadata = session_metadata(session)
@@ -372,3 +396,8 @@ def read_detected_labelings(path: Path) -> list[Labeling]:
 def read_anticipations(path: Path) -> list[Any]:
     """The `/anticipation` messages (atcrf_msgs/Anticipation) of an annotated MCAP, in file order."""
     return read_topic(path, m.TOPIC_ANTICIPATION, m.ANTICIPATION)
+
+
+def read_decisions(path: Path) -> list[Any]:
+    """The `/decisions` messages (atcrf_msgs/Decision) of an annotated MCAP, in file order."""
+    return read_topic(path, m.TOPIC_DECISIONS, m.DECISION)

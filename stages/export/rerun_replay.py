@@ -24,6 +24,10 @@ when the stamps are wall-clock times of a robot log):
   the horizon's end (`-` where it has no r-th), beside the detected strips; and on
   `labels/anticipated/<method>/<segmentation>/<horizon>s` an rr.TextLog per point with each
   hypothesis' weight and its sub-activities with their durations;
+- `labels/decisions/<policy>` (from /decisions messages of an annotated robot log): per
+  instruction, an rr.StateChange (the decision: pour, wait, open, keep_closed) and an rr.TextLog
+  (the decision, whether the ground truth agrees, and the top-3 anticipations it rested on),
+  at the instruction's own stamp (`frame`: the last frame stamped at or before it);
 - `labels/current`: rr.TextDocument per frame with the current sub-activity of every labeling;
 - `notes`: rr.TextLog of layers left out (no depth, no detections), also logged with `logging`.
 A default blueprint lays out the 3D view, the image, the labels and the state timeline.
@@ -166,9 +170,10 @@ class _Replay:
         self.wall_clock = bool(session.n_frames and stamps[0] >= WALL_CLOCK_AFTER_NS)
         self.frame_index = {int(f): i for i, f in enumerate(session.frames)}
 
-    def indexes(self, rows: np.ndarray) -> list:
-        """The two timelines at frame positions `rows`."""
-        stamps = self.s.stamps_ns[rows].astype(np.int64)
+    def indexes(self, rows: np.ndarray, stamps: np.ndarray | None = None) -> list:
+        """The two timelines at frame positions `rows`, on `time` at their frames' stamps or at
+        the `stamps` given (an event between two frames)."""
+        stamps = (self.s.stamps_ns[rows] if stamps is None else stamps).astype(np.int64)
         time = (
             self.rr.TimeColumn("time", timestamp=stamps.astype("datetime64[ns]"))
             if self.wall_clock
@@ -369,6 +374,23 @@ class _Replay:
                 columns=self.rr.TextLog.columns(text=[self.anticipation_text(msg) for msg in shown]),
             )
 
+    def decisions(self, messages: Sequence[Any]) -> None:
+        """The response decisions of each policy among `messages`, at their instructions' stamps."""
+        groups: dict[str, list[Any]] = {}
+        for msg in messages:
+            groups.setdefault(msg.policy, []).append(msg)
+        for policy, group in groups.items():
+            entity = f"labels/decisions/{policy}"
+            stamps = np.array([m.nanoseconds(msg.header.stamp) for msg in group], dtype=np.int64)
+            rows = np.maximum(np.searchsorted(self.s.stamps_ns, stamps, side="right") - 1, 0)
+            indexes = self.indexes(rows, stamps)
+            self.rec.send_columns(
+                entity, indexes=indexes, columns=self.rr.StateChange.columns(state=[msg.decision for msg in group])
+            )
+            self.rec.send_columns(
+                entity, indexes=indexes, columns=self.rr.TextLog.columns(text=[decision_text(msg) for msg in group])
+            )
+
     def current(self) -> None:
         text = current_label_text(self.visuals.labels, self.s.n_frames, separator="  \n").astype(str)
         self.rec.send_columns(
@@ -387,6 +409,20 @@ class _Replay:
             )
 
 
+def decision_text(msg: Any) -> str:
+    """e.g. 'pour: wait (markov), correct: the object is used at position 95 (seen until position
+    80)', then its top-3 anticipations, one a line."""
+    verdict = "correct" if msg.correct else "wrong"
+    truth = (
+        f"the object is used at position {msg.first_use_position}"
+        if msg.truth
+        else f"the object is not used within {msg.window_s:g} s"
+    )
+    seen = f"seen until position {msg.observed_until_position}"
+    head = f"{msg.kind}: {msg.decision} ({msg.policy}), {verdict}: {truth} ({seen})"
+    return "\n".join([head, *(f"{r}. {text}" for r, text in enumerate(msg.anticipations, start=1))])
+
+
 def log_session(
     rec: rr.RecordingStream,
     session: Session,
@@ -394,13 +430,15 @@ def log_session(
     depth_frames: DepthFrames | None = None,
     depth_scale: float = DEFAULT_DEPTH_SCALE,
     anticipations: Sequence[Any] = (),
+    decisions: Sequence[Any] = (),
 ) -> list[str]:
     """Log every layer of `session` into `rec`; return the notes on layers left out.
 
     `depth_scale`: millimetres per unit of the depth images (CAD-120's is not settled; the
     convert step's `depth_scale` setting). `anticipations`: decoded /anticipation messages
     (stages.export.annotate.read_anticipations), usually one method's at one horizon
-    (`choose_anticipations`)."""
+    (`choose_anticipations`). `decisions`: decoded /decisions messages
+    (stages.export.annotate.read_decisions; a robot log's only)."""
     session.validate()
     check_detections(session, detections)
     replay = _Replay(rec, session, detections)
@@ -419,6 +457,7 @@ def log_session(
     replay.anticipations(anticipations)
     if not anticipations:
         replay.note("no anticipations given: anticipated label layer absent")
+    replay.decisions(decisions)
     replay.current()
     replay.write_notes()
     return replay.notes
@@ -439,13 +478,14 @@ def write_rrd(
     depth_frames: DepthFrames | None = None,
     depth_scale: float = DEFAULT_DEPTH_SCALE,
     anticipations: Sequence[Any] = (),
+    decisions: Sequence[Any] = (),
 ) -> list[str]:
     """Write the Rerun recording of `session` to `out` (atomically); return the notes."""
     with atomic_output(Path(out)) as tmp:
         rec = new_recording(session)
         rec.save(tmp, default_blueprint=default_blueprint())
         try:
-            notes = log_session(rec, session, detections, depth_frames, depth_scale, anticipations)
+            notes = log_session(rec, session, detections, depth_frames, depth_scale, anticipations, decisions)
             rec.flush()
         finally:
             rec.disconnect()
@@ -458,10 +498,11 @@ def spawn_replay(
     depth_frames: DepthFrames | None = None,
     depth_scale: float = DEFAULT_DEPTH_SCALE,
     anticipations: Sequence[Any] = (),
+    decisions: Sequence[Any] = (),
 ) -> list[str]:
     """Open a Rerun viewer and stream the recording of `session` into it; return the notes."""
     rec = new_recording(session)
     rec.spawn(default_blueprint=default_blueprint())
-    notes = log_session(rec, session, detections, depth_frames, depth_scale, anticipations)
+    notes = log_session(rec, session, detections, depth_frames, depth_scale, anticipations, decisions)
     rec.flush()
     return notes

@@ -4,14 +4,16 @@
   (having_meal, taking_medicine), the others with no cup (making_cereal, stacking, arranging,
   unstacking); each log carries INSTRUCTIONS_PER_TASK "pour" instructions at uniformly random
   instants (at least MARGIN_S from either end): 10 logs give the paper's 40 decisions.
-- door: tasks that go to the microwave's door (microwaving_food, taking_food, cleaning_objects)
-  and distractor tasks that never do (arranging, stacking); a door task's "door" instructions fall
-  half in the `DOOR_LEAD_S` before the person first reaches the door, half anywhere.
+- door: microwaving_food with the food carried to the microwave and the door opened with it in
+  the hand (SimulationConfig.carry_to_door, as the paper's person carries something to put into
+  the fridge), and distractor tasks that never go to the door (arranging, stacking); a door
+  task's "door" instructions fall half in the `DOOR_LEAD_S` before the person first reaches the
+  door, half anywhere.
 - mixed: pour and door tasks alternately.
 The scripted world has CAD-120's activities only: the person stands behind the table (no walk
-towards a fridge) and opens the microwave with an empty hand; a task without a cup (a door) holds
-no such object. The ground truth (/atcrf/simulated_ground_truth) says whether and when the cup is
-used or the door reached (stages.response.truth).
+towards a fridge), and a task without a cup (a door) holds no such object. The ground truth
+(/atcrf/simulated_ground_truth) says whether and when the cup is used or the door reached
+(stages.response.truth).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ POUR_TASKS = (
     "having_meal",
     "making_cereal",
 )
-DOOR_TASKS = ("microwaving_food", "arranging_objects", "taking_food", "stacking_objects", "cleaning_objects")
+DOOR_TASKS = ("microwaving_food", "arranging_objects", "microwaving_food", "stacking_objects", "microwaving_food")
 INSTRUCTIONS_PER_TASK = 4
 MARGIN_S = 1.0  # no instruction in the first and last second of a log
 DOOR_LEAD_S = 3.0

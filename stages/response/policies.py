@@ -3,8 +3,12 @@
 - pour (pour or wait): wait when any of the top-k anticipations over `window_s` after the
   instruction involves the cup (its affordance one of `cup_affordances`: reached, moved, drunk
   from, poured into); else pour.
-- door (open or keep closed): open when any of the top-k anticipations over `window_s` has the
-  door's object reached or opened (`door_affordances`); else keep it closed.
+- door (open or keep closed, the paper's fridge): open when the anticipated next sub-activity
+  is opening that object (a top-k anticipation whose next sub-activity within `window_s` is
+  `opening` with the door's object `openable`: its first run, the current segment's rest, or the
+  one after it) while the person holds an object (a hand within the model's contact distance of
+  another object's centroid at the last frame seen) and approaches the door (the nearer hand
+  came at least `approach_m` closer to it over the last `approach_s`); else keep it closed.
 An anticipation method (stages.anticipation.methods: 'atcrf_discrete' as the best available,
 'markov' as the baseline) makes the anticipations, online: it sees positions 0..t of the
 session, t the last frame stamped at or before the instruction, nothing later. ALWAYS_POUR is the
@@ -18,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from schemas.vocab import AFFORDANCES, SUB_ACTIVITIES
+from schemas.vocab import AFFORDANCE_INDEX, AFFORDANCES, JOINT_INDEX, SUB_ACTIVITIES, SUB_ACTIVITY_INDEX
 from stages.anticipation.hypotheses import Hypothesis, horizon_frames
 from stages.anticipation.models import AnticipationModel
 from stages.anticipation.online import all_objects_placed, anticipate_session
@@ -29,6 +33,8 @@ from stages.response.truth import CUP_AFFORDANCES, DOOR_AFFORDANCES, affordance_
 from stages.session import Instruction, Session
 
 ALWAYS_POUR = "always_pour"
+OPENING, OPENABLE = SUB_ACTIVITY_INDEX["opening"], AFFORDANCE_INDEX["openable"]
+HANDS = [JOINT_INDEX["LEFT_HAND"], JOINT_INDEX["RIGHT_HAND"]]
 
 
 @dataclass(frozen=True)
@@ -41,6 +47,8 @@ class PolicyConfig:
     n_hypotheses: int = 10
     seed: int = 0
     rate_hz: float = 14.0
+    approach_s: float = 1.0  # door: how far back the person's approach is judged
+    approach_m: float = 0.05  # door: how much closer the nearer hand must have come over approach_s
 
     def affordances(self, kind: str) -> tuple[str, ...]:
         return self.cup_affordances if kind == "pour" else self.door_affordances
@@ -51,6 +59,44 @@ def value_runs(values: np.ndarray) -> list[tuple[int, int]]:
     starts = np.flatnonzero(np.concatenate([[True], values[1:] != values[:-1]]))
     lengths = np.diff(np.append(starts, len(values)))
     return [(int(values[a]), int(n)) for a, n in zip(starts, lengths)]
+
+
+def opens_next(h: Hypothesis, column: int) -> bool:
+    """Whether the hypothesis' next sub-activity (its first run, the current segment's rest, or
+    the one after it) is opening the object in `column`."""
+    starts = np.flatnonzero(np.concatenate([[True], h.sub_activity[1:] != h.sub_activity[:-1]]))
+    return any(h.sub_activity[a] == OPENING and h.affordance[a, column] == OPENABLE for a in starts[:2])
+
+
+def hand_distances(session: Session, t: int, column: int) -> np.ndarray:
+    """(t + 1,) the nearer hand's distance (metres) to object `column`'s centroid at positions 0..t
+    (NaN where either is unknown)."""
+    hands = session.joint_positions[: t + 1, HANDS]  # (t + 1, 2, 3)
+    target = session.object_centroids[: t + 1, column]  # (t + 1, 3)
+    nearer = np.nan_to_num(np.linalg.norm(hands - target[:, None], axis=-1), nan=np.inf).min(axis=1)
+    return np.where(np.isfinite(nearer), nearer, np.nan)
+
+
+def holds_object(session: Session, t: int, door: int, contact_m: float) -> bool:
+    """A hand within `contact_m` of some object other than `door` at the last position up to t
+    where that distance is known."""
+    for column in range(session.n_objects):
+        if column == door:
+            continue
+        d = hand_distances(session, t, column)
+        known = np.flatnonzero(np.isfinite(d))
+        if len(known) and d[known[-1]] <= contact_m:
+            return True
+    return False
+
+
+def approaches(session: Session, t: int, door: int, config: PolicyConfig) -> bool:
+    """The nearer hand came at least config.approach_m closer to the door's object from
+    config.approach_s before position t to t (the last known distances at or before each)."""
+    d = hand_distances(session, t, door)
+    known = np.flatnonzero(np.isfinite(d))
+    before = known[known <= t - round(config.approach_s * config.rate_hz)]
+    return bool(len(before)) and d[before[-1]] - d[known[-1]] >= config.approach_m
 
 
 def describe_hypothesis(h: Hypothesis, column: int | None, object_type: str) -> str:
@@ -100,8 +146,16 @@ def decide(
             n_hypotheses=config.n_hypotheses,
         )
         top = anticipation.top(config.top_k)
-        involving = affordance_indices(config.affordances(kind))
-        if any(np.isin(h.affordance[:, column], involving).any() for h in top):
+        if kind == "pour":
+            involving = affordance_indices(config.cup_affordances)
+            acts = any(np.isin(h.affordance[:, column], involving).any() for h in top)
+        else:
+            acts = (
+                any(opens_next(h, column) for h in top)
+                and holds_object(session, t, column, model.contact_m)
+                and approaches(session, t, column, config)
+            )
+        if acts:
             decision = act
         rested_on = tuple(describe_hypothesis(h, column, object_type) for h in top)
     truth = truth_within(truth_aff, column, t, n_future, config.affordances(kind)) if t >= 0 else None

@@ -205,8 +205,12 @@ def _door(obj: int, action: str, hinged: bool = True) -> list[Step]:
     return [Step("reaching", reach, obj), Step("opening" if action == A_OPEN else "closing", action, obj)]
 
 
-def _cycles(activity: str, types: tuple[str, ...], rng: np.random.Generator) -> tuple[list[list[Step]], dict]:
-    """The task cycles of an activity (a rest may come between two cycles) and its initial state."""
+def _cycles(
+    activity: str, types: tuple[str, ...], rng: np.random.Generator, carry_to_door: bool = False
+) -> tuple[list[list[Step]], dict]:
+    """The task cycles of an activity (a rest may come between two cycles) and its initial state.
+    `carry_to_door` (SimulationConfig): microwaving_food fetches the food first and opens the
+    door with it in the hand, then puts it in."""
     init: dict = {}
     if activity == "arranging_objects":
         return [_fetch_place(0, DEST_TABLE) for _ in range(1 if rng.random() < 0.75 else 2)], init
@@ -245,6 +249,9 @@ def _cycles(activity: str, types: tuple[str, ...], rng: np.random.Generator) -> 
         return cycles, init
     if activity == "microwaving_food":
         mw, food = 0, 1
+        if carry_to_door:
+            reach, move, place = _fetch_place(food, DEST_MICROWAVE, containable=mw)
+            return [[reach, move, *_door(mw, A_OPEN), place], _door(mw, A_CLOSE)], init
         return [_door(mw, A_OPEN), _fetch_place(food, DEST_MICROWAVE, containable=mw), _door(mw, A_CLOSE)], init
     if activity == "taking_food":
         mw, food = 0, 1
@@ -350,7 +357,7 @@ def vary_cycles(cycles: list[list[Step]], activity: str, p: float, config: Simul
 def build_script(activity: str, style: SubjectStyle, rng: np.random.Generator, config: SimulationConfig) -> Script:
     """One instance of an activity for a subject: objects, steps and their durations."""
     types = choose_objects(activity, rng)
-    cycles, init = _cycles(activity, types, rng)
+    cycles, init = _cycles(activity, types, rng, config.carry_to_door)
     cycles = vary_cycles(cycles, activity, style.variability, config, rng)
     # Room for a rest between every two cycles and a null at either end within MAX_SEGMENTS: a
     # long meal ends earlier (its last cycle kept, so it still ends as it would).
