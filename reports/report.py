@@ -1,5 +1,6 @@
 """report.md with its figures: what data it is, Table 1, Table 2 at each horizon, Fig. 11 and 12,
-the next-segment table, the published figures no table shows, Fig. 8 and 9, and how to reproduce
+the next-segment table, the reactive response (robot logs with instructions), the published
+figures no table shows, Fig. 8 and 9, and how to reproduce
 every number with `atcrf sql`. A workspace without anticipation results (an older one) gets one
 line in each anticipation section saying so.
 
@@ -20,6 +21,7 @@ from reports.comparison import Footnotes, header_lines, markdown_row, published_
 from reports.confusion import write_confusion_figures
 from reports.next_segment_table import load_next_segment_cells, next_segment_markdown
 from reports.paper_values import KGS_ABSTRACT, ROBOT_EXPERIMENT, SOURCES, TABLE3, TABLE3_COLUMNS, find_value, rows_of
+from reports.response_table import response_markdown
 from reports.segmentation_table import segmentation_markdown
 from reports.table1 import METRIC_NAMES, TARGET_NAMES, load_summary, table1_markdown
 from reports.table2 import horizons, load_anticipation_cells, row_name, table2_markdown
@@ -247,6 +249,13 @@ def segmentation_part(con, facts: DataFacts) -> list[str]:
     return ["## Segmentation quality (Table 1 rows without ground-truth segmentation)\n\n" + table]
 
 
+def response_part(con, facts: DataFacts) -> list[str]:
+    table = response_markdown(con, facts)
+    if table is None:
+        return []
+    return ["## Reactive response (paper section 8.4)\n\n" + table]
+
+
 def build_report(con, out_dir: Path, workspace: Path, sessions_glob: str | None = None) -> Path:
     """Write report.md and figures/ into the (existing, empty) folder out_dir."""
     summary = load_summary(con)
@@ -265,6 +274,7 @@ def build_report(con, out_dir: Path, workspace: Path, sessions_glob: str | None 
         "## Table 1: detection (mean ± standard error over folds, %)\n\n" + table1_markdown(summary, facts),
         *segmentation_part(con, facts),
         *anticipation_parts(con, facts, figures),
+        *response_part(con, facts),
         published_section(),
         figures_section(
             "Confusion matrices of the full model (Fig. 8)",

@@ -199,7 +199,7 @@ def test_the_next_sub_activity_opening_the_door():
 
 
 def test_the_door_scenario_carries_the_food_to_the_microwave_and_opens_it_holding_it():
-    video = simulate_video(SimulationConfig(seed=0, depth=False, carry_to_door=True), 1, "microwaving_food", 5)
+    video = simulate_video(SimulationConfig(seed=0, depth=False), 1, "microwaving_food", 5, carry_to_door=True)
     mw, food = video.object_types.index("microwave"), 1 - video.object_types.index("microwave")
     opening = next(s for s in video.segments if s.sub_activity == "opening")
     reach = next(s for s in video.segments if s.affordances[mw] == "reachable")

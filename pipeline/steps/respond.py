@@ -26,6 +26,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
     from schemas.response_tables import DECISIONS_SCHEMA
     from stages.anticipation.models import AnticipationModel
+    from stages.anticipation.motion import MotionModel
     from stages.anticipation.truth import frame_truth
     from stages.detection.model import DetectionModel
     from stages.resample import resample_session
@@ -48,10 +49,11 @@ def run(ctx: StepContext) -> dict[str, Any]:
     session = resample_session(read_session_mcap(ctx.inputs["session"] / SESSION_MCAP), config.rate_hz)
     detection = DetectionModel.load(ctx.inputs["model"])
     model = AnticipationModel.load(ctx.inputs["model"])
+    motion = MotionModel.load(ctx.inputs["model"])
     _, truth_aff = frame_truth(session.ground_truth, session.frames, session.n_objects)
     instructions = session.instructions
     decisions = [
-        decide(session, instruction, policy, detection, model, config, truth_aff)
+        decide(session, instruction, policy, detection, model, config, truth_aff, motion)
         for instruction in instructions
         for policy in p["policies"]
         if not (policy == ALWAYS_POUR and instruction.kind != "pour")
@@ -87,7 +89,7 @@ STEP = Step(
     expand="session",
     func=run,
     params={
-        "policies": ["atcrf_discrete", "markov", "always_pour"],
+        "policies": ["full", "atcrf_discrete", "markov", "always_pour"],
         "window_s": 3.0,
         "cup_affordances": ["reachable", "movable", "drinkable", "pourto"],
         "door_affordances": ["reachable", "openable"],

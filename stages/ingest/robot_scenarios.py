@@ -5,7 +5,7 @@
   unstacking); each log carries INSTRUCTIONS_PER_TASK "pour" instructions at uniformly random
   instants (at least MARGIN_S from either end): 10 logs give the paper's 40 decisions.
 - door: microwaving_food with the food carried to the microwave and the door opened with it in
-  the hand (SimulationConfig.carry_to_door, as the paper's person carries something to put into
+  the hand (simulate_video's carry_to_door, as the paper's person carries something to put into
   the fridge), and distractor tasks that never go to the door (arranging, stacking); a door
   task's "door" instructions fall half in the `DOOR_LEAD_S` before the person first reaches the
   door, half anywhere.

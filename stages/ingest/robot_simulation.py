@@ -124,8 +124,9 @@ def simulate_robot_logs(
     start_ns = CLOCK_START_NS
     for n, (kind, activity) in enumerate(tasks):
         subject = SUBJECTS[n % len(SUBJECTS)]
-        performed = replace(config, carry_to_door=True) if kind == "door" else config  # food carried to the door
-        video = simulate_video(performed, subject, activity, FIRST_PERFORMANCE + n // len(ACTIVITIES))
+        video = simulate_video(
+            config, subject, activity, FIRST_PERFORMANCE + n // len(ACTIVITIES), carry_to_door=kind == "door"
+        )
         name = f"robot_{n:03d}_{activity}"
         recording = recording_from_video(video, name, config.rate_hz, start_ns)
         if kind is not None:

@@ -25,6 +25,7 @@ import numpy as np
 from schemas.vocab import AFFORDANCE_INDEX, AFFORDANCES, JOINT_INDEX, SUB_ACTIVITIES, SUB_ACTIVITY_INDEX
 from stages.anticipation.hypotheses import Hypothesis, horizon_frames
 from stages.anticipation.models import AnticipationModel
+from stages.anticipation.motion import MotionModel
 from stages.anticipation.online import all_objects_placed, anticipate_session
 from stages.detection.model import DetectionModel
 from stages.response.decisions import ACTS, Decision
@@ -116,9 +117,11 @@ def decide(
     model: AnticipationModel | None,
     config: PolicyConfig,
     truth_aff: np.ndarray,
+    motion: MotionModel | None = None,
 ) -> Decision:
     """The decision of `policy` (an anticipation method or ALWAYS_POUR) at `instruction`, with its
-    truth from the per-frame affordances `truth_aff` (N, K; stages.anticipation.truth.frame_truth)."""
+    truth from the per-frame affordances `truth_aff` (N, K; stages.anticipation.truth.frame_truth).
+    `motion`: the fold's motion model, which the particle methods (atcrf, full) need."""
     kind = instruction.kind
     act, default = ACTS[kind]
     if policy == ALWAYS_POUR and kind != "pour":
@@ -144,6 +147,7 @@ def decide(
             seed=config.seed,
             at=[t],
             n_hypotheses=config.n_hypotheses,
+            motion=motion,
         )
         top = anticipation.top(config.top_k)
         if kind == "pour":

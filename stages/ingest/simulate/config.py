@@ -36,9 +36,6 @@ class SimulationConfig:
       are set down with care, and never in the last cycle).
     - pause_within_probability: a rest (null) between two steps of a task cycle (never right after
       a reach, while the hand waits at the object), per step boundary.
-    Scenario knob: carry_to_door makes microwaving_food fetch the food first and open the door
-    with it in the hand (the robot simulator's door scenario, paper section 8.4; CAD-120's videos
-    open the door first, empty-handed).
     """
 
     subjects: tuple[int, ...] = (1, 3, 4, 5)
@@ -66,7 +63,6 @@ class SimulationConfig:
     max_repeats: int = 2
     skip_placing_probability: float = 0.75
     pause_within_probability: float = 0.03
-    carry_to_door: bool = False
     depth_max_range_mm: float = 4500.0
     depth_quantisation: float = 2.85e-6  # step (mm) = coefficient * depth(mm)^2, as the Kinect's disparity
     depth_edge_dropout: float = 0.5  # probability that a pixel on a depth edge returns nothing

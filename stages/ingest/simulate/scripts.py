@@ -209,8 +209,8 @@ def _cycles(
     activity: str, types: tuple[str, ...], rng: np.random.Generator, carry_to_door: bool = False
 ) -> tuple[list[list[Step]], dict]:
     """The task cycles of an activity (a rest may come between two cycles) and its initial state.
-    `carry_to_door` (SimulationConfig): microwaving_food fetches the food first and opens the
-    door with it in the hand, then puts it in."""
+    `carry_to_door`: microwaving_food fetches the food first and opens the door with it in the
+    hand, then puts it in (the robot simulator's door scenario)."""
     init: dict = {}
     if activity == "arranging_objects":
         return [_fetch_place(0, DEST_TABLE) for _ in range(1 if rng.random() < 0.75 else 2)], init
@@ -354,10 +354,13 @@ def vary_cycles(cycles: list[list[Step]], activity: str, p: float, config: Simul
     return varied
 
 
-def build_script(activity: str, style: SubjectStyle, rng: np.random.Generator, config: SimulationConfig) -> Script:
-    """One instance of an activity for a subject: objects, steps and their durations."""
+def build_script(
+    activity: str, style: SubjectStyle, rng: np.random.Generator, config: SimulationConfig, carry_to_door: bool = False
+) -> Script:
+    """One instance of an activity for a subject: objects, steps and their durations
+    (`carry_to_door`: see _cycles)."""
     types = choose_objects(activity, rng)
-    cycles, init = _cycles(activity, types, rng, config.carry_to_door)
+    cycles, init = _cycles(activity, types, rng, carry_to_door)
     cycles = vary_cycles(cycles, activity, style.variability, config, rng)
     # Room for a rest between every two cycles and a null at either end within MAX_SEGMENTS: a
     # long meal ends earlier (its last cycle kept, so it still ends as it would).
