@@ -77,7 +77,6 @@ def resample_session(session: Session, rate_hz: float) -> Session:
         frames=np.arange(1, n_out + 1, dtype=np.int64),
         stamps_ns=grid,
         ground_truth=ground_truth,
-        instructions=session.instructions,
         extra={**session.extra, "source_frames": session.frames[chosen]},
         **arrays,
     )

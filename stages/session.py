@@ -72,6 +72,8 @@ class SessionInfo:
     recovered: bool = False
     dropped_messages: int | None = None
     lost_seconds: float | None = None
+    # what a robot was asked during the session (/instructions), in stamp order; none for most
+    instructions: tuple[Instruction, ...] = ()
 
 
 # the per-frame arrays of a Session besides its frame numbers and stamps
@@ -107,12 +109,15 @@ class Session:
     object_extents: np.ndarray  # (N, K, 3) float64 metres; NaN unknown
     object_flags: np.ndarray  # (N, K) uint8, schemas.messages.FLAG_* bits
     ground_truth: Labeling | None = None
-    instructions: tuple[Instruction, ...] = ()  # in stamp order; a robot log's, else none
     extra: dict = field(default_factory=dict)  # reader-specific details, never written
 
     @property
     def n_frames(self) -> int:
         return int(self.frames.shape[0])
+
+    @property
+    def instructions(self) -> tuple[Instruction, ...]:
+        return self.info.instructions
 
     @property
     def n_objects(self) -> int:

@@ -407,6 +407,7 @@ def read_session_mcap(path: Path, strict: bool = False) -> Session:
         simulated=bool(info_msg.simulated),
         has_depth=bool(info_msg.has_depth),
         notes=tuple(info_msg.notes),
+        instructions=tuple(sorted(instructions, key=lambda i: (i.stamp_ns, i.kind, i.object_id))),
     )
     if recovery is not None:  # a frame's messages cut apart: only whole frames are kept
         skeletons = skeletons[: len(objects)] if info.object_ids else skeletons
@@ -464,7 +465,6 @@ def read_session_mcap(path: Path, strict: bool = False) -> Session:
         object_extents=stack(objects, "extents", (k, 3)) if k else np.zeros((n, 0, 3)),
         object_flags=stack(objects, "flags", (k,), np.uint8) if k else np.zeros((n, 0), np.uint8),
         ground_truth=ground_truth,
-        instructions=tuple(sorted(instructions, key=lambda i: (i.stamp_ns, i.kind, i.object_id))),
     )
     session.validate()
     return session

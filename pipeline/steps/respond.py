@@ -45,6 +45,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
         rate_hz=p["rate_hz"],
         approach_s=p["approach_s"],
         approach_m=p["approach_m"],
+        door_horizon_s=p["door_horizon_s"],
     )
     session = resample_session(read_session_mcap(ctx.inputs["session"] / SESSION_MCAP), config.rate_hz)
     detection = DetectionModel.load(ctx.inputs["model"])
@@ -100,6 +101,7 @@ STEP = Step(
         "rate_hz": NOMINAL_RATE_HZ,
         "approach_s": 1.0,
         "approach_m": 0.05,
+        "door_horizon_s": 10.0,
     },
     inputs=(Input("session", "convert"), Input("model", "fit", sessions="fold")),
     outputs=(DECISIONS_FILE,),

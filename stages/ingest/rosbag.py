@@ -738,7 +738,6 @@ def read_rosbag(
             report.notes.append(
                 f"ground-truth object ids {list(ground_truth.object_ids)} differ from the detected objects {list(ids)}"
             )
-    instructions = _instructions_on_one_clock(rows.instructions, jumps)
     info = SessionInfo(
         session_id=session_id_of(path),
         subject=profile.session.subject,
@@ -756,6 +755,7 @@ def read_rosbag(
         recovered=recovery is not None,
         dropped_messages=recovery.dropped_messages if recovery is not None else None,
         lost_seconds=recovery.lost_seconds if recovery is not None else None,
+        instructions=_instructions_on_one_clock(rows.instructions, jumps),
     )
     session = Session(
         info=info,
@@ -767,7 +767,6 @@ def read_rosbag(
         joint_orientations=orientations,
         orientation_confidence=np.repeat(confidence[:, None], N_ORIENTED_JOINTS, axis=1),
         ground_truth=ground_truth,
-        instructions=instructions,
         extra={"report": report},
         **objects,
     )

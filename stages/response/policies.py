@@ -4,9 +4,9 @@
   instruction involves the cup (its affordance one of `cup_affordances`: reached, moved, drunk
   from, poured into); else pour.
 - door (open or keep closed, the paper's fridge): open when the anticipated next sub-activity
-  is opening that object (a top-k anticipation whose next sub-activity within `window_s` is
+  is opening that object (a top-k anticipation over `door_horizon_s` whose next sub-activity is
   `opening` with the door's object `openable`: its first run, the current segment's rest, or the
-  one after it) while the person holds an object (a hand within the model's contact distance of
+  one after it, however far ahead that starts) while the person holds an object (a hand within the model's contact distance of
   another object's centroid at the last frame seen) and approaches the door (the nearer hand
   came at least `approach_m` closer to it over the last `approach_s`); else keep it closed.
 An anticipation method (stages.anticipation.methods: 'atcrf_discrete' as the best available,
@@ -50,6 +50,7 @@ class PolicyConfig:
     rate_hz: float = 14.0
     approach_s: float = 1.0  # door: how far back the person's approach is judged
     approach_m: float = 0.05  # door: how much closer the nearer hand must have come over approach_s
+    door_horizon_s: float = 10.0  # door: how far ahead the next sub-activity is anticipated
 
     def affordances(self, kind: str) -> tuple[str, ...]:
         return self.cup_affordances if kind == "pour" else self.door_affordances
@@ -142,7 +143,7 @@ def decide(
             model,
             policy,
             config.segmentation,
-            horizons_s=(config.window_s,),
+            horizons_s=(config.window_s if kind == "pour" else config.door_horizon_s,),
             rate_hz=config.rate_hz,
             seed=config.seed,
             at=[t],
