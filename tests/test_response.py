@@ -161,7 +161,7 @@ def door_session(hand_speed_m_s: float, carried: bool) -> Session:
     n = session.n_frames
     hand = np.array([2.0, 0.0, 1.0]) + np.arange(n)[:, None] / 14.0 * [hand_speed_m_s, 0.0, 0.0]
     session.joint_positions[:, JOINT_INDEX["RIGHT_HAND"]] = hand
-    session.joint_positions[:, JOINT_INDEX["LEFT_HAND"]] = np.nan  # untracked: the right hand decides
+    session.joint_positions[:, JOINT_INDEX["LEFT_HAND"]] = [2.2, 0.6, 0.7]  # at rest, away from everything
     objects = empty_object_arrays(n, 2)
     objects["object_centroids"][:, 0] = hand + [0.05, 0.0, 0.0] if carried else [2.0, 0.5, 1.0]
     objects["object_centroids"][:, 1] = [3.0, 0.0, 1.0]
@@ -208,3 +208,14 @@ def test_the_door_scenario_carries_the_food_to_the_microwave_and_opens_it_holdin
     plain = simulate_video(SimulationConfig(seed=0, depth=False), 1, "microwaving_food", 5)
     first = next(s for s in plain.segments if s.affordances[mw] == "reachable")
     assert (plain.held_by[first.start_frame - 1 : first.end_frame, food] < 0).all()  # CAD-120's: empty-handed
+
+
+def test_a_door_decision_is_unchanged_when_nothing_after_the_instruction_exists():
+    detection, model = fold_models()
+    session = door_session(0.2, carried=True)
+    aff = np.full((session.n_frames, 2), AFFORDANCE_INDEX["stationary"])
+    for t in (20, 45):
+        instruction = Instruction(int(session.stamps_ns[t]), "door", 2)
+        whole = decide(session, instruction, "markov", detection, model, PolicyConfig(), aff)
+        cut = decide(truncate_session(session, t + 1), instruction, "markov", detection, model, PolicyConfig(), aff)
+        assert whole == cut and whole.observed_until == t and len(whole.anticipations) == 3

@@ -6,9 +6,10 @@
 - door (open or keep closed, the paper's fridge): open when the anticipated next sub-activity
   is opening that object (a top-k anticipation over `door_horizon_s` whose next sub-activity is
   `opening` with the door's object `openable`: its first run, the current segment's rest, or the
-  one after it, however far ahead that starts) while the person holds an object (a hand within the model's contact distance of
-  another object's centroid at the last frame seen) and approaches the door (the nearer hand
-  came at least `approach_m` closer to it over the last `approach_s`); else keep it closed.
+  one after it, however far ahead that starts) while the person holds an object (a hand within
+  the model's contact distance of another object's centroid at the last frame seen) and
+  approaches the door (the nearer hand came at least `approach_m` closer to it over the last
+  `approach_s`); else keep it closed.
 An anticipation method (stages.anticipation.methods: 'atcrf_discrete' as the best available,
 'markov' as the baseline) makes the anticipations, online: it sees positions 0..t of the
 session, t the last frame stamped at or before the instruction, nothing later. ALWAYS_POUR is the
