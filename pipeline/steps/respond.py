@@ -113,7 +113,11 @@ STEP = Step(
         *code.FEATURES,
         *code.SESSION_IO,
         *code.ANTICIPATION,
+        "stages.ingest.openni_tf",  # robot_scenarios' (the door's affordances) imports
+        "stages.ingest.robot_bag_writer",
         "stages.ingest.robot_scenarios",
+        "stages.ingest.ros_types",
+        "stages.ingest.rosbag_profile",
         "stages.response",
     ),
     doc="each instruction of a robot log decided by every response policy, from the past only",
