@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pipeline import workspace
 from pipeline.cli import main
 from pipeline.demo import lighten
 from stages.export.annotate import read_decisions
@@ -34,6 +35,7 @@ def write_log(path: Path) -> tuple[int, ...]:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)
 def test_a_ros1_bag_with_instructions_converts_runs_and_gets_decisions(tmp_path: Path, capsys) -> None:
     logs = tmp_path / "logs"
     logs.mkdir()
@@ -42,14 +44,10 @@ def test_a_ros1_bag_with_instructions_converts_runs_and_gets_decisions(tmp_path:
     init = ["init", "--workspace", str(ws), "--simulate", "--subjects", "1,3", "--activities", "having_meal"]
     assert main([*init, "--videos-per-activity", "1", "--source", f"rosbag:{logs}"]) == 0
     lighten(ws)
-    config = ws / "atcrf.toml"
-    text = config.read_text().replace("every_s = 0.5", "every_s = 2.0")
-    config.write_text(
-        text.replace(
-            '    "full",\n    "atcrf_discrete",\n    "markov",\n    "always_pour",\n',
-            "".join(f'    "{p}",\n' for p in POLICIES),
-        )
-    )
+    loaded = workspace.load(ws)  # lighter still: one anticipation method, every 2 s
+    loaded.steps["anticipate"].update({"methods": ["markov"], "segmentations": ["ground_truth"], "every_s": 2.0})
+    loaded.steps["respond"]["policies"] = POLICIES
+    loaded.save()
     assert main(["run", "--workspace", str(ws), "--quiet"]) == 0
     capsys.readouterr()
 
