@@ -8,6 +8,7 @@ numbers. Positions are canonical metres (stages.geometry); NaN marks a value tha
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,6 +54,11 @@ class Instruction:
     stamp_ns: int
     kind: str  # "pour" | "door"
     object_id: int = 0  # the object it is about; 0: none known
+
+
+def in_stamp_order(instructions: Iterable[Instruction]) -> tuple[Instruction, ...]:
+    """Instructions sorted by stamp (then kind and object: one order whatever the source's)."""
+    return tuple(sorted(instructions, key=lambda i: (i.stamp_ns, i.kind, i.object_id)))
 
 
 @dataclass(frozen=True)

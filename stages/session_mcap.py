@@ -25,7 +25,15 @@ from stages.errors import InputError
 from stages.fileio import atomic_output
 from stages.recovery import DamagedInput, Recovery
 from stages.salvage import McapScan, mcap_records, mcap_recovery
-from stages.session import INSTRUCTION_KINDS, Instruction, Labeling, SegmentLabel, Session, SessionInfo
+from stages.session import (
+    INSTRUCTION_KINDS,
+    Instruction,
+    Labeling,
+    SegmentLabel,
+    Session,
+    SessionInfo,
+    in_stamp_order,
+)
 
 CHUNK_SIZE = 4 * 1024 * 1024
 METADATA_NAME = "atcrf"
@@ -250,13 +258,13 @@ def instruction_writer(sink: McapSink, session: Session) -> Callable[[int], None
         return None
     pending = list(session.instructions)
     stamps = session.stamps_ns
-    Instruction = m.msg_class(m.INSTRUCTION)
+    message_type = m.msg_class(m.INSTRUCTION)
 
     def after_frame(i: int) -> None:
         until = int(stamps[i + 1]) if i + 1 < len(stamps) else None
         while pending and (until is None or pending[0].stamp_ns < until):
             given = pending.pop(0)
-            message = Instruction(header=m.header(given.stamp_ns), kind=given.kind, object_id=given.object_id)
+            message = message_type(header=m.header(given.stamp_ns), kind=given.kind, object_id=given.object_id)
             sink.write(m.TOPIC_INSTRUCTIONS, m.INSTRUCTION, given.stamp_ns, message)
 
     return after_frame
@@ -407,7 +415,7 @@ def read_session_mcap(path: Path, strict: bool = False) -> Session:
         simulated=bool(info_msg.simulated),
         has_depth=bool(info_msg.has_depth),
         notes=tuple(info_msg.notes),
-        instructions=tuple(sorted(instructions, key=lambda i: (i.stamp_ns, i.kind, i.object_id))),
+        instructions=in_stamp_order(instructions),
     )
     if recovery is not None:  # a frame's messages cut apart: only whole frames are kept
         skeletons = skeletons[: len(objects)] if info.object_ids else skeletons

@@ -57,7 +57,15 @@ from stages.ingest.rosbag_profile import RosbagProfile
 from stages.ingest.tf_decode import decode_tf
 from stages.recovery import DamagedInput, Recovery
 from stages.salvage import salvage_log
-from stages.session import INSTRUCTION_KINDS, Instruction, Labeling, Session, SessionInfo, empty_object_arrays
+from stages.session import (
+    INSTRUCTION_KINDS,
+    Instruction,
+    Labeling,
+    Session,
+    SessionInfo,
+    empty_object_arrays,
+    in_stamp_order,
+)
 from stages.session_mcap import labeling_from_message, write_session_mcap
 
 SOURCE = "rosbag"
@@ -780,7 +788,7 @@ def _instructions_on_one_clock(
     """The instructions, their stamps moved back across the header clock jumps (bag time, size)
     recorded before them as the skeleton's were, in stamp order."""
     moved = [replace(i, stamp_ns=stamp - sum(size for at, size in jumps if at <= log_ns)) for stamp, log_ns, i in given]
-    return tuple(sorted(moved, key=lambda i: (i.stamp_ns, i.kind, i.object_id)))
+    return in_stamp_order(moved)
 
 
 def session_id_of(path: Path) -> str:
