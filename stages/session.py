@@ -8,6 +8,7 @@ numbers. Positions are canonical metres (stages.geometry); NaN marks a value tha
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,6 +43,24 @@ class Labeling:
     segments: tuple[SegmentLabel, ...]
 
 
+INSTRUCTION_KINDS = ("pour", "door")
+
+
+@dataclass(frozen=True)
+class Instruction:
+    """What the robot is asked at `stamp_ns` (schemas/msg/Instruction.msg): a robot log's
+    /instructions, kept in its session."""
+
+    stamp_ns: int
+    kind: str  # "pour" | "door"
+    object_id: int = 0  # the object it is about; 0: none known
+
+
+def in_stamp_order(instructions: Iterable[Instruction]) -> tuple[Instruction, ...]:
+    """Instructions sorted by stamp (then kind and object: one order whatever the source's)."""
+    return tuple(sorted(instructions, key=lambda i: (i.stamp_ns, i.kind, i.object_id)))
+
+
 @dataclass(frozen=True)
 class SessionInfo:
     session_id: str
@@ -59,6 +78,8 @@ class SessionInfo:
     recovered: bool = False
     dropped_messages: int | None = None
     lost_seconds: float | None = None
+    # what a robot was asked during the session (/instructions), in stamp order; none for most
+    instructions: tuple[Instruction, ...] = ()
 
 
 # the per-frame arrays of a Session besides its frame numbers and stamps
@@ -99,6 +120,10 @@ class Session:
     @property
     def n_frames(self) -> int:
         return int(self.frames.shape[0])
+
+    @property
+    def instructions(self) -> tuple[Instruction, ...]:
+        return self.info.instructions
 
     @property
     def n_objects(self) -> int:

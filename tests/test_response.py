@@ -1,4 +1,5 @@
-"""Reactive response (stages.response): instructions on /instructions through both bag formats,
+"""Reactive response (stages.response): instructions on /instructions from both bag formats into
+the session MCAP,
 the scenarios' tasks, truth and scoring by known values, and the online discipline of a policy:
 its decision at an instruction is the same when nothing after the instruction's stamp exists."""
 
@@ -8,43 +9,76 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 
+from schemas.vocab import AFFORDANCE_INDEX, JOINT_INDEX, SUB_ACTIVITY_INDEX
+from stages.anticipation.hypotheses import Hypothesis
 from stages.anticipation.observe import truncate_session
 from stages.anticipation.truth import frame_truth
 from stages.errors import InputError
-from stages.ingest.robot_bag_writer import Instruction, write_robot_bag
+from stages.ingest.robot_bag_writer import Instruction, Untidiness, write_robot_bag
 from stages.ingest.robot_scenarios import POUR_TASKS, door_reach, scenario_instructions, scenario_tasks
+from stages.ingest.rosbag import convert_rosbag, read_rosbag
+from stages.ingest.simulate import SimulationConfig, simulate_video
+from stages.resample import resample_session
 from stages.response.decisions import Decision
-from stages.response.instructions import instruction_position, read_instructions
-from stages.response.policies import ALWAYS_POUR, PolicyConfig, decide
+from stages.response.instructions import instruction_position
+from stages.response.policies import (
+    ALWAYS_POUR,
+    PolicyConfig,
+    approaches,
+    decide,
+    hand_distances,
+    holds_object,
+    opens_next,
+)
 from stages.response.scoring import response_metrics
 from stages.response.truth import truth_within
+from stages.session import Session, empty_object_arrays
+from stages.session_mcap import read_session_mcap
 from tests.anticipation_data import fold_models, simulated_session
+from tests.robot_sessions import session_at
 from tests.rosbag_data import START_NS, recording
 
 
 @pytest.mark.parametrize("fmt", ["ros1", "ros2"])
-def test_instructions_round_trip_through_both_bag_formats(tmp_path, fmt):
+def test_instructions_carried_from_both_bag_formats_into_the_session_mcap(tmp_path, fmt):
     given = (Instruction(START_NS + 2_000_000_000, "pour", 1), Instruction(START_NS + 5_500_000_000, "door", 0))
     path = tmp_path / ("log.bag" if fmt == "ros1" else "log")
     write_robot_bag(path, replace(recording(), instructions=given), fmt)
-    assert read_instructions(path) == given
+    out, session, _ = convert_rosbag(path, tmp_path / "out")
+    assert session.instructions == given
+    back = read_session_mcap(out)
+    assert back.instructions == given and resample_session(back, 14.0).instructions == given
+    with open(out, "rb") as stream:  # in time order among the frames, each after the last frame before it
+        log_times = [(c.topic, msg.log_time) for _, c, msg in make_reader(stream).iter_messages(log_time_order=False)]
+    assert [t for _, t in log_times] == sorted(t for _, t in log_times)
+    assert [t for topic, t in log_times if topic == "/instructions"] == [i.stamp_ns for i in given]
 
 
-def test_a_log_without_instructions_has_none_and_a_non_log_is_refused(tmp_path):
+def test_an_instruction_after_a_header_clock_jump_is_moved_back_with_the_frames(tmp_path):
+    """The skeleton's header clock jumps 2 s three quarters through: the converted instruction
+    keeps its place among the frames."""
+    rec = recording(n=240)
+    late = Instruction(int(rec.stamps_ns[200]) + 1_000, "pour", 1)
+    early = Instruction(int(rec.stamps_ns[50]) + 1_000, "pour", 1)
+    path = tmp_path / "log.bag"
+    write_robot_bag(path, replace(rec, instructions=(early, late)), untidiness=Untidiness(clock_jump_s=2.0))
+    session, report = read_rosbag(path)
+    assert report.clock_jumps and session.instructions == (early, late)
+    assert [instruction_position(session, i.stamp_ns) for i in session.instructions] == [50, 200]
+
+
+def test_a_log_without_instructions_has_none_and_an_unknown_kind_is_refused(tmp_path):
     path = tmp_path / "log.bag"
     write_robot_bag(path, recording())
-    assert read_instructions(path) == ()
-    (tmp_path / "x.txt").write_text("no bag")
-    with pytest.raises(InputError, match="x.txt: unknown log type"):
-        read_instructions(tmp_path / "x.txt")
-
-
-def test_an_unknown_instruction_kind_is_refused_naming_the_message(tmp_path):
-    path = tmp_path / "log.bag"
+    out, session, _ = convert_rosbag(path, tmp_path / "out")
+    assert session.instructions == () and read_session_mcap(out).instructions == ()
+    with open(out, "rb") as stream:
+        assert "/instructions" not in {c.topic for c in make_reader(stream).get_summary().channels.values()}
     write_robot_bag(path, replace(recording(), instructions=(Instruction(START_NS + 10**9, "sing", 0),)))
-    with pytest.raises(InputError, match=r"/instructions message 0: unknown kind 'sing'"):
-        read_instructions(path)
+    with pytest.raises(InputError, match=r"message \d+ on /instructions: unknown kind 'sing'"):
+        read_rosbag(path)
 
 
 def test_scenario_tasks_half_with_the_cup_and_mixed_alternating():
@@ -118,3 +152,70 @@ def test_the_decision_is_unchanged_when_nothing_after_the_instruction_exists():
             decided.append(whole.decision)
     assert decide(session, instruction, ALWAYS_POUR, None, None, config, aff).decision == "pour"
     assert set(decided) <= {"pour", "wait"}
+
+
+def door_session(hand_speed_m_s: float, carried: bool) -> Session:
+    """14 Hz, 4 s: the right hand moves towards a microwave 1 m ahead at `hand_speed_m_s`, a
+    bowl in it (`carried`) or left 0.5 m away on the table."""
+    session = session_at(14.0, duration_s=4.0)
+    n = session.n_frames
+    hand = np.array([2.0, 0.0, 1.0]) + np.arange(n)[:, None] / 14.0 * [hand_speed_m_s, 0.0, 0.0]
+    session.joint_positions[:, JOINT_INDEX["RIGHT_HAND"]] = hand
+    session.joint_positions[:, JOINT_INDEX["LEFT_HAND"]] = [2.2, 0.6, 0.7]  # at rest, away from everything
+    objects = empty_object_arrays(n, 2)
+    objects["object_centroids"][:, 0] = hand + [0.05, 0.0, 0.0] if carried else [2.0, 0.5, 1.0]
+    objects["object_centroids"][:, 1] = [3.0, 0.0, 1.0]
+    info = replace(session.info, object_ids=(1, 2), object_types=("bowl", "microwave"))
+    arrays = {k: v for k, v in session.frame_arrays(np.arange(n)).items() if not k.startswith("object_")}
+    return Session(
+        info=info, frames=session.frames, stamps_ns=session.stamps_ns, ground_truth=None, **arrays, **objects
+    )
+
+
+def test_the_door_rule_needs_an_object_in_the_hand_and_an_approach():
+    config = PolicyConfig()  # approach: 5 cm over the last 1 s
+    carrying = door_session(0.2, carried=True)
+    assert holds_object(carrying, 40, 1, 0.15) and approaches(carrying, 40, 1, config)
+    assert not approaches(carrying, 10, 1, config)  # less than 1 s seen: no approach judged yet
+    empty = door_session(0.2, carried=False)
+    assert not holds_object(empty, 40, 1, 0.15) and approaches(empty, 40, 1, config)
+    standing = door_session(0.03, carried=True)  # 3 cm in the last second: not approaching
+    assert holds_object(standing, 40, 1, 0.15) and not approaches(standing, 40, 1, config)
+    assert hand_distances(carrying, 40, 1)[-1] == pytest.approx(1.0 - 40 / 14.0 * 0.2)
+
+
+def hypothesis(subs: list[tuple[str, int]], door_affordance: dict[str, str]) -> Hypothesis:
+    sub = np.concatenate([[SUB_ACTIVITY_INDEX[s]] * n for s, n in subs])
+    door = np.concatenate([[AFFORDANCE_INDEX[door_affordance.get(s, "stationary")]] * n for s, n in subs])
+    return Hypothesis(1.0, sub, np.stack([np.zeros_like(door), door], axis=1))
+
+
+def test_the_next_sub_activity_opening_the_door():
+    opening = {"opening": "openable", "reaching": "reachable"}
+    assert opens_next(hypothesis([("reaching", 10), ("opening", 20)], opening), 1)  # after the current segment
+    assert opens_next(hypothesis([("opening", 30)], opening), 1)
+    assert not opens_next(hypothesis([("moving", 10), ("reaching", 10), ("opening", 10)], opening), 1)  # later
+    assert not opens_next(hypothesis([("reaching", 10), ("opening", 20)], {"reaching": "reachable"}), 1)  # another
+
+
+def test_the_door_scenario_carries_the_food_to_the_microwave_and_opens_it_holding_it():
+    video = simulate_video(SimulationConfig(seed=0, depth=False), 1, "microwaving_food", 5, carry_to_door=True)
+    mw, food = video.object_types.index("microwave"), 1 - video.object_types.index("microwave")
+    opening = next(s for s in video.segments if s.sub_activity == "opening")
+    reach = next(s for s in video.segments if s.affordances[mw] == "reachable")
+    assert reach.end_frame + 1 == opening.start_frame  # the first time at the door: reach it, then open it
+    assert (video.held_by[reach.start_frame - 1 : opening.end_frame, food] >= 0).all()  # the food in a hand
+    plain = simulate_video(SimulationConfig(seed=0, depth=False), 1, "microwaving_food", 5)
+    first = next(s for s in plain.segments if s.affordances[mw] == "reachable")
+    assert (plain.held_by[first.start_frame - 1 : first.end_frame, food] < 0).all()  # CAD-120's: empty-handed
+
+
+def test_a_door_decision_is_unchanged_when_nothing_after_the_instruction_exists():
+    detection, model = fold_models()
+    session = door_session(0.2, carried=True)
+    aff = np.full((session.n_frames, 2), AFFORDANCE_INDEX["stationary"])
+    for t in (20, 45):
+        instruction = Instruction(int(session.stamps_ns[t]), "door", 2)
+        whole = decide(session, instruction, "markov", detection, model, PolicyConfig(), aff)
+        cut = decide(truncate_session(session, t + 1), instruction, "markov", detection, model, PolicyConfig(), aff)
+        assert whole == cut and whole.observed_until == t and len(whole.anticipations) == 3
