@@ -56,6 +56,8 @@ from stages.anticipation.motion import fit_motion_model  # noqa: E402
 from stages.anticipation.observe import SEGMENTATIONS, observe  # noqa: E402
 from stages.anticipation.online import anticipation_points, point_seed  # noqa: E402
 from stages.detection.model import fit_detection_model  # noqa: E402
+from stages.features.frame import frame_quantities  # noqa: E402
+from stages.segmentation.candidates import SegmentationParams, choose_scorer_terms, choose_vote_weights  # noqa: E402
 from tests.anticipation_data import session_features, simulated_session  # noqa: E402
 
 TRAIN_SUBJECTS = (1, 3, 4)
@@ -63,6 +65,7 @@ TEST_SUBJECT = 5
 HORIZONS_S = (1.0, 3.0, 10.0)
 RATE_HZ = 14.0
 N_HYPOTHESES = 10
+SEGMENTATION_EVERY = 5  # of the training sessions, the ones the segmentation terms are chosen on
 
 
 class Clock:
@@ -99,11 +102,18 @@ def machine() -> dict:
 
 
 def fold(seed: int, iterations: int):
+    """The detection, anticipation and motion models of the training sessions, and the
+    segmentation terms 'full' segments a past with: the DP's length prior, the moves' temperature
+    and the vote's weights, chosen on every SEGMENTATION_EVERY-th training session as the segment
+    step chooses them (stages.segmentation.training; no boundary evidence)."""
     sessions = [simulated_session(s, a, seed=seed) for s in TRAIN_SUBJECTS for a in ACTIVITIES]
     train = [session_features(s) for s in sessions]
     detection, *_ = fit_detection_model(train, max_iterations=iterations)
     motion = fit_motion_model(sessions, DEFAULT_CONTACT_M)
-    return detection, fit_anticipation_model(train, detection.thresholds, RATE_HZ), motion
+    model = fit_anticipation_model(train, detection.thresholds, RATE_HZ)
+    labelled = [(frame_quantities(s), s.ground_truth) for s in sessions[::SEGMENTATION_EVERY]]
+    terms = choose_scorer_terms(labelled, [], detection, SegmentationParams(feature_stride=model.stride))
+    return detection, model, motion, choose_vote_weights(labelled, detection, terms)
 
 
 def test_sessions(n: int, seed: int) -> list:
@@ -112,7 +122,7 @@ def test_sessions(n: int, seed: int) -> list:
     ]
 
 
-def pieces(sessions: list, detection, model, motion, seed: int) -> dict:
+def pieces(sessions: list, detection, model, motion, terms, seed: int) -> dict:
     """CPU seconds of 'full' over the heuristic past by piece (cProfile's cumulative times, the
     pasts observed beforehand): the past's online segmentation (particles.resegmented), sampling
     (particles.draw_particles: chains, lengths, heatmaps, targets, curves), the energy (the
@@ -128,7 +138,9 @@ def pieces(sessions: list, detection, model, motion, seed: int) -> dict:
     profile.enable()
     for (s, t), past in zip(points, pasts):
         rng = np.random.default_rng(point_seed(seed, s.info.session_id, "full", t))
-        anticipate("full", past, model, detection, n_future, rng, N_HYPOTHESES, motion=motion)
+        anticipate(
+            "full", past, model, detection, n_future, rng, N_HYPOTHESES, motion=motion, segmentation_params=terms
+        )
     profile.disable()
     stats = pstats.Stats(profile).stats  # type: ignore[attr-defined]
     by_name = {(Path(f).stem, fn): v for (f, _, fn), v in stats.items()}
@@ -147,7 +159,7 @@ def pieces(sessions: list, detection, model, motion, seed: int) -> dict:
     }
 
 
-def measure(sessions: list, detection, model, motion, repeats: int, seed: int) -> dict:
+def measure(sessions: list, detection, model, motion, terms, repeats: int, seed: int) -> dict:
     n_future = [horizon_frames(h, RATE_HZ) for h in HORIZONS_S]
     points = [(s, t) for s in sessions for t in anticipation_points(s, 0.5, RATE_HZ)]
     frames = sum(s.n_frames for s in sessions)
@@ -162,7 +174,17 @@ def measure(sessions: list, detection, model, motion, repeats: int, seed: int) -
             def run() -> None:
                 for (s, t), past in zip(points, pasts):
                     rng = np.random.default_rng(point_seed(seed, s.info.session_id, method, t))
-                    anticipate(method, past, model, detection, n_future, rng, N_HYPOTHESES, motion=motion)
+                    anticipate(
+                        method,
+                        past,
+                        model,
+                        detection,
+                        n_future,
+                        rng,
+                        N_HYPOTHESES,
+                        motion=motion,
+                        segmentation_params=terms,
+                    )
 
             m_cpu, m_wall, _ = best_of(repeats, run)
             out["methods"][method][segmentation] = {
@@ -206,10 +228,10 @@ def main() -> None:
     if args.sessions < 1 or args.repeats < 1 or args.iterations < 1:
         parser.error("--sessions, --repeats and --iterations must be at least 1")
     load_before = [round(x, 2) for x in os.getloadavg()]
-    detection, model, motion = fold(args.seed, args.iterations)
+    detection, model, motion, terms = fold(args.seed, args.iterations)
     sessions = test_sessions(args.sessions, args.seed)
-    measured = measure(sessions, detection, model, motion, args.repeats, args.seed)
-    measured["full_pieces_cpu_s"] = pieces(sessions, detection, model, motion, args.seed)
+    measured = measure(sessions, detection, model, motion, terms, args.repeats, args.seed)
+    measured["full_pieces_cpu_s"] = pieces(sessions, detection, model, motion, terms, args.seed)
     result = {
         "sessions": args.sessions,
         "seed": args.seed,

@@ -13,9 +13,12 @@ from stages.anticipation.models import DEFAULT_CONTACT_M, AnticipationModel, fit
 from stages.anticipation.motion import MotionModel, fit_motion_model
 from stages.detection.examples import SessionFeatures, labels_of
 from stages.detection.model import DetectionModel, fit_detection_model
+from stages.features.frame import frame_quantities
 from stages.features.segment import raw_features
 from stages.geometry import openni_mm_to_canonical
 from stages.ingest.simulate import SimulationConfig, simulate_video
+from stages.segmentation.candidates import SegmentationParams, session_scorer
+from stages.segmentation.scorer import LengthPrior, fit_segment_cost, log_normal_lengths
 from stages.session import Labeling, Session, SessionInfo, empty_object_arrays
 
 CONFIG = SimulationConfig(seed=3, depth=False)
@@ -87,3 +90,20 @@ def fold_models() -> tuple[DetectionModel, AnticipationModel]:
 def fold_motion() -> MotionModel:
     """The motion model of the fold trained on TRAIN."""
     return fit_motion_model([simulated_session(s, a) for s, a in TRAIN], DEFAULT_CONTACT_M)
+
+
+@cache
+def fold_segmentation_terms() -> SegmentationParams:
+    """Segmentation terms of the fold trained on TRAIN as the segment step learns them, cut short:
+    the length prior's log-normal on the training segment lengths, its cost the one at which the
+    DP's best segmentations of the training sessions have as many segments as their ground truth
+    (scorer.fit_segment_cost), its weight that cost's size (no grid search, no boundary evidence)."""
+    detection, model = fold_models()
+    sessions = [simulated_session(s, a) for s, a in TRAIN]
+    truths = [s.ground_truth for s in sessions]
+    assert all(t is not None for t in truths)
+    log_mean, log_std = log_normal_lengths([g.end_frame - g.start_frame + 1 for t in truths for g in t.segments])
+    params = SegmentationParams(feature_stride=model.stride)
+    scorers = [session_scorer(frame_quantities(s), detection, params) for s in sessions]
+    anchor = fit_segment_cost(scorers, [len(t.segments) for t in truths])
+    return replace(params, prior=LengthPrior(log_mean, log_std, abs(anchor), anchor))

@@ -19,8 +19,9 @@ from stages.anticipation.online import (
     anticipation_points,
     first_point,
 )
+from stages.segmentation.candidates import SegmentationParams
 from stages.session import Session
-from tests.anticipation_data import TEST, fold_models, fold_motion, simulated_session
+from tests.anticipation_data import TEST, fold_models, fold_motion, fold_segmentation_terms, simulated_session
 
 SEGMENTATIONS = ("ground_truth", "heuristic")
 
@@ -70,18 +71,25 @@ def motion():
 
 
 @pytest.fixture(scope="module")
+def terms() -> SegmentationParams:
+    return fold_segmentation_terms()
+
+
+@pytest.fixture(scope="module")
 def session() -> Session:
     return simulated_session(*TEST[0])
 
 
 @pytest.mark.parametrize("segmentation", SEGMENTATIONS)
-def test_a_truncated_session_anticipates_as_the_whole_one(models, motion, session, segmentation) -> None:
+def test_a_truncated_session_anticipates_as_the_whole_one(models, motion, terms, session, segmentation) -> None:
+    """(With the learnt segmentation terms that 'full' segments a past by.)"""
     detection, model = models
     points = anticipation_points(session)
     f = points[5]
-    whole = anticipate_methods(session, detection, model, METHODS, segmentation, at=points[4:6], motion=motion)
+    kwargs = {"motion": motion, "segmentation_params": terms}
+    whole = anticipate_methods(session, detection, model, METHODS, segmentation, at=points[4:6], **kwargs)
     cut = anticipate_methods(
-        truncate_session(session, f + 1), detection, model, METHODS, segmentation, at=[f], motion=motion
+        truncate_session(session, f + 1), detection, model, METHODS, segmentation, at=[f], **kwargs
     )
     for method in METHODS:
         at_f = [a for a in whole[method] if a.observed_until == f]

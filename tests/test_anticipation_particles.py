@@ -3,19 +3,22 @@ computation), determinism, their trajectories and their parameters."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from stages.anticipation.methods import anticipate, current_label_terms
 from stages.anticipation.observe import observe
-from stages.anticipation.particles import Particle, particle_energies, path_of
+from stages.anticipation.particles import Particle, online_segments, particle_energies, path_of
 from stages.anticipation.proposal import Chain
 from stages.anticipation.trajectories import RIGHT_HAND, future_frames
 from stages.crf.energy import energy
 from stages.crf.graph import Labels
 from stages.detection.examples import session_graph
 from stages.features.segment import features_for_segments
-from tests.anticipation_data import TEST, fold_models, fold_motion, simulated_session
+from stages.segmentation.candidates import SegmentationParams
+from tests.anticipation_data import TEST, fold_models, fold_motion, fold_segmentation_terms, simulated_session
 
 
 @pytest.fixture(scope="module")
@@ -100,3 +103,20 @@ def test_particle_methods_need_a_motion_model_and_sensible_counts(setting) -> No
         anticipate("atcrf", past, model, detection, [14], rng)
     with pytest.raises(ValueError, match="keep <= n_particles"):
         anticipate("atcrf", past, model, detection, [14], rng, motion=motion, n_particles=5, keep=6)
+
+
+def test_the_online_segmentation_follows_the_learnt_length_prior(setting) -> None:
+    """'full' segments the past with the fold's learnt segmentation terms: without a length prior
+    the DP cuts the observed prefix into many short segments, with the prior learnt on the training
+    sessions it finds about as many as the ground truth has."""
+    detection, model, _, _ = setting
+    session = simulated_session(*TEST[0])
+    past = observe(session, session.n_frames - 1, "heuristic", detection, model.stride)
+    n_true = len(session.ground_truth.segments)  # type: ignore[union-attr]
+    without = online_segments(past.frames, detection, SegmentationParams(feature_stride=model.stride, n_moves=2))
+    found = online_segments(past.frames, detection, replace(fold_segmentation_terms(), n_moves=2))
+    assert len(without) > 2 * n_true
+    assert abs(len(found) - n_true) <= n_true // 2
+    numbers = past.frames.frame_numbers
+    assert found[0][0] == numbers[0] and found[-1][1] == numbers[-1]
+    assert all(b + 1 == c for (_, b), (c, _) in zip(found, found[1:]))  # contiguous

@@ -65,6 +65,7 @@ from stages.anticipation.proposal import (
 )
 from stages.crf.graph import type_affordance_mask
 from stages.detection.model import DetectionModel
+from stages.segmentation.candidates import SegmentationParams
 
 __all__ = [
     "BEAM_WIDTH",
@@ -193,11 +194,15 @@ def anticipate(
     motion: MotionModel | None = None,
     n_particles: int = DEFAULT_N_PARTICLES,
     keep: int = DEFAULT_KEEP,
+    segmentation_params: SegmentationParams | None = None,
 ) -> list[tuple[Hypothesis, ...]]:
     """The distinct hypotheses of `method` at the past's frame, one tuple per horizon (in future
     frames), best first. `current_ends`: the current segment is known to end at the observed
     frame (the next-segment protocol). The particle methods need the fold's `motion` model and
-    draw `n_particles` particles per point, of which the `keep` best are kept."""
+    draw `n_particles` particles per point, of which the `keep` best are kept; 'full' and
+    'full_no_types' segment a past without ground truth with the fold's learnt
+    `segmentation_params` (stages.segmentation.training; without them the DP has no length prior
+    and cuts the past into many short segments)."""
     if method in PARTICLE_METHODS and (motion is None or not 1 <= keep <= n_particles):
         raise ValueError(
             f"{method} needs the fold's motion model and 1 <= keep <= n_particles (got "
@@ -208,6 +213,9 @@ def anticipate(
     if n_hypotheses < 1 or not horizons:
         raise ValueError(f"need n_hypotheses >= 1 and some horizon, got {n_hypotheses} and {list(horizons)}")
     futures = FUNCTIONS[method](
-        past, Context(model, detection, rng, current_ends, motion, n_particles, keep), max(horizons), n_hypotheses
+        past,
+        Context(model, detection, rng, current_ends, motion, n_particles, keep, segmentation_params),
+        max(horizons),
+        n_hypotheses,
     )
     return horizon_hypotheses(futures, horizons, n_hypotheses)

@@ -33,6 +33,7 @@ from stages.detection.label import session_seed
 from stages.detection.model import DetectionModel
 from stages.features.frame import frame_quantities
 from stages.resample import at_rate
+from stages.segmentation.candidates import SegmentationParams
 from stages.segmentation.heuristic import DEFAULT_MIN_LENGTH, graph_segmentation
 from stages.session import Session
 
@@ -111,9 +112,10 @@ def anticipate_methods(
     motion: MotionModel | None = None,
     n_particles: int = DEFAULT_N_PARTICLES,
     keep: int = DEFAULT_KEEP,
+    segmentation_params: SegmentationParams | None = None,
 ) -> dict[str, list[Anticipation]]:
     """`anticipate_session` for several methods, the past observed once per point (`motion`,
-    `n_particles`, `keep`: the particle methods', stages.anticipation.particles)."""
+    `n_particles`, `keep`, `segmentation_params`: the particle methods', stages.anticipation.particles)."""
     check_inputs(session, detection, model, methods, segmentation, rate_hz)
     sid = session.info.session_id
     points = anticipation_points(session, every_s, rate_hz) if at is None else [int(t) for t in at]
@@ -124,7 +126,18 @@ def anticipate_methods(
         for method in methods:
             rng = np.random.default_rng(point_seed(seed, sid, method, t))
             found = anticipate(
-                method, past, model, detection, n_future, rng, n_hypotheses, False, motion, n_particles, keep
+                method,
+                past,
+                model,
+                detection,
+                n_future,
+                rng,
+                n_hypotheses,
+                False,
+                motion,
+                n_particles,
+                keep,
+                segmentation_params,
             )
             out[method] += [
                 Anticipation(sid, method, segmentation, t, float(h), hypotheses)

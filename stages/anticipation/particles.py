@@ -89,16 +89,23 @@ class Particle:
 
 
 def online_segments(
-    frames: FrameQuantities, detection: DetectionModel, stride: int, seed: int, n_moves: int = DEFAULT_N_MOVES
+    frames: FrameQuantities, detection: DetectionModel, params: SegmentationParams
 ) -> list[tuple[int, int]]:
     """(start_frame, end_frame) of the observed prefix `frames` segmented by the DP's best under the
-    fold's additive model and `n_moves` states of a merge/split chain from it, each labelled by
-    the full model, voted per frame (the DP's best first, so that it breaks ties)."""
-    params = SegmentationParams(feature_stride=stride, top_k=1, n_moves=n_moves, seed=seed)
+    fold's additive model and the segmentation terms `params` learnt on the training fold (length
+    prior, boundary evidence), and `params.n_moves` states of a merge/split chain from it at the
+    learnt temperature, each labelled by the full model, voted per frame with the learnt votes
+    (the DP's best first, so that it breaks ties)."""
     scorer = session_scorer(frames, detection, params)
     (best,) = top_k_segmentations(scorer.n_positions, scorer, max_length=scorer.max_length, top_k=1)
     moved = sampled_moves(
-        best.segments, scorer, scorer.n_positions, scorer.max_length, n_moves, params.temperature, seed=seed
+        best.segments,
+        scorer,
+        scorer.n_positions,
+        scorer.max_length,
+        params.n_moves,
+        params.temperature,
+        seed=params.seed,
     )
     candidates = [
         tuple(expand_sampled_segments(s, scorer.sampled_frames, frames.n_frames)) for s in [best.segments, *moved]
@@ -106,19 +113,22 @@ def online_segments(
     labels: dict[tuple, np.ndarray] = {}
     for c in candidates:
         if c not in labels:
-            labels[c] = label_candidate(frames, c, detection, stride)[0]
-    _, segments, _ = vote_labelings([(c, labels[c]) for c in candidates], frames.n_frames)
+            labels[c] = label_candidate(frames, c, detection, params.feature_stride)[0]
+    weights = [params.votes.dp_best] + [1.0] * len(moved)
+    _, segments, _ = vote_labelings([(c, labels[c]) for c in candidates], frames.n_frames, weights)
     return list(to_frame_numbers(segments, frames))
 
 
 def resegmented(
-    past: ObservedPast, detection: DetectionModel, stride: int, contact_m: float, seed: int
+    past: ObservedPast, detection: DetectionModel, params: SegmentationParams, contact_m: float
 ) -> ObservedPast:
     """The past re-segmented online (`online_segments`), or as it is when it has the ground truth's."""
     if past.segmentation == "ground_truth":
         return past
-    segments = online_segments(past.frames, detection, stride, seed)
-    return observed_past(past.session_id, "dp_moves", past.frames, segments, detection, stride, contact_m)
+    segments = online_segments(past.frames, detection, params)
+    return observed_past(
+        past.session_id, "dp_moves", past.frames, segments, detection, params.feature_stride, contact_m
+    )
 
 
 def sampled_structure(chain: Chain, proposal: Proposal, elapsed: int, ended: bool, n_future: int, rng) -> Chain:
@@ -298,6 +308,24 @@ def particle_energies(past: ObservedPast, particles: list[Particle], detection: 
     return out
 
 
+def kept_chains(particles: list[Particle], weights: np.ndarray, keep: int) -> list[tuple[float, int]]:
+    """(weight, particle index) of the `keep` best label chains: the particles grouped by their
+    chain's labels (current sub-activity, future sub-activities and affordances), a group's weight
+    the sum of its particles' and its future the structure and trajectory of its best particle;
+    weights normalised over the kept groups. Keeping particles rather than label chains would let
+    copies of a few chains that differ only in their sampled lengths or trajectories fill the kept
+    set and the top 3 ("the three best distinct particles") with one label future in three timings."""
+    order = np.argsort(-weights, kind="stable")
+    groups: dict[tuple, list[int]] = {}
+    for i in order.tolist():
+        c = particles[i].chain
+        groups.setdefault((c.current, c.subs, c.affs), []).append(i)
+    summed = [(float(weights[members].sum()), members[0]) for members in groups.values()]
+    best = sorted(summed, key=lambda x: -x[0])[:keep]  # stable: ties in order of the best particle
+    total = sum(w for w, _ in best)
+    return [(w / total, i) for w, i in best]
+
+
 def particle_futures(past: ObservedPast, ctx: Context, n_future: int, typed: bool, sample_structure: bool) -> list:
     """The kept particles' futures (weight, sub-activities, affordances, trajectory or None)."""
     ended = ctx.current_ends or int(past.labels.sub_activity[-1]) == NULL_SUB_ACTIVITY
@@ -309,12 +337,9 @@ def particle_futures(past: ObservedPast, ctx: Context, n_future: int, typed: boo
         np.array([p.log_share for p in particles])
         + particle_energies(past, particles, ctx.detection) / ctx.model.temperature
     )
-    w = np.exp(log_w - log_w.max())
-    order = np.argsort(-w, kind="stable")[: ctx.keep]
-    kept = w[order] / w[order].sum()
     out = []
-    for weight, i in zip(kept, order):
-        p = particles[int(i)]
+    for weight, i in kept_chains(particles, np.exp(log_w - log_w.max()), ctx.keep):
+        p = particles[i]
         sub, aff = p.chain.frames(past.labels.affordance[-1], n_future)
         trajectory = None
         if p.mover is not None:
@@ -331,8 +356,12 @@ def atcrf(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: int) ->
 
 
 def full_past(past: ObservedPast, ctx: Context) -> ObservedPast:
+    """The past as 'full' sees it: re-segmented with the fold's learnt segmentation terms (none
+    when the context has none), DEFAULT_N_MOVES moves, the fold's stride and a seed from the rng."""
     seed = int(ctx.rng.integers(2**31))
-    return resegmented(past, ctx.detection, ctx.model.stride, ctx.model.contact_m, seed)
+    learnt = ctx.segmentation if ctx.segmentation is not None else SegmentationParams()
+    params = replace(learnt, top_k=1, n_moves=DEFAULT_N_MOVES, feature_stride=ctx.model.stride, seed=seed)
+    return resegmented(past, ctx.detection, params, ctx.model.contact_m)
 
 
 def full(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: int) -> list:

@@ -15,6 +15,7 @@ from stages.anticipation.motion import MotionModel
 from stages.anticipation.observe import ObservedPast
 from stages.crf.energy import compute_potentials
 from stages.detection.model import DetectionModel
+from stages.segmentation.candidates import SegmentationParams
 
 BEAM_WIDTH = 30  # label chains kept per step of the beam
 LABEL_BRANCHES = 4  # next sub-activities tried per chain and step
@@ -190,3 +191,4 @@ class Context:
     motion: MotionModel | None = None  # the particles' potentials and trajectories
     n_particles: int = 0  # particles drawn per point (the particle methods)
     keep: int = 0  # of which the best are kept
+    segmentation: SegmentationParams | None = None  # the fold's learnt segmentation terms ('full')
