@@ -10,7 +10,7 @@ import pytest
 
 from stages.anticipation.methods import anticipate, current_label_terms
 from stages.anticipation.observe import observe
-from stages.anticipation.particles import Particle, online_segments, particle_energies, path_of
+from stages.anticipation.particles import Particle, kept_chains, online_segments, particle_energies, path_of
 from stages.anticipation.proposal import Chain
 from stages.anticipation.trajectories import RIGHT_HAND, future_frames
 from stages.crf.energy import energy
@@ -120,3 +120,16 @@ def test_the_online_segmentation_follows_the_learnt_length_prior(setting) -> Non
     numbers = past.frames.frame_numbers
     assert found[0][0] == numbers[0] and found[-1][1] == numbers[-1]
     assert all(b + 1 == c for (_, b), (c, _) in zip(found, found[1:]))  # contiguous
+
+
+def test_the_kept_particles_are_the_best_label_chains() -> None:
+    """Particles of one label chain (here drawn with other lengths) weigh as one chain, which
+    keeps its best particle; `keep` counts chains, so the copies of one chain cannot crowd out
+    the others."""
+    a, b = Chain(1, 3, (2,), ((0,),), (10,), 0.5), Chain(1, 3, (4,), ((0,),), (10,), 0.5)
+    particles = [Particle(c, None, np.empty((0, 3)), 0.0) for c in (a, replace(a, lengths=(12,)), b)]
+    weights = np.array([0.2, 0.3, 0.4])
+    (w1, i1), (w2, i2) = kept_chains(particles, weights, 2)
+    assert (i1, i2) == (1, 2) and w1 == pytest.approx(5 / 9) and w2 == pytest.approx(4 / 9)
+    assert kept_chains(particles, weights, 1) == [(1.0, 1)]
+    # keeping the two best particles instead would keep chain a twice and drop b

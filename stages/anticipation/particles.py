@@ -25,8 +25,10 @@ particle's first future segment, later-segment template and temporal edges; the 
 from one SegmentFeatureBuilder over the particles' frames laid end to end (the same feature code
 as observed frames, binned with the fold's thresholds). Weights: p / q with p proportional to
 q exp(E / T) (the target of ATCRF-discrete: the proposal's label prior times the CRF), T the
-fold's temperature, i.e. exp(E / T); normalised; the `keep` best particles kept and their weights
-normalised again; identical label futures merged (stages.anticipation.hypotheses).
+fold's temperature, i.e. exp(E / T); normalised; the particles grouped by their label chain (a
+chain's weight the sum of its particles', its future its best particle's structure and
+trajectory), the `keep` best chains kept and their weights normalised again (`kept_chains`);
+identical label futures merged (stages.anticipation.hypotheses).
 
 Particles are not carried from one anticipation point to the next: an anticipation at t must not
 depend on which points ran before (it is seeded by (seed, session, method, point) alone, so that
@@ -37,10 +39,12 @@ and particles kept from an earlier point would make it depend on them. Each poin
 beam's); 'full' samples the future's structure (the current segment's remaining length from the
 duration model given the time spent, each future segment's length from the duration model, the
 last one stretched to cover the horizon) and, where the past is not segmented by the ground
-truth, re-segments the observed prefix by the DP of Eq. 13 under the fold's additive model plus
-the merge/split moves and the per-frame vote over them (stages.segmentation: DP + moves); the
-DP is rerun on the prefix at each point, which gives what extending its forward table frame by
-frame would. 'full_no_types' is 'full' with the type-free affordance table.
+truth, re-segments the observed prefix by the DP of Eq. 13 under the fold's additive model and
+the segmentation terms learnt on the training fold (the length prior, boundary evidence, the
+moves' temperature and the vote's weights of stages.segmentation.training, given to
+`anticipate`), plus DEFAULT_N_MOVES merge/split moves and the per-frame vote over them
+(stages.segmentation: DP + moves); the DP is rerun on the prefix at each point, which gives what
+extending its forward table frame by frame would. 'full_no_types' is 'full' with the type-free affordance table.
 """
 
 from __future__ import annotations
