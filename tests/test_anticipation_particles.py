@@ -3,15 +3,25 @@ computation), determinism, their trajectories and their parameters."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from stages.anticipation.methods import anticipate, current_label_terms
 from stages.anticipation.observe import observe
-from stages.anticipation.particles import Particle, particle_energies, path_of
+from stages.anticipation.particles import Particle, kept_chains, online_segments, particle_energies, path_of
 from stages.anticipation.proposal import Chain
 from stages.anticipation.trajectories import RIGHT_HAND, future_frames
-from tests.anticipation_data import TEST, augmented_energy, fold_models, fold_motion, simulated_session
+from stages.segmentation.candidates import SegmentationParams
+from tests.anticipation_data import (
+    TEST,
+    augmented_energy,
+    fold_models,
+    fold_motion,
+    fold_segmentation_terms,
+    simulated_session,
+)
 
 
 @pytest.fixture(scope="module")
@@ -82,3 +92,33 @@ def test_particle_methods_need_a_motion_model_and_sensible_counts(setting) -> No
         anticipate("atcrf", past, model, detection, [14], rng)
     with pytest.raises(ValueError, match="keep <= n_particles"):
         anticipate("atcrf", past, model, detection, [14], rng, motion=motion, n_particles=5, keep=6)
+
+
+def test_the_online_segmentation_follows_the_learnt_length_prior(setting) -> None:
+    """'full' segments the past with the fold's learnt segmentation terms: without a length prior
+    the DP cuts the observed prefix into many short segments, with the prior learnt on the training
+    sessions it finds about as many as the ground truth has."""
+    detection, model, _, _ = setting
+    session = simulated_session(*TEST[0])
+    past = observe(session, session.n_frames - 1, "heuristic", detection, model.stride)
+    n_true = len(session.ground_truth.segments)  # type: ignore[union-attr]
+    without = online_segments(past.frames, detection, SegmentationParams(feature_stride=model.stride, n_moves=2))
+    found = online_segments(past.frames, detection, replace(fold_segmentation_terms(), n_moves=2))
+    assert len(without) > 2 * n_true
+    assert abs(len(found) - n_true) <= n_true // 2
+    numbers = past.frames.frame_numbers
+    assert found[0][0] == numbers[0] and found[-1][1] == numbers[-1]
+    assert all(b + 1 == c for (_, b), (c, _) in zip(found, found[1:]))  # contiguous
+
+
+def test_the_kept_particles_are_the_best_label_chains() -> None:
+    """Particles of one label chain (here drawn with other lengths) weigh as one chain, which
+    keeps its best particle; `keep` counts chains, so the copies of one chain cannot crowd out
+    the others."""
+    a, b = Chain(1, 3, (2,), ((0,),), (10,), 0.5), Chain(1, 3, (4,), ((0,),), (10,), 0.5)
+    particles = [Particle(c, None, np.empty((0, 3)), 0.0) for c in (a, replace(a, lengths=(12,)), b)]
+    weights = np.array([0.2, 0.3, 0.4])
+    (w1, i1), (w2, i2) = kept_chains(particles, weights, 2)
+    assert (i1, i2) == (1, 2) and w1 == pytest.approx(5 / 9) and w2 == pytest.approx(4 / 9)
+    assert kept_chains(particles, weights, 1) == [(1.0, 1)]
+    # keeping the two best particles instead would keep chain a twice and drop b

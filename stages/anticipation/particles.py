@@ -25,8 +25,10 @@ particle's first future segment, later-segment template and temporal edges; the 
 from one SegmentFeatureBuilder over the particles' frames laid end to end (the same feature code
 as observed frames, binned with the fold's thresholds). Weights: p / q with p proportional to
 q exp(E / T) (the target of ATCRF-discrete: the proposal's label prior times the CRF), T the
-fold's temperature, i.e. exp(E / T); normalised; the `keep` best particles kept and their weights
-normalised again; identical label futures merged (stages.anticipation.hypotheses).
+fold's temperature, i.e. exp(E / T); normalised; the particles grouped by their label chain (a
+chain's weight the sum of its particles', its future its best particle's structure and
+trajectory), the `keep` best chains kept and their weights normalised again (`kept_chains`);
+identical label futures merged (stages.anticipation.hypotheses).
 
 Particles are not carried from one anticipation point to the next: an anticipation at t must not
 depend on which points ran before (it is seeded by (seed, session, method, point) alone, so that
@@ -37,10 +39,12 @@ and particles kept from an earlier point would make it depend on them. Each poin
 beam's); 'full' samples the future's structure (the current segment's remaining length from the
 duration model given the time spent, each future segment's length from the duration model, the
 last one stretched to cover the horizon) and, where the past is not segmented by the ground
-truth, re-segments the observed prefix by the DP of Eq. 13 under the fold's additive model plus
-the merge/split moves and the per-frame vote over them (stages.segmentation: DP + moves); the
-DP is rerun on the prefix at each point, which gives what extending its forward table frame by
-frame would. 'full_no_types' is 'full' with the type-free affordance table.
+truth, re-segments the observed prefix by the DP of Eq. 13 under the fold's additive model and
+the segmentation terms learnt on the training fold (the length prior, boundary evidence, the
+moves' temperature and the vote's weights of stages.segmentation.training, given to
+`anticipate`), plus DEFAULT_N_MOVES merge/split moves and the per-frame vote over them
+(stages.segmentation: DP + moves); the DP is rerun on the prefix at each point, which gives what
+extending its forward table frame by frame would. 'full_no_types' is 'full' with the type-free affordance table.
 """
 
 from __future__ import annotations
@@ -89,16 +93,23 @@ class Particle:
 
 
 def online_segments(
-    frames: FrameQuantities, detection: DetectionModel, stride: int, seed: int, n_moves: int = DEFAULT_N_MOVES
+    frames: FrameQuantities, detection: DetectionModel, params: SegmentationParams
 ) -> list[tuple[int, int]]:
     """(start_frame, end_frame) of the observed prefix `frames` segmented by the DP's best under the
-    fold's additive model and `n_moves` states of a merge/split chain from it, each labelled by
-    the full model, voted per frame (the DP's best first, so that it breaks ties)."""
-    params = SegmentationParams(feature_stride=stride, top_k=1, n_moves=n_moves, seed=seed)
+    fold's additive model and the segmentation terms `params` learnt on the training fold (length
+    prior, boundary evidence), and `params.n_moves` states of a merge/split chain from it at the
+    learnt temperature, each labelled by the full model, voted per frame with the learnt votes
+    (the DP's best first, so that it breaks ties)."""
     scorer = session_scorer(frames, detection, params)
     (best,) = top_k_segmentations(scorer.n_positions, scorer, max_length=scorer.max_length, top_k=1)
     moved = sampled_moves(
-        best.segments, scorer, scorer.n_positions, scorer.max_length, n_moves, params.temperature, seed=seed
+        best.segments,
+        scorer,
+        scorer.n_positions,
+        scorer.max_length,
+        params.n_moves,
+        params.temperature,
+        seed=params.seed,
     )
     candidates = [
         tuple(expand_sampled_segments(s, scorer.sampled_frames, frames.n_frames)) for s in [best.segments, *moved]
@@ -106,19 +117,22 @@ def online_segments(
     labels: dict[tuple, np.ndarray] = {}
     for c in candidates:
         if c not in labels:
-            labels[c] = label_candidate(frames, c, detection, stride)[0]
-    _, segments, _ = vote_labelings([(c, labels[c]) for c in candidates], frames.n_frames)
+            labels[c] = label_candidate(frames, c, detection, params.feature_stride)[0]
+    weights = [params.votes.dp_best] + [1.0] * len(moved)
+    _, segments, _ = vote_labelings([(c, labels[c]) for c in candidates], frames.n_frames, weights)
     return list(to_frame_numbers(segments, frames))
 
 
 def resegmented(
-    past: ObservedPast, detection: DetectionModel, stride: int, contact_m: float, seed: int
+    past: ObservedPast, detection: DetectionModel, params: SegmentationParams, contact_m: float
 ) -> ObservedPast:
     """The past re-segmented online (`online_segments`), or as it is when it has the ground truth's."""
     if past.segmentation == "ground_truth":
         return past
-    segments = online_segments(past.frames, detection, stride, seed)
-    return observed_past(past.session_id, "dp_moves", past.frames, segments, detection, stride, contact_m)
+    segments = online_segments(past.frames, detection, params)
+    return observed_past(
+        past.session_id, "dp_moves", past.frames, segments, detection, params.feature_stride, contact_m
+    )
 
 
 def sampled_structure(chain: Chain, proposal: Proposal, elapsed: int, ended: bool, n_future: int, rng) -> Chain:
@@ -298,6 +312,24 @@ def particle_energies(past: ObservedPast, particles: list[Particle], detection: 
     return out
 
 
+def kept_chains(particles: list[Particle], weights: np.ndarray, keep: int) -> list[tuple[float, int]]:
+    """(weight, particle index) of the `keep` best label chains: the particles grouped by their
+    chain's labels (current sub-activity, future sub-activities and affordances), a group's weight
+    the sum of its particles' and its future the structure and trajectory of its best particle;
+    weights normalised over the kept groups. Keeping particles rather than label chains would let
+    copies of a few chains that differ only in their sampled lengths or trajectories fill the kept
+    set and the top 3 ("the three best distinct particles") with one label future in three timings."""
+    order = np.argsort(-weights, kind="stable")
+    groups: dict[tuple, list[int]] = {}
+    for i in order.tolist():
+        c = particles[i].chain
+        groups.setdefault((c.current, c.subs, c.affs), []).append(i)
+    summed = [(float(weights[members].sum()), members[0]) for members in groups.values()]
+    best = sorted(summed, key=lambda x: -x[0])[:keep]  # stable: ties in order of the best particle
+    total = sum(w for w, _ in best)
+    return [(w / total, i) for w, i in best]
+
+
 def particle_futures(past: ObservedPast, ctx: Context, n_future: int, typed: bool, sample_structure: bool) -> list:
     """The kept particles' futures (weight, sub-activities, affordances, trajectory or None)."""
     ended = ctx.current_ends or int(past.labels.sub_activity[-1]) == NULL_SUB_ACTIVITY
@@ -309,12 +341,9 @@ def particle_futures(past: ObservedPast, ctx: Context, n_future: int, typed: boo
         np.array([p.log_share for p in particles])
         + particle_energies(past, particles, ctx.detection) / ctx.model.temperature
     )
-    w = np.exp(log_w - log_w.max())
-    order = np.argsort(-w, kind="stable")[: ctx.keep]
-    kept = w[order] / w[order].sum()
     out = []
-    for weight, i in zip(kept, order):
-        p = particles[int(i)]
+    for weight, i in kept_chains(particles, np.exp(log_w - log_w.max()), ctx.keep):
+        p = particles[i]
         sub, aff = p.chain.frames(past.labels.affordance[-1], n_future)
         trajectory = None
         if p.mover is not None:
@@ -331,8 +360,12 @@ def atcrf(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: int) ->
 
 
 def full_past(past: ObservedPast, ctx: Context) -> ObservedPast:
+    """The past as 'full' sees it: re-segmented with the fold's learnt segmentation terms (none
+    when the context has none), DEFAULT_N_MOVES moves, the fold's stride and a seed from the rng."""
     seed = int(ctx.rng.integers(2**31))
-    return resegmented(past, ctx.detection, ctx.model.stride, ctx.model.contact_m, seed)
+    learnt = ctx.segmentation if ctx.segmentation is not None else SegmentationParams()
+    params = replace(learnt, top_k=1, n_moves=DEFAULT_N_MOVES, feature_stride=ctx.model.stride, seed=seed)
+    return resegmented(past, ctx.detection, params, ctx.model.contact_m)
 
 
 def full(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: int) -> list:
