@@ -25,10 +25,13 @@ from pipeline.commands import options
 from pipeline.commands.options import at_least, positive
 from stages.errors import InputError, UsageError
 
+ONLINE_SEGMENTING = ("full", "full_no_types")  # the methods that segment the observed past with the DP
+
 if TYPE_CHECKING:
     from pipeline.engine.step import Fold
     from pipeline.workspace import Workspace
     from stages.anticipation.hypotheses import Anticipation
+    from stages.segmentation.candidates import SegmentationParams
     from stages.session import Session
 
 DEFAULT_METHOD = "atcrf_discrete"
@@ -140,6 +143,26 @@ def choose_model(ws: Workspace, subject: str, fold_spec: str | None) -> ChosenMo
             f"run `atcrf run --workspace {ws.root} --until fit` first"
         )
     return ChosenModel(fold, entry.path, why)
+
+
+def learnt_segmentation(ws: Workspace, fold: Fold, method: str) -> SegmentationParams | None:
+    """The segmentation terms the fold's `segment` step learnt, for the methods that segment the
+    observed past online ('full', 'full_no_types'); None, with a note, when it has not run."""
+    from pipeline import workflow
+    from pipeline.steps.segment import PARAMS_FILE
+    from stages.segmentation.params_file import load_params
+
+    if method not in ONLINE_SEGMENTING:
+        return None
+    entry = workflow.current_entries(ws, workflow.build_graph(ws, until="segment")).get(("segment", fold.name))
+    if entry is None or not (entry.path / PARAMS_FILE).is_file():
+        print(
+            f"note: {fold.name} has no learnt segmentation terms (run `atcrf run --workspace {ws.root} --until "
+            f"segment`): {method} segments the past without its length prior and boundary evidence",
+            file=sys.stderr,
+        )
+        return None
+    return load_params(entry.path / PARAMS_FILE)
 
 
 def anticipate_params(ws: Workspace) -> dict[str, Any]:
@@ -275,6 +298,7 @@ def run(args: argparse.Namespace) -> int:
             motion=motion,
             n_particles=params["n_particles"],
             keep=params["keep_particles"],
+            segmentation_params=learnt_segmentation(ws, chosen.fold, args.method),
         )[args.method]
     except ValueError as exc:  # the session does not fit the model (objects, rate, thresholds)
         raise InputError(args.log, None if args.at is None else f"frame {args.at}", str(exc)) from None

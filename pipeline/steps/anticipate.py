@@ -2,8 +2,9 @@
 ../shared/ANTICIPATION.md's protocol), with the past segmented by the ground truth up to the
 observed frame (labelled sessions) and by the heuristic segmentation of the observed prefix.
 
-Reads the fold's detection, anticipation and motion models (`fit`) and the test sessions' MCAPs
-(`convert`, at the model's nominal rate like the features step). Writes the top-3 hypotheses of
+Reads the fold's detection, anticipation and motion models (`fit`), the segmentation terms the
+fold's `segment` step learnt (for 'full', which segments the observed past online with them), and
+the test sessions' MCAPs (`convert`, at the model's nominal rate like the features step). Writes the top-3 hypotheses of
 every anticipation as runs with their truth (anticipations, object_anticipations), the
 trajectories of those hypotheses that have one (anticipated_trajectories), and the
 next-segment protocol's predictions of the labelled sessions (next_segment), for
@@ -18,6 +19,7 @@ from typing import Any
 from pipeline.engine.step import Input, Step, StepContext
 from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
+from pipeline.steps.segment import PARAMS_FILE
 from schemas.files import (
     ANTICIPATED_TRAJECTORIES_FILE,
     ANTICIPATIONS_FILE,
@@ -50,12 +52,14 @@ def run(ctx: StepContext) -> dict[str, Any]:
     from stages.detection.store import has_ground_truth
     from stages.features.frame import frame_quantities
     from stages.resample import resample_session
+    from stages.segmentation.params_file import load_params
     from stages.session_mcap import read_session_mcap
 
     p = ctx.params
     detection = DetectionModel.load(ctx.inputs["model"])
     model = AnticipationModel.load(ctx.inputs["model"])
     motion = MotionModel.load(ctx.inputs["model"])
+    segmentation_params = load_params(ctx.inputs["segmentation"] / PARAMS_FILE)
     fold = ctx.fold.number
     tables: list[pa.Table] = []
     object_tables: list[pa.Table] = []
@@ -85,6 +89,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
                 motion=motion,
                 n_particles=p["n_particles"],
                 keep=p["keep_particles"],
+                segmentation_params=segmentation_params,
             )
             for method in p["methods"]:
                 anticipations.extend(by_method[method])
@@ -126,9 +131,10 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="anticipate",
-    version=5,  # 2: features name hands by role, temporal edges carry distances moved; 3: futures from the
+    version=6,  # 2: features name hands by role, temporal edges carry distances moved; 3: futures from the
     # current segment's likely labels, one median length per segment; 4: the particle methods atcrf, full,
-    # full_no_types (the motion model); 5: anticipated_trajectories
+    # full_no_types (the motion model); 5: anticipated_trajectories; 6: full segments the past with the
+    # segment step's learnt terms
     expand="fold",
     func=run,
     params={
@@ -143,7 +149,11 @@ STEP = Step(
         "seed": 0,
         "rate_hz": NOMINAL_RATE_HZ,
     },
-    inputs=(Input("model", "fit"), Input("test", "convert", sessions="test")),
+    inputs=(
+        Input("model", "fit"),
+        Input("segmentation", "segment"),
+        Input("test", "convert", sessions="test"),
+    ),
     outputs=(ANTICIPATIONS_FILE, OBJECT_ANTICIPATIONS_FILE, NEXT_SEGMENT_FILE, ANTICIPATED_TRAJECTORIES_FILE),
     publish={
         ANTICIPATIONS_FILE: "anticipations/{target}.parquet",

@@ -11,7 +11,8 @@ model on up to `boundary_sessions` of them, its weight and the prior chosen on `
 others (evenly spaced in session-id order; stages.segmentation.training), and on those same
 sessions the moves' temperature and the vote's weights; prior_sessions 0: none.
 Candidate segments are described with the frame stride of the training features (read from
-their tables), as the model expects.
+their tables), as the model expects. The learnt terms are written as segmentation_params.json
+(stages.segmentation.params_file), for the anticipate step's online segmentation of the past.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from schemas.files import SESSION_MCAP
 
 PREDICTIONS_FILE = "predictions.parquet"
 TRUTH_FILE = "truth.parquet"  # the ground-truth segments of the labelled test sessions, for evaluate_segmentation
+PARAMS_FILE = "segmentation_params.json"  # the terms learnt on the training sessions, for anticipate
 
 
 def run(ctx: StepContext) -> dict[str, Any]:
@@ -37,6 +39,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
     from stages.features.frame import frame_quantities
     from stages.resample import resample_session
     from stages.segmentation.candidates import SegmentationParams, labeling_from, segment_session
+    from stages.segmentation.params_file import save_params
     from stages.segmentation.results import prediction_rows, truth_of, truth_rows
     from stages.segmentation.training import fitted_segmentation_params, scorer_facts, training_feature_stride
     from stages.session_mcap import read_session_mcap
@@ -54,6 +57,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
     params, n_prior, n_boundary = fitted_segmentation_params(
         model, train_mcaps, params, p["prior_sessions"], p["boundary_sessions"], p["rate_hz"]
     )
+    save_params(ctx.output(PARAMS_FILE), params)
     fold = ctx.fold.number
     columns: dict[str, list] = {f.name: [] for f in PREDICTIONS_SCHEMA}
     truths: dict[str, list] = {f.name: [] for f in TRUTH_SCHEMA}
@@ -83,7 +87,8 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="segment",
-    version=12,  # 12: features name hands by role, the DP's transition prior from the temporal skeleton bits
+    version=13,  # 12: features name hands by role, the DP's transition prior from the temporal skeleton bits;
+    # 13: the learnt terms written as segmentation_params.json
     expand="fold",
     func=run,
     params={
@@ -101,7 +106,7 @@ STEP = Step(
         Input("train", "convert", sessions="train"),
         Input("train_features", "features", sessions="train"),
     ),
-    outputs=(PREDICTIONS_FILE, TRUTH_FILE),
+    outputs=(PREDICTIONS_FILE, TRUTH_FILE, PARAMS_FILE),
     publish={PREDICTIONS_FILE: "segment_predictions/{target}.parquet"},
     code=(
         "pipeline.steps.segment",
