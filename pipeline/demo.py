@@ -25,11 +25,15 @@ DEMO_VIDEOS = "1"
 # Table 1 accuracy, and its inner cross-validation has one grid point (the value the benchmark's
 # folds choose), so it only cross-fits the activity classifier; segment chooses its prior,
 # temperature and vote weights on 3 training sessions instead of all 9 of a demo fold; anticipation
-# points come every second instead of every half second.
+# points come every 2 s instead of every half second, and the particle methods draw 20 particles
+# and keep 10 chains instead of 40 and 20 (anticipate and detect_online were most of the demo's
+# time).
+DEMO_PARTICLES = {"every_s": 2.0, "n_particles": 20, "keep_particles": 10}
 DEMO_STEP_PARAMS = {
     "fit": {"epsilon": 1.0, "C_grid": [1.0], "losses": ["hamming"]},
     "segment": {"prior_sessions": 3, "boundary_sessions": 0},
-    "anticipate": {"every_s": 1.0},
+    "anticipate": DEMO_PARTICLES,
+    "detect_online": DEMO_PARTICLES,
 }
 QUERY = (
     "select subject, round(value, 3) as sub_activity_accuracy from metrics where method = 'full' "
