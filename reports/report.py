@@ -19,6 +19,7 @@ from reports.anticipation_figures import observed_time_scores, write_horizon_fig
 from reports.catalog_data import DataFacts, data_facts, has_rows
 from reports.comparison import Footnotes, header_lines, markdown_row, published_cells, published_label
 from reports.confusion import write_confusion_figures
+from reports.heatmap_figure import HeatmapExample, write_heatmap_figure
 from reports.next_segment_table import load_next_segment_cells, next_segment_markdown
 from reports.paper_values import KGS_ABSTRACT, ROBOT_EXPERIMENT, SOURCES, TABLE3, TABLE3_COLUMNS, find_value, rows_of
 from reports.response_table import response_markdown
@@ -197,7 +198,16 @@ def trajectory_section(con, facts: DataFacts, figures: Path) -> str:
     )
 
 
-def anticipation_parts(con, facts: DataFacts, figures: Path) -> list[str]:
+def heatmap_section(example: HeatmapExample | None, facts: DataFacts, figures: Path) -> str:
+    """Fig. 10 of one session (chosen by the caller, who has the fold's motion model)."""
+    title = "Affordance heatmap and sampled trajectories (Fig. 10)"
+    if example is None:
+        return figures_section(title, {}, {}, "No fitted motion model or no session carrying an object to draw.")
+    path = write_heatmap_figure(example, figures, note=facts.figure_note())
+    return figures_section(title, {"heatmap": path}, {"heatmap": f"heatmap, session {example.session_id}"}, "")
+
+
+def anticipation_parts(con, facts: DataFacts, figures: Path, heatmap: HeatmapExample | None = None) -> list[str]:
     """Table 2 at each horizon, Fig. 11, Fig. 12 and the next-segment table; one line each when
     the workspace has no such results."""
     cells = load_anticipation_cells(con)
@@ -219,6 +229,7 @@ def anticipation_parts(con, facts: DataFacts, figures: Path) -> list[str]:
         ),
         observed_time_section(con, facts, figures),
         trajectory_section(con, facts, figures),
+        heatmap_section(heatmap, facts, figures),
         "## Table 3: online detection of the past (mean ± standard error over folds, %)\n\n"
         "With the ground-truth segmentation, each past segment labelled when it ends from its own frames and the "
         "past; scored on the three most recent past segments at each anticipation point.\n\n"
@@ -273,7 +284,9 @@ def response_part(con, facts: DataFacts) -> list[str]:
     return ["## Reactive response (paper section 8.4)\n\n" + table]
 
 
-def build_report(con, out_dir: Path, workspace: Path, sessions_glob: str | None = None) -> Path:
+def build_report(
+    con, out_dir: Path, workspace: Path, sessions_glob: str | None = None, heatmap: HeatmapExample | None = None
+) -> Path:
     """Write report.md and figures/ into the (existing, empty) folder out_dir."""
     summary = load_summary(con)
     if not summary:
@@ -290,7 +303,7 @@ def build_report(con, out_dir: Path, workspace: Path, sessions_glob: str | None 
         header(facts),
         "## Table 1: detection (mean ± standard error over folds, %)\n\n" + table1_markdown(summary, facts),
         *segmentation_part(con, facts),
-        *anticipation_parts(con, facts, figures),
+        *anticipation_parts(con, facts, figures, heatmap),
         *response_part(con, facts),
         published_section(),
         figures_section(
@@ -314,7 +327,13 @@ def build_report(con, out_dir: Path, workspace: Path, sessions_glob: str | None 
     return path
 
 
-def write_report(catalog: Path, dest: Path, workspace: Path, sessions_glob: str | None = None) -> Path:
+def write_report(
+    catalog: Path,
+    dest: Path,
+    workspace: Path,
+    sessions_glob: str | None = None,
+    heatmap: HeatmapExample | None = None,
+) -> Path:
     """Build the report into a temporary folder beside `dest`, then rename it into place."""
     import duckdb
 
@@ -324,7 +343,7 @@ def write_report(catalog: Path, dest: Path, workspace: Path, sessions_glob: str 
         try:
             con = duckdb.connect(str(catalog), read_only=True)
             try:
-                build_report(con, tmp, workspace, sessions_glob)
+                build_report(con, tmp, workspace, sessions_glob, heatmap)
             finally:
                 con.close()
         except duckdb.Error as exc:
