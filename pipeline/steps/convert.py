@@ -10,6 +10,7 @@ DAMAGE_FACT, which `atcrf run --strict` refuses (so strict and lenient runs shar
 from __future__ import annotations
 
 import shutil
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -42,14 +43,7 @@ def convert_cad120(ctx: StepContext, root: Path) -> dict[str, Any]:
     if result.problems:
         raise InputError(ref.skeleton_path, None, "; ".join(result.problems))
     ctx.output(FINDINGS).write_text("".join(f"{w}\n" for w in result.warnings))
-    facts: dict[str, Any] = {
-        "subject": ref.subject_name,
-        "activity": ref.activity_folder,
-        UNPLACED_OBJECTS: list(result.unplaced_objects),
-    }
-    if result.recoveries:
-        facts[DAMAGE_FACT] = result.recoveries[0]
-    return facts
+    return conversion_facts(ref.subject_name, ref.activity_folder, list(result.unplaced_objects), result.recoveries)
 
 
 def convert_mcap(ctx: StepContext, root: Path) -> dict[str, Any]:
@@ -78,16 +72,17 @@ def convert_rosbag(ctx: StepContext, root: Path) -> dict[str, Any]:
 
 
 def session_facts(session: Session) -> dict[str, Any]:
-    """A converted recording's facts: subject, activity, unplaced objects, and the damage it was
-    recovered from (DAMAGE_FACT), if any."""
-    facts: dict[str, Any] = {
-        "subject": session.info.subject,
-        "activity": session.info.activity,
-        UNPLACED_OBJECTS: session.unplaced_objects(),
-    }
-    damage = recovery_notes(session.info.notes)
-    if damage:
-        facts[DAMAGE_FACT] = damage[0]
+    """A converted recording's facts, from its session (`conversion_facts`)."""
+    info = session.info
+    return conversion_facts(info.subject, info.activity, session.unplaced_objects(), recovery_notes(info.notes))
+
+
+def conversion_facts(subject: str, activity: str, unplaced: list[int], recoveries: Sequence[str]) -> dict[str, Any]:
+    """Subject, activity, the unplaced objects, and the first Recovery line as DAMAGE_FACT when
+    the recording was read from damaged input."""
+    facts: dict[str, Any] = {"subject": subject, "activity": activity, UNPLACED_OBJECTS: unplaced}
+    if recoveries:
+        facts[DAMAGE_FACT] = recoveries[0]
     return facts
 
 
