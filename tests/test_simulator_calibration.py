@@ -146,6 +146,17 @@ def test_hand_joints_within_10cm_in_about_83_percent_of_frames(corpus):
     assert 0.78 <= share <= 0.88, share
 
 
+def test_a_resting_hand_appears_slower_than_a_moving_hand_really_moves(corpus):
+    # the jitter's spread is calibrated; its speed must leave motion visible (sensor.py docstring)
+    at_rest, moving = [], []
+    for v in corpus:
+        true_speed = np.linalg.norm(np.diff(v.true_joints_mm[:, HANDS], axis=0), axis=-1)
+        seen_speed = np.linalg.norm(np.diff(v.noisy_joints_mm[:, HANDS], axis=0), axis=-1)
+        at_rest.append(seen_speed[true_speed < 2.0])
+        moving.append(true_speed[true_speed > 10.0])
+    assert np.median(np.concatenate(at_rest)) < 0.75 * np.median(np.concatenate(moving))
+
+
 def test_tracked_boxes_overlap_the_object_in_about_78_percent_of_frames(corpus):
     iou = np.concatenate([box_iou(v.tracked_boxes, v.true_boxes).ravel() for v in corpus])
     share = float(np.mean(iou >= 0.1))

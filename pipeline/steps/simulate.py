@@ -34,7 +34,8 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="simulate",
-    version=3,  # 2: depth images from the layered renderer; 3: bites end at the mouth, repeat pours move
+    version=4,  # 2: depth images from the layered renderer; 3: bites end at the mouth, repeat pours move;
+    # 4: slower skeleton jitter (sensor.py)
     expand="session",
     func=run,
     params=simulate_step_params(simulation_defaults()),

@@ -6,6 +6,14 @@ in about 83% of frames; the tracked object box overlaps the object's box by at l
 see `box_iou`) in about 78% of frames. Jitter is slow (first-order autoregressive, as a tracker's
 smoothing makes it); jumps and tracker failures are episodes drawn as events, so the cost is per
 event, never per frame.
+
+How slow: the calibration figure fixes the error's spread, not how fast it changes. At a
+frame-to-frame correlation of 0.85 (a correlation time of about half a second) the jitter alone
+made a hand at rest appear to move faster than a reaching hand really does, so that no motion
+cue marked where one step ended and the next began (bench/RESULTS.md, "Segmentation
+diagnosis"); a tracker's error mostly drifts with the pose, so the skeleton jitter now keeps a
+correlation time of a few seconds, with the same spread and the same share of frames within
+10 cm.
 """
 
 from __future__ import annotations
@@ -34,7 +42,7 @@ JOINT_NOISE_SCALE = {
 }
 HELD_HAND_NOISE_FACTOR = 1.6  # hand jitter grows while the hand holds an object (occlusion)
 HELD_HAND_JUMP_FACTOR = 2.0  # and so do the hand jumps
-JITTER_CORRELATION = 0.85  # frame-to-frame correlation of the skeleton jitter
+JITTER_CORRELATION = 0.97  # frame-to-frame correlation of the skeleton jitter (module docstring)
 BOX_JITTER_CORRELATION = 0.7
 HAND_JOINTS = (JOINT_INDEX["LEFT_HAND"], JOINT_INDEX["RIGHT_HAND"])
 ELBOW_JOINTS = (JOINT_INDEX["LEFT_ELBOW"], JOINT_INDEX["RIGHT_ELBOW"])
