@@ -36,7 +36,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="label",
-    version=2,
+    version=3,  # 3: the activity descriptor reads the segment features
     expand="fold",
     func=run,
     params={"seed": 0},

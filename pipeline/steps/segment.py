@@ -65,7 +65,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
         session = resample_session(read_session_mcap(path / SESSION_MCAP), p["rate_hz"])
         frames = frame_quantities(session)
         results = segment_session(frames, model, params)
-        labelings = [labeling_from(results[name], frames, model, name) for name in results]
+        labelings = [labeling_from(results[name], frames, model, name, params.feature_stride) for name in results]
         truth = truth_of(session.ground_truth, session.info.activity) if has_ground_truth(session) else None
         rows = prediction_rows(
             session.info.session_id, session.info.subject, fold, session.info.object_ids, labelings, truth
@@ -87,8 +87,8 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="segment",
-    version=13,  # 12: features name hands by role, the DP's transition prior from the temporal skeleton bits;
-    # 13: the learnt terms written as segmentation_params.json
+    version=14,  # 12: features name hands by role, the DP's transition prior from the temporal skeleton bits;
+    # 13: the learnt terms written as segmentation_params.json; 14: the activity from the result's features
     expand="fold",
     func=run,
     params={

@@ -67,7 +67,7 @@ def label_session(
     for name, additive in (("full", False), ("additive", True)):
         graph = session_graph(f, model.thresholds, additive)
         found = predict(graph, model.weights[name], allowed_from_types(graph))
-        descriptor = session_descriptor(labeling_of(found.labels, f, name, segmentation), f.object_types)
+        descriptor = session_descriptor(labeling_of(found.labels, f, name, segmentation), f)
         activity, truth_trained = (
             ACTIVITIES[int(classifier.predict(descriptor)[0])]
             for classifier in (model.activity, model.activity_truth_trained)

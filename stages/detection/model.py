@@ -180,9 +180,7 @@ def activity_descriptors(sessions: list[SessionFeatures], labels: dict[str, Labe
     """The activity classifier's input for each session, from the labels given for it."""
     return np.array(
         [
-            session_descriptor(
-                labeling_of(labels[s.features.session_id], s.features, "", "ground_truth"), s.features.object_types
-            )
+            session_descriptor(labeling_of(labels[s.features.session_id], s.features, "", "ground_truth"), s.features)
             for s in sessions
         ]
     )

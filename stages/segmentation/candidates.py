@@ -369,13 +369,15 @@ def segment_session(
 
 
 def labeling_from(
-    result: SegmentedSession, frames: FrameQuantities, model: DetectionModel, segmentation: str
+    result: SegmentedSession, frames: FrameQuantities, model: DetectionModel, segmentation: str, feature_stride: int
 ) -> Labeling:
-    """A Labeling of one result, with the high-level activity the fold's classifier gives it."""
+    """A Labeling of one result, with the high-level activity the fold's classifier gives it
+    (from the result's segment features at `feature_stride`)."""
     segments = tuple(
         SegmentLabel(a, b, SUB_ACTIVITIES[int(row[0])], tuple(AFFORDANCES[int(x)] for x in row[1:]))
         for (a, b), row in zip(result.segments, result.labels)
     )
     labeling = Labeling("full", segmentation, "", frames.object_ids, segments)
-    activity = ACTIVITIES[int(model.activity.predict(session_descriptor(labeling, frames.object_types))[0])]
+    features = features_for_segments(frames, result.segments, feature_stride)
+    activity = ACTIVITIES[int(model.activity.predict(session_descriptor(labeling, features))[0])]
     return Labeling("full", segmentation, activity, frames.object_ids, segments)
