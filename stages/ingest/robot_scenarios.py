@@ -6,14 +6,17 @@
   instants (at least MARGIN_S from either end): 10 logs give the paper's 40 decisions.
 - door: microwaving_food with the food carried to the microwave and the door opened with it in
   the hand (simulate_video's carry_to_door, as the paper's person carries something to put into
-  the fridge), and distractor tasks that never go to the door (arranging, stacking); a door
-  task's "door" instructions fall half in the `DOOR_LEAD_S` before the person first reaches the
-  door, half anywhere.
+  the fridge), and two kinds of distractor: arranging_objects beside the microwave, an object
+  carried from the table's far side to its door and set down there, the door never opened
+  (simulate_video's pass_door: the walk that passes the door), and stacking, which never goes
+  near it (no microwave in its scene). A door task's "door" instructions fall half in the
+  `DOOR_LEAD_S` before the person comes to the door (first reaches it; for a distractor, sets
+  the carried object down nearest to it), half anywhere.
 - mixed: pour and door tasks alternately.
 The scripted world has CAD-120's activities only: the person stands behind the table (no walk
 towards a fridge), and a task without a cup (a door) holds no such object. The ground truth
 (/atcrf/simulated_ground_truth) says whether and when the cup is used or the door reached
-(stages.response.truth).
+(stages.response.truth): never, for a distractor.
 """
 
 from __future__ import annotations
@@ -38,7 +41,14 @@ POUR_TASKS = (
     "having_meal",
     "making_cereal",
 )
-DOOR_TASKS = ("microwaving_food", "arranging_objects", "microwaving_food", "stacking_objects", "microwaving_food")
+DOOR_TASKS = (
+    "microwaving_food",
+    "arranging_objects",  # beside the microwave (pass_door)
+    "microwaving_food",
+    "stacking_objects",
+    "microwaving_food",
+    "arranging_objects",
+)
 INSTRUCTIONS_PER_TASK = 4
 MARGIN_S = 1.0  # no instruction in the first and last second of a log
 DOOR_LEAD_S = 3.0
@@ -53,6 +63,28 @@ def door_reach(labeling: Labeling | None, object_ids: Sequence[int], object_id: 
         return None
     column = list(object_ids).index(object_id)
     return next((s.start_frame - 1 for s in labeling.segments if s.affordances[column] in AT_THE_DOOR), None)
+
+
+def nearest_approach(recording: RobotRecording, object_id: int) -> int | None:
+    """The 0-based frame at which another object is first brought nearest to `object_id`'s
+    centroid (a distractor's object set down beside the door); None when the recording has no
+    such object (or never sees two)."""
+    if object_id not in recording.object_ids or recording.object_centroids is None:
+        return None
+    column = list(recording.object_ids).index(object_id)
+    centroids = recording.object_centroids
+    d = np.linalg.norm(centroids - centroids[:, column : column + 1], axis=-1)  # (N, K)
+    d[:, column] = np.nan
+    nearest = np.nanmin(np.where(np.isnan(d), np.inf, d), axis=1)
+    return int(np.argmin(nearest)) if np.isfinite(nearest).any() else None
+
+
+def door_variant(kind: str | None, activity: str) -> dict[str, bool]:
+    """simulate_video's keyword arguments of a scenario's task: the door task carries the food to
+    the door, the arranging distractor passes it; every other task is CAD-120's."""
+    if kind != "door":
+        return {}
+    return {"carry_to_door": activity == "microwaving_food", "pass_door": activity == "arranging_objects"}
 
 
 def scenario_tasks(scenario: str, count: int) -> list[tuple[str, str]]:
@@ -88,6 +120,8 @@ def scenario_instructions(recording: RobotRecording, kind: str, rng: np.random.G
     elif kind == "door":
         object_id = _object_id(recording, DOOR_OBJECT_TYPES)
         reach = door_reach(recording.ground_truth, recording.object_ids, object_id)
+        if reach is None:
+            reach = nearest_approach(recording, object_id)
         near = INSTRUCTIONS_PER_TASK // 2 if reach is not None else 0
         chosen = []
         if reach is not None:

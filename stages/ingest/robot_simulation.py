@@ -29,9 +29,6 @@ from stages.session import Labeling
 ROBOT_RATE_HZ = 30.0
 CLOCK_START_NS = 1_700_000_000_000_000_000  # the robot clock of the first log (fixed: same bytes per seed)
 BETWEEN_LOGS_S = 60.0  # the robot's clock advances this much between two logs
-# Robot log n performs video FIRST_PERFORMANCE + n // 10 of the world: a performance that no
-# simulated CAD-120 corpus of the same seed holds (those are videos 0..videos_per_activity - 1),
-# so a model trained on such a corpus is never scored on a video it was trained on.
 FIRST_PERFORMANCE = 1000
 
 
@@ -43,6 +40,15 @@ class SimulatedLog:
     frames: int
     injected: Injected
     instructions: int = 0
+
+
+def performance_index(n: int, scenario: str | None) -> int:
+    """The world's video index robot log n performs: FIRST_PERFORMANCE + n // 10 (of a scenario:
+    FIRST_PERFORMANCE + n, as its tasks' period is not 10 and a (subject, activity) pair would
+    otherwise repeat a performance). No simulated CAD-120 corpus of the same seed holds it (those
+    are videos 0..videos_per_activity - 1), so a model trained on such a corpus is never scored
+    on a video it was trained on, and no two logs are the same performance."""
+    return FIRST_PERFORMANCE + (n if scenario is not None else n // len(ACTIVITIES))
 
 
 def _resample_index(n_source: int, source_hz: float, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
@@ -105,11 +111,11 @@ def simulate_robot_logs(
     """Write `sessions` simulated robot logs into `out`: OUT/robot_<n>_<activity>.bag (ROS1) or
     OUT/robot_<n>_<activity>/ (ROS 2, MCAP storage). Session n performs activity n mod 10 by
     subject n mod 4 (CAD-120's subjects and styles), the same scripted activities as the CAD-120
-    simulator's, in other performances (FIRST_PERFORMANCE). With a `scenario`
+    simulator's, in other performances (performance_index). With a `scenario`
     (stages.ingest.robot_scenarios) the activities are the scenario's tasks, each log carries its
     instructions, and the log's clock does not jump (an instruction's stamp then maps onto the
     session's frames as recorded)."""
-    from stages.ingest.robot_scenarios import scenario_instructions, scenario_tasks
+    from stages.ingest.robot_scenarios import door_variant, scenario_instructions, scenario_tasks
     from stages.ingest.simulate import SimulationConfig, simulate_video
 
     out = Path(out)
@@ -125,7 +131,7 @@ def simulate_robot_logs(
     for n, (kind, activity) in enumerate(tasks):
         subject = SUBJECTS[n % len(SUBJECTS)]
         video = simulate_video(
-            config, subject, activity, FIRST_PERFORMANCE + n // len(ACTIVITIES), carry_to_door=kind == "door"
+            config, subject, activity, performance_index(n, scenario), **door_variant(kind, activity)
         )
         name = f"robot_{n:03d}_{activity}"
         recording = recording_from_video(video, name, config.rate_hz, start_ns)

@@ -151,6 +151,17 @@ class _Performer:
             )
         return self.scene.resting_centroid(best, self.sizes[i])
 
+    def _beside_door(self, i: int) -> np.ndarray:
+        """Where object i is set down beside the microwave: just clear of its door's swing, at
+        the middle of the door (`_free_spot` keeps it off the microwave)."""
+        mw = self._microwave
+        return np.array([mw.door_x - mw.side * (150.0 + self._footprint(i) + 40.0), 0.0, mw.centre[2]])
+
+    def _far_from_door(self) -> np.ndarray:
+        """The middle of the reach zone's far end from the microwave."""
+        (x0, x1), (z0, z1) = self.scene.reach_zone(self.style)
+        return np.array([x0 if self._microwave.side > 0 else x1, 0.0, (z0 + z1) / 2])
+
     def _stack_top(self) -> float:
         top = self.scene.table_top
         for j, idx in enumerate(self.stack):
@@ -176,7 +187,7 @@ class _Performer:
                 self.stack.append(i)
         for i in range(len(self.pos)):
             if np.isnan(self.pos[i, 0]):
-                self.pos[i] = self._free_spot(i)
+                self.pos[i] = self._free_spot(i, self._far_from_door() if i in script.far_from_door else None)
         if script.activity == "stacking_objects":
             self.stack = [
                 next(i for i in range(len(self.pos)) if i not in [s.obj for s in script.steps if s.action == S.A_MOVE])
@@ -390,6 +401,8 @@ class _Performer:
         if dest == S.DEST_TABLE:
             near = self.pos[i] if self.script.activity == "having_meal" else None
             final = self._free_spot(i, near)
+        elif dest == S.DEST_BESIDE_DOOR:
+            final = self._free_spot(i, self._beside_door(i))
         elif dest == S.DEST_STACK:
             bottom = self.pos[self.stack[0]]
             final = self._stack_position(i, bottom)
@@ -410,7 +423,7 @@ class _Performer:
         else:
             raise ValueError(f"unknown destination {dest!r}")
         hand_goal = final - self.offset[i]
-        if dest in (S.DEST_TABLE, S.DEST_STACK, S.DEST_MICROWAVE) and not step.release:
+        if dest in (S.DEST_TABLE, S.DEST_BESIDE_DOOR, S.DEST_STACK, S.DEST_MICROWAVE) and not step.release:
             self.pending[i] = final
             hand_goal = hand_goal + np.array([0.0, APPROACH_MM, 0.0])
             if dest == S.DEST_MICROWAVE:

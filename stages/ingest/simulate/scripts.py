@@ -88,6 +88,7 @@ DEST_POUR = "pour"  # above the pour target, ready to tilt
 DEST_MOUTH = "mouth"  # just in front of the mouth
 DEST_HOLD = "hold"  # lifted in front of the chest
 DEST_FOOD = "food"  # the (unannotated) food on the table
+DEST_BESIDE_DOOR = "beside_door"  # on the table just clear of the microwave door's swing, within a hand's reach of it
 
 # Actions the body performs.
 A_NULL, A_REACH, A_REACH_DOOR, A_MOVE, A_MOVE_HAND, A_PLACE = (
@@ -159,6 +160,7 @@ class Script:
     stacked: tuple[int, ...] = ()  # objects that start as a stack, bottom first (unstacking)
     in_microwave: tuple[int, ...] = ()  # objects that start inside the microwave
     held_at_start: int | None = None  # object already in the hand at frame 1 (video starts moving)
+    far_from_door: tuple[int, ...] = ()  # objects that start on the table's side away from the microwave
 
     @property
     def has_microwave(self) -> bool:
@@ -206,12 +208,20 @@ def _door(obj: int, action: str, hinged: bool = True) -> list[Step]:
 
 
 def _cycles(
-    activity: str, types: tuple[str, ...], rng: np.random.Generator, carry_to_door: bool = False
+    activity: str,
+    types: tuple[str, ...],
+    rng: np.random.Generator,
+    carry_to_door: bool = False,
+    pass_door: bool = False,
 ) -> tuple[list[list[Step]], dict]:
     """The task cycles of an activity (a rest may come between two cycles) and its initial state.
     `carry_to_door`: microwaving_food fetches the food first and opens the door with it in the
-    hand, then puts it in (the robot simulator's door scenario)."""
+    hand, then puts it in (the robot simulator's door scenario). `pass_door`: build_script."""
     init: dict = {}
+    if pass_door:  # arranging_objects, the microwave first
+        init["far_from_door"] = (1,)
+        cycles = [_fetch_place(1, DEST_BESIDE_DOOR)]
+        return cycles + ([_fetch_place(1, DEST_TABLE)] if rng.random() < 0.5 else []), init
     if activity == "arranging_objects":
         return [_fetch_place(0, DEST_TABLE) for _ in range(1 if rng.random() < 0.75 else 2)], init
     if activity == "picking_objects":
@@ -355,12 +365,23 @@ def vary_cycles(cycles: list[list[Step]], activity: str, p: float, config: Simul
 
 
 def build_script(
-    activity: str, style: SubjectStyle, rng: np.random.Generator, config: SimulationConfig, carry_to_door: bool = False
+    activity: str,
+    style: SubjectStyle,
+    rng: np.random.Generator,
+    config: SimulationConfig,
+    carry_to_door: bool = False,
+    pass_door: bool = False,
 ) -> Script:
     """One instance of an activity for a subject: objects, steps and their durations
-    (`carry_to_door`: see _cycles)."""
+    (`carry_to_door`: see _cycles). `pass_door`: arranging_objects beside a microwave, never
+    opened: the object starts on the table's far side from it, is carried to the microwave's
+    door and set down there, and half the time fetched back (the door scenario's distractor)."""
     types = choose_objects(activity, rng)
-    cycles, init = _cycles(activity, types, rng, carry_to_door)
+    if pass_door:
+        if activity != "arranging_objects":
+            raise ValueError(f"pass_door is a variant of arranging_objects, not of {activity!r}")
+        types = ("microwave", *types)
+    cycles, init = _cycles(activity, types, rng, carry_to_door, pass_door)
     cycles = vary_cycles(cycles, activity, style.variability, config, rng)
     # Room for a rest between every two cycles and a null at either end within MAX_SEGMENTS: a
     # long meal ends earlier (its last cycle kept, so it still ends as it would).
@@ -405,4 +426,5 @@ def build_script(
         stacked=init.get("stacked", ()),
         in_microwave=init.get("in_microwave", ()),
         held_at_start=held_at_start,
+        far_from_door=init.get("far_from_door", ()),
     )

@@ -106,19 +106,25 @@ def _segments(script: S.Script, bounds: list[tuple[int, int]], leading: int) -> 
 
 
 def simulate_video(
-    config: SimulationConfig, subject: int, activity: str, index: int, carry_to_door: bool = False
+    config: SimulationConfig,
+    subject: int,
+    activity: str,
+    index: int,
+    carry_to_door: bool = False,
+    pass_door: bool = False,
 ) -> SimulatedVideo:
     """Simulate video `index` of `activity` by `subject` (deterministic for config.seed).
     `carry_to_door`: microwaving_food carries the food to the microwave and opens its door with
     it in the hand (the robot simulator's door scenario; CAD-120's videos open it first,
-    empty-handed)."""
+    empty-handed). `pass_door`: arranging_objects carries an object to the microwave's door and
+    sets it down there without opening it (the door scenario's distractor; scripts.build_script)."""
     if activity not in ACTIVITY_INDEX:
         raise ValueError(f"unknown activity {activity!r} (expected one of {', '.join(ACTIVITY_INDEX)})")
     entropy = (int(config.seed), int(subject), ACTIVITY_INDEX[activity], int(index))
     streams = np.random.SeedSequence(list(entropy)).spawn(6)
     rng_style, rng_script, rng_scene, rng_motion, rng_skel, rng_box = (np.random.default_rng(s) for s in streams)
     style = video_style(subject_style(subject, config.style_spread), rng_style)
-    script = S.build_script(activity, style, rng_script, config, carry_to_door)
+    script = S.build_script(activity, style, rng_script, config, carry_to_door, pass_door)
     leading = 0
     if rng_style.random() < config.leading_unlabelled_probability:
         leading = int(rng_style.integers(LEADING_FRAMES[0], LEADING_FRAMES[1] + 1))
