@@ -91,8 +91,9 @@ class Workspace:
         return params
 
     def check_step_params(self, steps: Sequence[Step] = PIPELINE) -> None:
-        """Refuse an unknown step or parameter in [steps.*], or a value whose type is not its
-        default's (an integer may stand for a number), naming atcrf.toml and the key."""
+        """Refuse an unknown step or parameter in [steps.*], a value whose type is not its
+        default's (an integer may stand for a number) or a list of names that repeats one (two
+        policies of the same name), naming atcrf.toml and the key."""
         path = self.root / CONFIG_FILE
         declared = {s.name: s for s in steps}
         for name, values in self.steps.items():
@@ -115,6 +116,12 @@ class Workspace:
                     raise UsageError(
                         f"{path}: [steps.{name}] {key} = {shown(value)}: expected {expected} "
                         f"(default {shown(params[key])})"
+                    )
+                twice = repeated_name(value)
+                if twice is not None:
+                    raise UsageError(
+                        f"{path}: [steps.{name}] {key} = {shown(value)}: {twice!r} appears twice "
+                        "(expected each name once)"
                     )
 
     def config_text(self) -> str:
@@ -196,6 +203,14 @@ def upgraded_steps(steps: dict[str, Any], path: Path) -> dict[str, Any]:
 def shown(value: Any) -> str:
     """A parameter's value as atcrf.toml spells it (near enough: strings quoted, booleans lower case)."""
     return str(value).lower() if isinstance(value, bool) else repr(value)
+
+
+def repeated_name(value: Any) -> str | None:
+    """The first name a list of names (methods, policies, affordances) repeats, or None: each
+    names one output (a policy's decisions, a method's rows), so a repeat has no meaning."""
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        return None
+    return next((v for i, v in enumerate(value) if v in value[:i]), None)
 
 
 def type_mismatch(value: Any, default: Any) -> str | None:

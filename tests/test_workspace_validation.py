@@ -91,6 +91,11 @@ def with_steps(tmp_path: Path, step: str, values: dict) -> Path:
         ("fitt", {"C": 1.0}, "[steps.fitt]: unknown step (expected one of simulate, convert,"),
         ("fit", {"CC": 1.0}, "[steps.fit]: unknown parameter CC (expected one of C_grid, anticipation_contact_m,"),
         ("simulate", {"seed": 1}, "[steps.simulate]: the simulate step's parameters are those of the simulated"),
+        (
+            "respond",
+            {"policies": ["markov", "full", "markov"]},
+            "[steps.respond] policies = ['markov', 'full', 'markov']: 'markov' appears twice (expected each name once)",
+        ),
     ],
 )
 def test_a_wrong_parameter_fails_status_and_run_naming_the_key(tmp_path: Path, capsys, step, values, message) -> None:
