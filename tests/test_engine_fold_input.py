@@ -53,7 +53,7 @@ def steps(mod: int = 100) -> list[Step]:
 
 
 class World:
-    """Four sessions: subjects 1, 1 and 3, and one whose subject is unknown (in no fold)."""
+    """Four sessions: subjects 1, 1 and 3, and one whose subject is unknown (fold-unknown tests it)."""
 
     def __init__(self, root: Path):
         self.root = root
@@ -90,7 +90,7 @@ def test_each_session_reads_the_fold_that_tests_it(world: World) -> None:
     assert graph.instances[("mine", "a")].deps == (("tally", "fold-1"),)
     assert graph.instances[("mine", "b")].deps == (("tally", "fold-1"),)
     assert graph.instances[("mine", "c")].deps == (("tally", "fold-3"),)
-    assert ("mine", "d") not in graph.instances  # subject unknown: in no fold
+    assert graph.instances[("mine", "d")].deps == (("tally", "fold-unknown"),)  # subject unknown: every subject's
     assert set(expand(steps(), world.sessions, {}, until="mine").instances) == set(graph.instances)
 
 

@@ -68,3 +68,30 @@ def test_a_ros1_bag_with_instructions_converts_runs_and_gets_decisions(tmp_path:
     )
     assert main(["replay", LOG, "--workspace", str(ws), "--out", str(tmp_path / "r.rrd"), "--json"]) == 0
     assert json.loads(capsys.readouterr().out.splitlines()[-1])["decisions"] == len(rows)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_a_converted_robot_log_as_an_mcap_source_gets_decisions_of_the_every_subject_model(
+    tmp_path: Path, capsys
+) -> None:
+    """An `mcap:` source has no subject (discovery does not open it): fold-unknown, trained on
+    every training subject, tests it."""
+    logs, converted = tmp_path / "logs", tmp_path / "converted"
+    logs.mkdir()
+    given = write_log(logs / f"{LOG}.bag")
+    assert main(["convert", "rosbag", str(logs / f"{LOG}.bag"), "--out", str(converted)]) == 0
+    ws = tmp_path / "ws"
+    init = ["init", "--workspace", str(ws), "--simulate", "--subjects", "1,3", "--activities", "having_meal"]
+    assert main([*init, "--videos-per-activity", "1", "--source", f"mcap:{converted}"]) == 0
+    lighten(ws)
+    loaded = workspace.load(ws)
+    loaded.steps["respond"]["policies"] = ["markov", "always_pour"]
+    loaded.save()
+    assert main(["run", "--workspace", str(ws), "--until", "respond", "--quiet"]) == 0
+    capsys.readouterr()
+    query = "select distinct instruction_stamp_ns, fold, subject from decisions order by 1"
+    assert main(["sql", "--workspace", str(ws), query, "--format", "json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["instruction_stamp_ns"] for r in rows] == list(given)
+    assert {(r["fold"], r["subject"]) for r in rows} == {("fold-unknown", "robot")}  # the file says robot

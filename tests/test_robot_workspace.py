@@ -50,17 +50,19 @@ def test_robot_sessions_get_one_fold_trained_on_every_training_session() -> None
         ref("x", ""),
     ]
     folds = {f.name: f for f in leave_one_subject_out(sessions)}
-    assert list(folds) == ["fold-Subject1", "fold-Subject3", "fold-robot"]
+    assert list(folds) == ["fold-Subject1", "fold-Subject3", "fold-robot", "fold-unknown"]
     assert folds["fold-Subject1"].train == ("a3",) and folds["fold-Subject1"].test == ("a1", "b1")
     assert folds["fold-Subject3"].train == ("a1", "b1") and folds["fold-Subject3"].test == ("a3",)
     assert folds["fold-robot"].test_subject == "robot"
     assert folds["fold-robot"].train == ("a1", "a3", "b1") and folds["fold-robot"].test == ("r0", "r1")
-    # robot logs are never training data, and a session of unknown subject is in no fold
+    # a session of unknown subject is tested like a robot log, by the model of every training session
+    assert folds["fold-unknown"].train == ("a1", "a3", "b1") and folds["fold-unknown"].test == ("x",)
+    # robot logs and sessions of unknown subject are never training data
     assert not any({"r0", "r1", "x"} & set(f.train) for f in folds.values())
 
 
 def test_robot_sessions_alone_are_in_no_fold() -> None:
-    assert leave_one_subject_out([ref("r0", "robot", True)]) == []
+    assert leave_one_subject_out([ref("r0", "robot", True), ref("x", "")]) == []
 
 
 def test_a_subject_both_training_and_evaluation_only_is_refused() -> None:
@@ -96,6 +98,30 @@ def test_workspace_rosbag_sources_are_evaluation_only_robot_sessions(tmp_path: P
     label = graph.instances[("label", "fold-robot")]
     assert {sid for step, sid in label.deps if step == "features"} == {"a", "ros2_log"}
     assert graph.instances[("frames", "a")].params["rate_hz"] == 14.0
+
+
+def test_a_converted_robot_log_of_an_mcap_source_is_decided_by_the_every_subject_model(tmp_path: Path) -> None:
+    """An mcap: source's session has no subject at discovery: fold-unknown (every training
+    session) tests it, so respond gets a model and the log is labelled and annotated."""
+    from rosbag_data import recording
+
+    from stages.ingest.robot_bag_writer import write_robot_bag
+    from stages.ingest.rosbag import convert_rosbag
+
+    write_robot_bag(tmp_path / "log.bag", recording(10), "ros1")
+    convert_rosbag(tmp_path / "log.bag", tmp_path / "converted")
+    simulated = {"subjects": [1, 3], "activities": ["arranging_objects"], "videos_per_activity": 1}
+    ws = workspace.init(
+        tmp_path / "ws",
+        [sources.SourceSpec("simulated", None, simulated), sources.parse_source("mcap:converted", tmp_path)],
+    )
+    graph = build_graph(ws)
+    (converted,) = [s.session_id for s in graph.sessions if s.kind == "mcap"]
+    training = sorted(s.session_id for s in graph.sessions if s.kind == "simulated")
+    fit = graph.instances[("fit", "fold-unknown")]
+    assert sorted(sid for step, sid in fit.deps if step == "features") == training
+    assert ("fit", "fold-unknown") in graph.instances[("respond", converted)].deps
+    assert ("label", "fold-unknown") in graph.instances[("annotate", converted)].deps
 
 
 @pytest.mark.slow

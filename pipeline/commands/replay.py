@@ -107,7 +107,7 @@ def workspace_target(root: Path, session_id: str) -> Target:
         mcap, notes = annotated.path / ANNOTATED_MCAP, ()
     else:
         why = (
-            "its subject is unknown, so no fold tests it"
+            "no fold tests it: the workspace has no training session"
             if ("annotate", session_id) not in graph.instances
             else f"`atcrf run --workspace {root}` makes them"
         )

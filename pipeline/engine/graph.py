@@ -12,7 +12,7 @@ from __future__ import annotations
 import fnmatch
 import graphlib
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -108,11 +108,15 @@ def ancestors(steps: list[Step], until: str, producers: set[str]) -> set[str]:
     return keep
 
 
+UNKNOWN_SUBJECT = "unknown"  # the fold of the sessions whose source does not say their subject: fold-unknown
+
+
 def leave_one_subject_out(sessions: Iterable[SessionRef]) -> list[Fold]:
     """One fold per training subject, then one per evaluation-only subject (e.g. "fold-robot":
-    its sessions tested by a model of every training session, when there are any); sessions
-    whose subject is unknown are in no fold."""
-    sessions = [s for s in sessions if s.subject]
+    its sessions tested by a model of every training session, when there are any). A session
+    whose subject is unknown (an `mcap:` source's: discovery does not open the file) was never
+    training data, so it is tested the same way, as a session of UNKNOWN_SUBJECT (fold-unknown)."""
+    sessions = [s if s.subject else replace(s, subject=UNKNOWN_SUBJECT, evaluation_only=True) for s in sessions]
     training = [s for s in sessions if not s.evaluation_only]
     subjects = sorted({s.subject for s in training})
     evaluation_subjects = sorted({s.subject for s in sessions if s.evaluation_only})

@@ -46,8 +46,8 @@ class Input:
     (`sessions="same"`). A per-fold or global step reads many sessions: "all", or for a fold its
     "train" or "test" sessions; the function then gets {session id: path}. A per-session step
     reads a per-fold step's results about it with `sessions="fold"`: the instance of the fold
-    whose test sessions include this one (a session in no fold, its subject unknown, then gets no
-    instance of the step). An `optional` input without an instance (its step does not apply to
+    whose test sessions include this one (a session in no fold, when nothing trains a model, then
+    gets no instance of the step). An `optional` input without an instance (its step does not apply to
     the session) is left out of ctx.inputs instead, and the step runs without it.
     """
 

@@ -1,6 +1,14 @@
 """respond: a robot log's instructions decided by every response policy (paper section 8.4;
-stages.response), with the model of the fold that tests the session (for a robot log, the model of
-every training subject).
+stages.response), with the model of the fold that tests the session.
+
+Which model: a robot log (a `rosbag:` source) is an evaluation-only session of the robot's
+subject, tested in fold-robot by the model of every training subject. A session whose subject
+discovery does not know (an `mcap:` source, e.g. a converted robot log: discovery does not open
+the file) was never in any fold's training set either, so any fold's model would be fair; the
+model of every training subject is the better one (it saw the most people), and it is what a
+session of unknown subject is tested with, in fold-unknown (pipeline.engine.graph.
+leave_one_subject_out). Both folds train on the same sessions; the decisions' `fold` names the one
+used.
 
 Reads the converted session (a robot log, or a session MCAP source) with its instructions
 (`/instructions`, carried over by the conversion) at the model's nominal rate, and the fold's
@@ -14,6 +22,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from pipeline.engine.graph import UNKNOWN_SUBJECT
 from pipeline.engine.step import Input, Step, StepContext
 from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
@@ -53,6 +62,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
     motion = MotionModel.load(ctx.inputs["model"])
     _, truth_aff = frame_truth(session.ground_truth, session.frames, session.n_objects)
     instructions = session.instructions
+    fold = f"fold-{ctx.session.subject if ctx.session is not None and ctx.session.subject else UNKNOWN_SUBJECT}"
     decisions = [
         decide(session, instruction, policy, detection, model, config, truth_aff, motion)
         for instruction in instructions
@@ -64,7 +74,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
         row = {
             "session_id": d.session_id,
             "subject": session.info.subject,
-            "fold": f"fold-{session.info.subject}",  # the fold testing the session: its subject's
+            "fold": fold,
             "instruction_stamp_ns": d.stamp_ns,
             "kind": d.kind,
             "policy": d.policy,
@@ -86,7 +96,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="respond",
-    version=2,
+    version=3,
     expand="session",
     func=run,
     params={
