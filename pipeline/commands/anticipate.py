@@ -134,7 +134,8 @@ def choose_model(ws: Workspace, subject: str, fold_spec: str | None) -> ChosenMo
         else:
             raise UsageError(
                 f"no fold of {ws.root} holds out subject {subject or '(unknown)'}, and it has no model of every "
-                f"labelled subject (a robot log source adds one, fold-robot): choose a fold with --fold N ({names})"
+                f"labelled subject (a robot log or an mcap: source adds one, fold-robot or fold-unknown): "
+                f"choose a fold with --fold N ({names})"
             )
     entry = workflow.current_entries(ws, graph).get(("fit", fold.name))
     if entry is None:
