@@ -1,5 +1,7 @@
 """ATCRF-discrete's temperature, chosen on training sessions by the expected frame accuracy."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -12,8 +14,8 @@ from stages.anticipation.tuning import choose_temperature
 from tests.anticipation_data import TRAIN, fold_models, simulated_session
 
 
-def markov_expected_accuracy(sessions, detection, model, horizon_s, every_s) -> float:
-    """The markov method's weighted futures scored frame by frame, computed independently."""
+def expected_accuracy(method, sessions, detection, model, horizon_s, every_s) -> float:
+    """The weighted futures of `method` as it runs at test time, scored frame by frame."""
     n = horizon_frames(horizon_s, model.rate_hz)
     right = frames = 0.0
     for session in sessions:
@@ -24,18 +26,26 @@ def markov_expected_accuracy(sessions, detection, model, horizon_s, every_s) -> 
             if not scored.any():
                 continue
             past = observe(session, t, "ground_truth", detection, model.stride, model.contact_m)
-            (hypotheses,) = anticipate("markov", past, model, detection, [n], np.random.default_rng(0), 10**6)
+            (hypotheses,) = anticipate(method, past, model, detection, [n], np.random.default_rng(0), 10**6)
             for h in hypotheses:
                 right += h.weight * float((h.sub_activity[: len(truth)] == truth)[scored].sum())
             frames += float(scored.sum())
     return right / frames
 
 
-def test_the_far_end_of_the_grid_is_the_markov_proposal_and_the_choice_its_best_score():
+def test_each_temperature_is_scored_as_atcrf_discrete_runs_with_it_and_the_choice_is_the_best():
     detection, model = fold_models()
     sessions = [simulated_session(s, a) for s, a in TRAIN[:2]]
-    choice = choose_temperature(sessions, detection, model, grid=(0.5, 2.0, 1e12), horizon_s=3.0, every_s=3.0)
-    assert choice.scores[-1] == pytest.approx(markov_expected_accuracy(sessions, detection, model, 3.0, 3.0), abs=1e-9)
+    grid = (0.5, 2.0, 1e12)
+    assert model.temperature not in grid  # each candidate's current labels differ from the model's
+    choice = choose_temperature(sessions, detection, model, grid=grid, horizon_s=3.0, every_s=3.0)
+    at_test_time = [
+        expected_accuracy("atcrf_discrete", sessions, detection, replace(model, temperature=t), 3.0, 3.0) for t in grid
+    ]
+    assert choice.scores == pytest.approx(at_test_time, abs=1e-9)
+    # the far end: the energy nearly ignored, the current segment's labels near uniform in q
+    far = replace(model, temperature=grid[-1])
+    assert choice.scores[-1] == pytest.approx(expected_accuracy("markov", sessions, detection, far, 3.0, 3.0), abs=1e-9)
     assert choice.temperature == choice.grid[int(np.argmax(choice.scores))]
     assert choice.points > 0 and choice.frames > 0
     assert len(set(np.round(choice.scores, 12))) > 1  # the energy moves the weights

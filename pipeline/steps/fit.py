@@ -167,10 +167,11 @@ def anticipation_params() -> dict[str, float | int | str]:
 
 STEP = Step(
     name="fit",
-    version=7,  # 3: the temperature chosen on the fold; 4: features by hand role, additive temporal edges;
+    version=8,  # 3: the temperature chosen on the fold; 4: features by hand role, additive temporal edges;
     # 5: C and loss by inner cross-validation; 6: the temperature chosen over futures from the current
     # segment's likely labels, one median length per segment; 7: the motion model (affordance
-    # potentials, trajectories), BLAS pinned to one thread (the same weights on every executor)
+    # potentials, trajectories), BLAS pinned to one thread (the same weights on every executor); 8: each
+    # candidate temperature scored with the current segment's label probabilities at that temperature
     expand="fold",
     func=run,
     params={

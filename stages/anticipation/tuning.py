@@ -4,8 +4,10 @@ T is chosen over a grid by the expected frame accuracy of the weighted futures: 
 points of training sessions (past segmented by their ground truth, labelled by the fold's CRF),
 the summed weight of the futures whose sub-activity at a future frame is the true one, averaged
 over the scored frames of the horizon. It is a score of the weights themselves (top-3 and micro
-P/R see only their order), and the grid's far end is q alone (the markov method's weights), so
-the CRF's energy earns weight only where the training sessions show it helps. The CRF was fitted
+P/R see only their order). Each candidate T is scored as the method runs with it: T sets both
+the current segment's label probabilities in q (stages.anticipation.proposal.current_labels) and
+the weight of the energy, so the grid's far end is q with its current labels near uniform and the
+energy nearly ignored. The CRF was fitted
 on those same sessions, so its past labels there are better than on a new subject's: the price of
 not refitting it per inner fold.
 """
@@ -13,7 +15,7 @@ not refitting it per inner fold.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -68,10 +70,12 @@ def choose_temperature(
             if not scored.any():
                 continue
             past = observe(session, t, "ground_truth", detection, model.stride, model.contact_m)
-            chains, log_q, energy = discrete_scores(past, model, detection, n_future, current_ends=False)
-            subs = np.stack([c.frames(past.labels.affordance[-1], n_future)[0][: len(truth)] for c in chains])
-            hits = (subs == truth)[:, scored].sum(axis=1)  # (C,) scored frames each chain gets right
-            totals += [weights_at(log_q, energy, temperature) @ hits for temperature in grid]
+            for i, temperature in enumerate(grid):
+                at_t = replace(model, temperature=float(temperature))
+                chains, log_q, energy = discrete_scores(past, at_t, detection, n_future, current_ends=False)
+                subs = np.stack([c.frames(past.labels.affordance[-1], n_future)[0][: len(truth)] for c in chains])
+                hits = (subs == truth)[:, scored].sum(axis=1)  # (C,) scored frames each chain gets right
+                totals[i] += weights_at(log_q, energy, temperature) @ hits
             points += 1
             frames += int(scored.sum())
     if not frames:
