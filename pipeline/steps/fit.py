@@ -9,10 +9,14 @@ thresholds and is saved beside it, in the same folder. Its temperature is chosen
 ones of `anticipation_tuning_sessions` training sessions (evenly spaced in session-id order;
 stages.anticipation.tuning) unless `anticipation_temperature` gives one. The motion model
 (stages.anticipation.motion: affordance potentials and trajectories) is fitted on the labelled
-training sessions' frames and ground truth and saved in the same folder."""
+training sessions' frames and ground truth and saved in the same folder. The particle methods'
+temperature is chosen with it on the labelled ones of `anticipation_particle_tuning_sessions`
+training sessions (fewer: each point runs the particles once per grid value) unless
+`anticipation_particle_temperature` gives one."""
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
@@ -23,6 +27,7 @@ from schemas.files import SESSION_MCAP
 
 if TYPE_CHECKING:
     from stages.anticipation.models import AnticipationModel
+    from stages.anticipation.motion import MotionModel
     from stages.detection.model import DetectionModel
     from stages.session import Session
 
@@ -60,12 +65,12 @@ def run(ctx: StepContext) -> dict[str, Any]:
         contact_m=ctx.params["anticipation_contact_m"],
     )
     sessions = training_sessions(ctx)
-    anticipation, tuning = tuned(anticipation, model, sessions, ctx)
-    anticipation.save(ctx.out_dir)
     motion = fit_motion_model(
         [s for _, s in sessions if has_ground_truth(s)], contact_m=ctx.params["anticipation_contact_m"]
     )
     motion.save(ctx.out_dir)
+    anticipation, tuning = tuned(anticipation, model, motion, sessions, ctx)
+    anticipation.save(ctx.out_dir)
     return {
         "training_sessions": len(train),
         "motion_training_sessions": len(motion.training_sessions),
@@ -93,26 +98,52 @@ def training_sessions(ctx: StepContext) -> list[tuple[str, Session]]:
 
 
 def tuned(
-    anticipation: AnticipationModel, detection: DetectionModel, sessions: list[tuple[str, Session]], ctx: StepContext
+    anticipation: AnticipationModel,
+    detection: DetectionModel,
+    motion: MotionModel,
+    sessions: list[tuple[str, Session]],
+    ctx: StepContext,
 ) -> tuple[AnticipationModel, dict]:
-    """The anticipation model with its temperature given or chosen on the labelled ones of
-    `anticipation_tuning_sessions` training `sessions`, and the facts of the choice."""
-    from stages.anticipation.tuning import choose_temperature
+    """The anticipation model with its two temperatures given or chosen on the labelled ones of
+    `anticipation_tuning_sessions` (ATCRF-discrete's) and `anticipation_particle_tuning_sessions`
+    (the particles', with the fold's `motion` model) training `sessions`, and the facts of the choices."""
+    from stages.anticipation.tuning import choose_particle_temperature, choose_temperature
+
+    facts: dict[str, Any] = {}
+    for name, field, count, choose in (
+        ("anticipation_temperature", "temperature", "anticipation_tuning_sessions", choose_temperature),
+        (
+            "anticipation_particle_temperature",
+            "particle_temperature",
+            "anticipation_particle_tuning_sessions",
+            lambda labelled, detection, model: choose_particle_temperature(labelled, detection, model, motion),
+        ),
+    ):
+        given = ctx.params[name]
+        if given != "auto":
+            anticipation = replace(anticipation, **{field: float(given)})
+            facts[name] = float(given)
+            continue
+        labelled = labelled_subset(sessions, ctx.params[count])
+        started = time.process_time()
+        choice = choose(labelled, detection, anticipation)
+        anticipation = replace(anticipation, **{field: choice.temperature})
+        facts |= {
+            name: choice.temperature,
+            f"{name}_scores": dict(zip([str(t) for t in choice.grid], choice.scores)),
+            f"{name}_sessions": len(labelled),
+            f"{name}_points": choice.points,
+            f"{name}_cpu_seconds": round(time.process_time() - started, 3),
+        }
+    return anticipation, facts
+
+
+def labelled_subset(sessions: list[tuple[str, Session]], count: int) -> list[Session]:
+    """The labelled ones of `count` evenly spaced `sessions` (session-id order)."""
     from stages.detection.store import has_ground_truth
     from stages.subsets import evenly_spaced
 
-    given = ctx.params["anticipation_temperature"]
-    if given != "auto":
-        return replace(anticipation, temperature=float(given)), {"anticipation_temperature": float(given)}
-    chosen = evenly_spaced(sessions, ctx.params["anticipation_tuning_sessions"])
-    labelled = [s for _, s in chosen if has_ground_truth(s)]
-    choice = choose_temperature(labelled, detection, anticipation)
-    return replace(anticipation, temperature=choice.temperature), {
-        "anticipation_temperature": choice.temperature,
-        "anticipation_temperature_scores": dict(zip([str(t) for t in choice.grid], choice.scores)),
-        "anticipation_tuning_sessions": len(labelled),
-        "anticipation_tuning_points": choice.points,
-    }
+    return [s for _, s in evenly_spaced(sessions, count) if has_ground_truth(s)]
 
 
 def write_hyperparameters(path, fold: str, model, selection) -> None:
@@ -162,6 +193,8 @@ def anticipation_params() -> dict[str, float | int | str]:
         "anticipation_contact_m": DEFAULT_CONTACT_M,
         "anticipation_temperature": "auto",  # or a number
         "anticipation_tuning_sessions": 12,
+        "anticipation_particle_temperature": "auto",  # or a number
+        "anticipation_particle_tuning_sessions": 3,
     }
 
 
@@ -171,7 +204,8 @@ STEP = Step(
     # 5: C and loss by inner cross-validation; 6: the temperature chosen over futures from the current
     # segment's likely labels, one median length per segment; 7: the motion model (affordance
     # potentials, trajectories), BLAS pinned to one thread (the same weights on every executor); 8: each
-    # candidate temperature scored with the current segment's label probabilities at that temperature
+    # candidate temperature scored with the current segment's label probabilities at that temperature,
+    # the particle methods' own temperature chosen on the fold
     expand="fold",
     func=run,
     params={

@@ -24,8 +24,10 @@
   per-frame labels from there on (sub-activity, and per object type the affordance of the
   session's first object of that type, -1 where it has none), null frames replaced by the
   nearest earlier non-null label (a session's leading null frames by its first non-null one).
-- Temperature of the ATCRF-discrete weights exp(energy / temperature): chosen on the training
-  fold by stages.anticipation.tuning (the fit step), or given.
+- Temperature of the ATCRF-discrete weights exp(energy / temperature), and that of the particle
+  methods' weights (their energies carry the future frames' trajectory terms, so the discrete
+  one need not fit them): each chosen on the training fold by stages.anticipation.tuning (the
+  fit step), or given.
 
 Saved as a JSON file and .npy arrays whose bytes depend only on the inputs and parameters.
 """
@@ -47,7 +49,7 @@ from stages.features.segment import FeatureSet
 K1, K2, N_TYPES = len(AFFORDANCES), len(SUB_ACTIVITIES), len(OBJECT_TYPES)
 NULL = SUB_ACTIVITIES.index("null")
 TYPE_INDEX = {t: i for i, t in enumerate(OBJECT_TYPES)}
-MODEL_FORMAT = "atcrf.anticipation_model/1"
+MODEL_FORMAT = "atcrf.anticipation_model/2"  # 2: particle_temperature
 DEFAULT_SMOOTHING = 0.5
 DEFAULT_CONTACT_M = 0.15  # a hand this close to an object's centroid touches it
 DEFAULT_TEMPERATURE = 1.0
@@ -86,7 +88,8 @@ class AnticipationModel:
     stride: int  # frame stride of the training features (the past's features use the same)
     smoothing: float
     contact_m: float
-    temperature: float
+    temperature: float  # ATCRF-discrete's (and the chain methods' current labels)
+    particle_temperature: float  # the particle methods' (atcrf, full, full_no_types)
     thresholds_digest: str  # sha256 of the bin thresholds the exemplars were binned with
     training_sessions: tuple[str, ...]
 
@@ -228,6 +231,7 @@ def fit_anticipation_model(
     smoothing: float = DEFAULT_SMOOTHING,
     contact_m: float = DEFAULT_CONTACT_M,
     temperature: float = DEFAULT_TEMPERATURE,
+    particle_temperature: float = DEFAULT_TEMPERATURE,
 ) -> AnticipationModel:
     """Every part of the anticipation model from `train` (a fold's labelled training sessions,
     features under the ground-truth segmentation at `rate_hz`) and the fold's bin thresholds."""
@@ -291,6 +295,7 @@ def fit_anticipation_model(
         smoothing=float(smoothing),
         contact_m=float(contact_m),
         temperature=float(temperature),
+        particle_temperature=float(particle_temperature),
         thresholds_digest=thresholds_digest(thresholds),
         training_sessions=tuple(s.features.session_id for s in train),
     )

@@ -25,7 +25,8 @@ particle's first future segment, later-segment template and temporal edges; the 
 from one SegmentFeatureBuilder over the particles' frames laid end to end (the same feature code
 as observed frames, binned with the fold's thresholds). Weights: p / q with p proportional to
 q exp(E / T) (the target of ATCRF-discrete: the proposal's label prior times the CRF), T the
-fold's temperature, i.e. exp(E / T); normalised; the particles grouped by their label chain (a
+particle temperature chosen on the training fold (stages.anticipation.tuning; it also sets the
+current segment's label probabilities in q), i.e. exp(E / T); normalised; the particles grouped by their label chain (a
 chain's weight the sum of its particles', its future its best particle's structure and
 trajectory), the `keep` best chains kept and their weights normalised again (`kept_chains`);
 identical label futures merged (stages.anticipation.hypotheses).
@@ -333,13 +334,14 @@ def kept_chains(particles: list[Particle], weights: np.ndarray, keep: int) -> li
 def particle_futures(past: ObservedPast, ctx: Context, n_future: int, typed: bool, sample_structure: bool) -> list:
     """The kept particles' futures (weight, sub-activities, affordances, trajectory or None)."""
     ended = ctx.current_ends or int(past.labels.sub_activity[-1]) == NULL_SUB_ACTIVITY
-    currents = current_labels(past, ctx.detection, ctx.model.temperature, ended)
+    temperature = ctx.model.particle_temperature
+    currents = current_labels(past, ctx.detection, temperature, ended)
     proposal = Proposal(past, ctx.model, 2, typed)
     chains = proposal.chains(past, n_future, currents, ended)
     particles = draw_particles(past, chains, proposal, ctx, n_future, sample_structure, ended)
     log_w = (
         np.array([p.log_share for p in particles])
-        + particle_energies(past, particles, ctx.detection) / ctx.model.temperature
+        + particle_energies(past, particles, ctx.detection) / temperature
     )
     out = []
     for weight, i in kept_chains(particles, np.exp(log_w - log_w.max()), ctx.keep):
