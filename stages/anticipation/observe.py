@@ -27,7 +27,7 @@ from stages.crf.inference import predict
 from stages.detection.examples import session_graph
 from stages.detection.model import DetectionModel
 from stages.features.frame import FrameQuantities, frame_quantities
-from stages.features.segment import FeatureSet, features_for_segments
+from stages.features.segment import FeatureSet, SegmentFeatureBuilder, features_for_segments
 from stages.segmentation.heuristic import graph_segmentation
 from stages.session import Session
 
@@ -132,10 +132,12 @@ def observed_past(
     detection: DetectionModel,
     stride: int,
     contact_m: float,
+    builder: SegmentFeatureBuilder | None = None,
 ) -> ObservedPast:
     """The past of the frame quantities of positions 0..t, `frames`, cut into `segments` (source
-    frame numbers): their features, the full CRF's labels and the hand contact."""
-    features = features_for_segments(frames, segments, stride)
+    frame numbers): their features (`builder`: one of `frames` shared by several calls), the full
+    CRF's labels and the hand contact."""
+    features = features_for_segments(frames, segments, stride, builder)
     graph = session_graph(features, detection.thresholds, additive=False)
     found = predict(graph, detection.weights["full"], allowed_from_types(graph))
     bounds = np.searchsorted(frames.frame_numbers, np.asarray(segments, dtype=np.int64))

@@ -50,6 +50,7 @@ extending its forward table frame by frame would. 'full_no_types' is 'full' with
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -93,15 +94,23 @@ class Particle:
     log_share: float  # log(q(chain) / particles drawn of it): p / q' = this times exp(E / T)
 
 
-def online_segments(
-    frames: FrameQuantities, detection: DetectionModel, params: SegmentationParams
-) -> list[tuple[int, int]]:
-    """(start_frame, end_frame) of the observed prefix `frames` segmented by the DP's best under the
+Segments = tuple[tuple[int, int], ...]
+
+
+def voted_segments(
+    frames: FrameQuantities,
+    detection: DetectionModel,
+    params: SegmentationParams,
+    label: Callable[[Segments], np.ndarray],
+    builder: SegmentFeatureBuilder | None = None,
+) -> Segments:
+    """The positions (1..n) of the observed prefix `frames` segmented by the DP's best under the
     fold's additive model and the segmentation terms `params` learnt on the training fold (length
     prior, boundary evidence), and `params.n_moves` states of a merge/split chain from it at the
-    learnt temperature, each labelled by the full model, voted per frame with the learnt votes
-    (the DP's best first, so that it breaks ties)."""
-    scorer = session_scorer(frames, detection, params)
+    learnt temperature, each labelled (S, 1 + K) by the full model (`label`, called once per
+    distinct segmentation), voted per frame with the learnt votes (the DP's best first, so that
+    it breaks ties); `builder`: a feature builder of `frames` to share."""
+    scorer = session_scorer(frames, detection, params, builder)
     (best,) = top_k_segmentations(scorer.n_positions, scorer, max_length=scorer.max_length, top_k=1)
     moved = sampled_moves(
         best.segments,
@@ -113,27 +122,59 @@ def online_segments(
         seed=params.seed,
     )
     candidates = [
-        tuple(expand_sampled_segments(s, scorer.sampled_frames, frames.n_frames)) for s in [best.segments, *moved]
+        segments_key(expand_sampled_segments(s, scorer.sampled_frames, frames.n_frames))
+        for s in [best.segments, *moved]
     ]
-    labels: dict[tuple, np.ndarray] = {}
+    labels: dict[Segments, np.ndarray] = {}
     for c in candidates:
         if c not in labels:
-            labels[c] = label_candidate(frames, c, detection, params.feature_stride)[0]
+            labels[c] = label(c)
     weights = [params.votes.dp_best] + [1.0] * len(moved)
     _, segments, _ = vote_labelings([(c, labels[c]) for c in candidates], frames.n_frames, weights)
-    return list(to_frame_numbers(segments, frames))
+    return segments_key(segments)
+
+
+def segments_key(segments) -> Segments:
+    return tuple((int(a), int(b)) for a, b in segments)
+
+
+def online_segments(
+    frames: FrameQuantities, detection: DetectionModel, params: SegmentationParams
+) -> list[tuple[int, int]]:
+    """(start_frame, end_frame) of the observed prefix `frames` segmented online (`voted_segments`)."""
+
+    def label(c: Segments) -> np.ndarray:
+        return label_candidate(frames, c, detection, params.feature_stride)[0]
+
+    return list(to_frame_numbers(voted_segments(frames, detection, params, label), frames))
 
 
 def resegmented(
     past: ObservedPast, detection: DetectionModel, params: SegmentationParams, contact_m: float
 ) -> ObservedPast:
-    """The past re-segmented online (`online_segments`), or as it is when it has the ground truth's."""
+    """The past re-segmented online (`online_segments`), or as it is when it has the ground truth's.
+    Each candidate is labelled as the observed past of its segmentation (the labels
+    `label_candidate` gives), the voted one's kept when it is a candidate, all from one feature
+    builder of the prefix."""
     if past.segmentation == "ground_truth":
         return past
-    segments = online_segments(past.frames, detection, params)
-    return observed_past(
-        past.session_id, "dp_moves", past.frames, segments, detection, params.feature_stride, contact_m
-    )
+    frames = past.frames
+    builder = SegmentFeatureBuilder(frames, params.feature_stride)
+    pasts: dict[Segments, ObservedPast] = {}
+
+    def past_of(c: Segments) -> ObservedPast:
+        if c not in pasts:
+            segments = list(to_frame_numbers(c, frames))
+            pasts[c] = observed_past(
+                past.session_id, "dp_moves", frames, segments, detection, params.feature_stride, contact_m, builder
+            )
+        return pasts[c]
+
+    def label(c: Segments) -> np.ndarray:
+        found = past_of(c).labels
+        return np.concatenate([found.sub_activity[:, None], found.affordance], axis=1)
+
+    return past_of(voted_segments(frames, detection, params, label, builder))
 
 
 def sampled_structure(chain: Chain, proposal: Proposal, elapsed: int, ended: bool, n_future: int, rng) -> Chain:
@@ -339,10 +380,7 @@ def particle_futures(past: ObservedPast, ctx: Context, n_future: int, typed: boo
     proposal = Proposal(past, ctx.model, 2, typed)
     chains = proposal.chains(past, n_future, currents, ended)
     particles = draw_particles(past, chains, proposal, ctx, n_future, sample_structure, ended)
-    log_w = (
-        np.array([p.log_share for p in particles])
-        + particle_energies(past, particles, ctx.detection) / temperature
-    )
+    log_w = np.array([p.log_share for p in particles]) + particle_energies(past, particles, ctx.detection) / temperature
     out = []
     for weight, i in kept_chains(particles, np.exp(log_w - log_w.max()), ctx.keep):
         p = particles[i]

@@ -37,8 +37,13 @@ class AdditiveFeatures:
     """Additive-model features of arbitrary segments of one session (0-based inclusive frame
     positions), vectorised over many (start, end) pairs."""
 
-    def __init__(self, frames: FrameQuantities, stride: int = DEFAULT_STRIDE):
-        self._builder = SegmentFeatureBuilder(frames, stride)
+    def __init__(
+        self, frames: FrameQuantities, stride: int = DEFAULT_STRIDE, builder: SegmentFeatureBuilder | None = None
+    ):
+        """`builder`: a SegmentFeatureBuilder of these `frames` and `stride` to share (else one is made)."""
+        if builder is not None and (builder.frames is not frames or builder.stride != stride):
+            raise ValueError(f"session {frames.session_id}: the shared feature builder is of other frames or stride")
+        self._builder = SegmentFeatureBuilder(frames, stride) if builder is None else builder
         self.columns = {kind: column_names(kind, additive_only=True) for kind in KINDS}
 
     @property

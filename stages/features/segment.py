@@ -470,11 +470,18 @@ def raw_features(
 
 
 def features_for_segments(
-    frames: FrameQuantities, segments: Sequence[tuple[int, int]], stride: int = DEFAULT_STRIDE
+    frames: FrameQuantities,
+    segments: Sequence[tuple[int, int]],
+    stride: int = DEFAULT_STRIDE,
+    builder: SegmentFeatureBuilder | None = None,
 ) -> FeatureSet:
-    """`raw_features` from precomputed frame quantities (to score many segmentations of one session)."""
+    """`raw_features` from precomputed frame quantities (to score many segmentations of one session;
+    `builder`: a SegmentFeatureBuilder of these `frames` and `stride` shared by the calls)."""
     starts, ends = segment_positions(frames.frame_numbers, segments, frames.session_id)
-    builder = SegmentFeatureBuilder(frames, stride)
+    if builder is None:
+        builder = SegmentFeatureBuilder(frames, stride)
+    elif builder.frames is not frames or builder.stride != stride:
+        raise ValueError(f"session {frames.session_id}: the shared feature builder is of other frames or stride")
     seg, arrays = builder.blocks(starts, ends)
     flat, offsets = seg.flat()
     imputed = (

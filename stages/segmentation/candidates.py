@@ -48,7 +48,7 @@ from stages.detection.model import DetectionModel
 from stages.evaluation.metrics import classification_scores
 from stages.features.frame import FrameQuantities
 from stages.features.prefix import AdditiveFeatures
-from stages.features.segment import features_for_segments
+from stages.features.segment import SegmentFeatureBuilder, features_for_segments
 from stages.features.stride import DEFAULT_STRIDE
 from stages.segmentation.boundary import BoundaryModel, fit_boundary_model_on
 from stages.segmentation.dp import DEFAULT_TOP_K, top_k_segmentations
@@ -134,10 +134,16 @@ class SegmentedSession:
     labels: np.ndarray
 
 
-def session_scorer(frames: FrameQuantities, model: DetectionModel, params: SegmentationParams) -> AdditiveScorer:
+def session_scorer(
+    frames: FrameQuantities,
+    model: DetectionModel,
+    params: SegmentationParams,
+    builder: SegmentFeatureBuilder | None = None,
+) -> AdditiveScorer:
     """The DP scorer of one session: the fold's additive model, the boundary evidence (its
-    log-odds times the weight at every segment start) and the length prior, as `params` has them."""
-    features = AdditiveFeatures(frames, params.feature_stride)
+    log-odds times the weight at every segment start) and the length prior, as `params` has them
+    (`builder`: a feature builder of `frames` to share, stages.features.prefix.AdditiveFeatures)."""
+    features = AdditiveFeatures(frames, params.feature_stride, builder)
     scorer = additive_scorer(
         features,
         model.thresholds,
