@@ -75,13 +75,12 @@ def _eliminate_axis(message: np.ndarray, v: int, table: np.ndarray) -> np.ndarra
     """
     shape = list(message.shape)
     shape[v] = table.shape[1]
-    best = np.full(shape, -np.inf)
-    candidate = np.empty(shape)
+    rows = _placed(table, (0, v + 1), message.ndim + 1)  # rows[earlier] broadcasts along axis v
     before = (slice(None),) * v
-    for earlier in range(table.shape[0]):
-        np.add(
-            message[before + (slice(earlier, earlier + 1),)], _placed(table[earlier], (v,), message.ndim), out=candidate
-        )
+    best = np.add(message[before + (slice(0, 1),)], rows[0])
+    candidate = np.empty(shape)
+    for earlier in range(1, table.shape[0]):
+        np.add(message[before + (slice(earlier, earlier + 1),)], rows[earlier], out=candidate)
         np.maximum(best, candidate, out=best)
     return best
 

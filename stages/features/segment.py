@@ -239,7 +239,12 @@ class SegmentFeatureBuilder:
         self.frames = frames
         self.stride = check_stride(stride)
         self._plain = _SceneFeatures(frames, self.stride)
-        self._mirrored = _SceneFeatures(mirror_frames(frames), self.stride) if frames.left_active.any() else None
+        self._mirror: _SceneFeatures | None = None  # the mirrored scene, built when a row first needs it
+
+    def _mirrored(self) -> _SceneFeatures:
+        if self._mirror is None:
+            self._mirror = _SceneFeatures(mirror_frames(self.frames), self.stride)
+        return self._mirror
 
     def sample(self, starts: np.ndarray, ends: np.ndarray) -> SampledSegments:
         return SampledSegments.of(starts, ends, self.stride)
@@ -251,14 +256,14 @@ class SegmentFeatureBuilder:
         right on the scene as observed, for the others on its mirror image, in row order."""
         mirrored = self.frames.left_active[np.asarray(decided_at, dtype=np.int64)]
         rows = np.arange(len(mirrored))
-        if self._mirrored is None or not mirrored.any():
+        if not mirrored.any():
             return compute(self._plain, rows)
         if mirrored.all():
-            return compute(self._mirrored, rows)
+            return compute(self._mirrored(), rows)
         plain = compute(self._plain, rows[~mirrored])
         out = np.empty((len(rows),) + plain.shape[1:])
         out[~mirrored] = plain
-        out[mirrored] = compute(self._mirrored, rows[mirrored])
+        out[mirrored] = compute(self._mirrored(), rows[mirrored])
         return out
 
     def object_nodes(self, seg: SampledSegments, additive_only: bool = False) -> np.ndarray:
