@@ -9,8 +9,15 @@ import numpy as np
 import pytest
 
 from stages.anticipation.methods import anticipate, current_label_terms
-from stages.anticipation.observe import observe
-from stages.anticipation.particles import Particle, kept_chains, online_segments, particle_energies, path_of
+from stages.anticipation.observe import observe, observed_past
+from stages.anticipation.particles import (
+    Particle,
+    kept_chains,
+    online_segments,
+    particle_energies,
+    path_of,
+    resegmented,
+)
 from stages.anticipation.proposal import Chain
 from stages.anticipation.trajectories import RIGHT_HAND, future_frames
 from stages.segmentation.candidates import SegmentationParams
@@ -109,6 +116,25 @@ def test_the_online_segmentation_follows_the_learnt_length_prior(setting) -> Non
     numbers = past.frames.frame_numbers
     assert found[0][0] == numbers[0] and found[-1][1] == numbers[-1]
     assert all(b + 1 == c for (_, b), (c, _) in zip(found, found[1:]))  # contiguous
+
+
+def test_the_resegmented_past_is_the_observed_past_of_the_online_segments(setting) -> None:
+    """The re-segmented past (one shared feature builder, the voted candidate's labelled past
+    reused) is what observing the online segments afresh gives: segments, features and labels."""
+    detection, model, _, _ = setting
+    session = simulated_session(*TEST[0])
+    past = observe(session, 150, "heuristic", detection, model.stride)
+    params = replace(fold_segmentation_terms(), n_moves=3, feature_stride=model.stride, seed=5)
+    found = resegmented(past, detection, params, model.contact_m)
+    segments = online_segments(past.frames, detection, params)
+    fresh = observed_past(past.session_id, "dp_moves", past.frames, segments, detection, model.stride, model.contact_m)
+    assert found.segmentation == "dp_moves" and len(segments) > 1
+    assert found.starts.tolist() == fresh.starts.tolist() and found.ends.tolist() == fresh.ends.tolist()
+    for kind in ("object", "skeleton", "object_object", "skeleton_object", "temporal_object", "temporal_skeleton"):
+        assert np.array_equal(found.features.array(kind), fresh.features.array(kind), equal_nan=True)
+    assert np.array_equal(found.labels.sub_activity, fresh.labels.sub_activity)
+    assert np.array_equal(found.labels.affordance, fresh.labels.affordance)
+    assert np.array_equal(found.contact, fresh.contact)
 
 
 def test_the_kept_particles_are_the_best_label_chains() -> None:

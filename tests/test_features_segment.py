@@ -261,3 +261,16 @@ def test_bad_segmentations():
         raw_features(session, [(1, 10), (11, 41)])
     with pytest.raises(SegmentationError):
         raw_features(session, [(5, 4)])
+
+
+def test_a_shared_builder_gives_the_same_features_and_must_be_of_the_same_frames_and_stride():
+    frames = frame_quantities(synthetic_session(segments=((1, 21), (22, 40))))
+    segments = [(1, 21), (22, 40)]
+    shared = features_for_segments(frames, segments, 2, SegmentFeatureBuilder(frames, 2))
+    alone = features_for_segments(frames, segments, 2)
+    for kind in KINDS:
+        assert np.array_equal(shared.array(kind), alone.array(kind), equal_nan=True)
+    with pytest.raises(ValueError, match="other frames or stride"):
+        features_for_segments(frames, segments, 2, SegmentFeatureBuilder(frames, 3))
+    with pytest.raises(ValueError, match="other frames or stride"):
+        features_for_segments(frames, segments, 2, SegmentFeatureBuilder(dataclasses.replace(frames), 2))
