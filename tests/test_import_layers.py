@@ -42,8 +42,9 @@ ALLOWED = {
 # stages/ subpackages from the bottom up; one may import those of earlier layers only. The
 # top-level stages modules (stages/*.py) are below them all and import no subpackage.
 STAGES_LAYERS = (
-    {"crf", "baselines", "activity", "evaluation", "ingest"},
+    {"crf", "baselines", "evaluation", "ingest"},
     {"features"},
+    {"activity"},  # describes a session by its labels and segment features
     {"detection"},
     {"segmentation"},
     {"anticipation"},
