@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
+from schemas.vocab import UNKNOWN_SUBJECT
+
+# rows of the leave-one-subject-out folds: robot logs (source rosbag) and sessions of unknown
+# subject (mcap: sources) are labelled in folds of their own (fold-robot, fold-unknown) by a model
+# of every training subject, so they are not folds of the cross-validation
+IN_CROSS_VALIDATION = (
+    f"subject <> '{UNKNOWN_SUBJECT}' and subject not in (select subject from sessions where source = 'rosbag')"
+)
+
 NAMED_QUERIES: dict[str, str] = {
     # metrics of the results tree, stamped with the run that last refreshed it (the latest run)
     "metrics": "select (select max(run_id) from runs) as run_id, * from fold_metrics",
-    # over the leave-one-subject-out folds; robot logs (source rosbag), which a model of every
-    # subject labels in a fold of their own, are not folds of the cross-validation: see `metrics`
+    # over the leave-one-subject-out folds (IN_CROSS_VALIDATION); every fold's rows: see `metrics`
     "metrics_summary": (
         "select run_id, method, task, target, segmentation, horizon_s, metric, avg(value) as mean, "
         "stddev_samp(value) / sqrt(count(*)) as stderr, count(*) as folds, sum(n) as n "
-        "from metrics where subject not in (select subject from sessions where source = 'rosbag') "
+        f"from metrics where {IN_CROSS_VALIDATION} "
         "group by all order by task, target, segmentation, method, metric, horizon_s"
     ),
     # anticipation top-3 per subject (= per fold), e.g. at 3 s for one method:

@@ -6,9 +6,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-# rows of the leave-one-subject-out folds, as metrics_summary counts them: robot logs (source
-# rosbag) are labelled in folds of their own by a model of every subject
-IN_CROSS_VALIDATION = "subject not in (select subject from sessions where source = 'rosbag')"
+from catalog.queries import IN_CROSS_VALIDATION
 
 
 def query_rows(con, sql: str, params: Sequence[Any] = ()) -> list[dict[str, Any]]:

@@ -99,6 +99,10 @@ JOINTS: tuple[str, ...] = (
 )
 N_JOINTS = len(JOINTS)
 N_ORIENTED_JOINTS = 11  # joints 0..10 carry an orientation matrix in CAD-120
+
+# The subject of a session whose source does not say it (an mcap: source's): its fold is fold-unknown,
+# evaluation only, like the robot logs' fold-robot.
+UNKNOWN_SUBJECT = "unknown"
 JOINT_INDEX: dict[str, int] = {name: i for i, name in enumerate(JOINTS)}
 
 # Skeleton bones as joint-index pairs, for markers and Rerun.

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.engine.step import SOURCE, Fold, Input, SessionRef, Step
+from schemas.vocab import UNKNOWN_SUBJECT
 
 GLOBAL_TARGET = "all"
 
@@ -106,9 +107,6 @@ def ancestors(steps: list[Step], until: str, producers: set[str]) -> set[str]:
         for i in by_name[name].inputs:
             todo.extend(producers if i.step == SOURCE else [i.step])
     return keep
-
-
-UNKNOWN_SUBJECT = "unknown"  # the fold of the sessions whose source does not say their subject: fold-unknown
 
 
 def leave_one_subject_out(sessions: Iterable[SessionRef]) -> list[Fold]:

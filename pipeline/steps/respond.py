@@ -22,11 +22,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from pipeline.engine.graph import UNKNOWN_SUBJECT
 from pipeline.engine.step import Input, Step, StepContext
 from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
 from schemas.files import DECISIONS_FILE, SESSION_MCAP
+from schemas.vocab import UNKNOWN_SUBJECT
 
 
 def run(ctx: StepContext) -> dict[str, Any]:
