@@ -13,9 +13,12 @@ from schemas.vocab import JOINT_INDEX, SUBJECTS
 from stages.anticipation.truth import frame_truth
 from stages.ingest.robot_scenarios import (
     DOOR_LEAD_S,
+    SCENARIOS,
     door_variant,
     nearest_approach,
     scenario_instructions,
+    scenario_period,
+    scenario_subject,
     scenario_tasks,
 )
 from stages.ingest.robot_simulation import CLOCK_START_NS, performance_index, recording_from_video
@@ -105,3 +108,14 @@ def test_every_scenario_log_is_a_performance_of_its_own():
         ]
         assert len(set(performed)) == len(performed)
     assert [performance_index(n, None) for n in (0, 9, 10)] == [1000, 1000, 1001]  # the plain logs as before
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+def test_every_task_of_a_scenario_meets_every_subject(scenario):
+    # in turn alone, the door's 6 tasks met only subjects 1 and 4 (microwaving) or 3 and 5
+    period = scenario_period(scenario)
+    met: dict[tuple[str, str], set[int]] = {}
+    for n, task in enumerate(scenario_tasks(scenario, 4 * period)):
+        met.setdefault(task, set()).add(scenario_subject(scenario, n, SUBJECTS))
+    assert all(subjects == set(SUBJECTS) for subjects in met.values()), met
+    assert [scenario_subject(scenario, n, SUBJECTS) for n in range(4)] == list(SUBJECTS)

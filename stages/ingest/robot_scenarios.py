@@ -21,6 +21,7 @@ towards a fridge), and a task without a cup (a door) holds no such object. The g
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -74,8 +75,9 @@ def nearest_approach(recording: RobotRecording, object_id: int) -> int | None:
     column = list(recording.object_ids).index(object_id)
     centroids = recording.object_centroids
     d = np.linalg.norm(centroids - centroids[:, column : column + 1], axis=-1)  # (N, K)
-    d[:, column] = np.nan
-    nearest = np.nanmin(np.where(np.isnan(d), np.inf, d), axis=1)
+    d = np.where(np.isnan(d), np.inf, d)  # an unseen position is never the nearest
+    d[:, column] = np.inf
+    nearest = d.min(axis=1)
     return int(np.argmin(nearest)) if np.isfinite(nearest).any() else None
 
 
@@ -97,6 +99,22 @@ def scenario_tasks(scenario: str, count: int) -> list[tuple[str, str]]:
         tasks = POUR_TASKS if kind == "pour" else DOOR_TASKS
         out.append((kind, tasks[(n // 2 if scenario == "mixed" else n) % len(tasks)]))
     return out
+
+
+def scenario_period(scenario: str) -> int:
+    """After how many logs the scenario's (kind, activity) sequence repeats."""
+    if scenario == "mixed":
+        return math.lcm(2 * len(POUR_TASKS), 2 * len(DOOR_TASKS))
+    return len(POUR_TASKS if scenario == "pour" else DOOR_TASKS)
+
+
+def scenario_subject(scenario: str, n: int, subjects: Sequence[int]) -> int:
+    """The subject of log n: the subjects in turn, shifted after each period of the tasks by the
+    least step that makes the period and the number of subjects coprime, so that every task meets
+    every subject (in turn alone, a period of 6 would give each task only half the subjects)."""
+    period, k = scenario_period(scenario), len(subjects)
+    step = next(s for s in range(k) if math.gcd(period + s, k) == 1)
+    return subjects[(n + step * (n // period)) % k]
 
 
 def _object_id(recording: RobotRecording, types: Sequence[str]) -> int:

@@ -115,7 +115,7 @@ def simulate_robot_logs(
     (stages.ingest.robot_scenarios) the activities are the scenario's tasks, each log carries its
     instructions, and the log's clock does not jump (an instruction's stamp then maps onto the
     session's frames as recorded)."""
-    from stages.ingest.robot_scenarios import door_variant, scenario_instructions, scenario_tasks
+    from stages.ingest.robot_scenarios import door_variant, scenario_instructions, scenario_subject, scenario_tasks
     from stages.ingest.simulate import SimulationConfig, simulate_video
 
     out = Path(out)
@@ -129,7 +129,7 @@ def simulate_robot_logs(
     logs: list[SimulatedLog] = []
     start_ns = CLOCK_START_NS
     for n, (kind, activity) in enumerate(tasks):
-        subject = SUBJECTS[n % len(SUBJECTS)]
+        subject = SUBJECTS[n % len(SUBJECTS)] if scenario is None else scenario_subject(scenario, n, SUBJECTS)
         video = simulate_video(
             config, subject, activity, performance_index(n, scenario), **door_variant(kind, activity)
         )
