@@ -213,10 +213,16 @@ def repeated_name(value: Any) -> str | None:
     return next((v for i, v in enumerate(value) if v in value[:i]), None)
 
 
+AUTO = "auto"  # a default meaning "chosen on the training data", which a positive number may replace
+
+
 def type_mismatch(value: Any, default: Any) -> str | None:
     """What `value` should have been to stand where `default` does, or None when it may."""
     if default is None:
         return None
+    if default == AUTO:
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        return None if value == AUTO or (number and value > 0) else f"{AUTO!r} or a positive number"
     if isinstance(default, bool):
         return None if isinstance(value, bool) else "true or false"
     if isinstance(default, int):

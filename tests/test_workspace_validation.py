@@ -96,6 +96,16 @@ def with_steps(tmp_path: Path, step: str, values: dict) -> Path:
             {"policies": ["markov", "full", "markov"]},
             "[steps.respond] policies = ['markov', 'full', 'markov']: 'markov' appears twice (expected each name once)",
         ),
+        (
+            "fit",
+            {"anticipation_temperature": "hot"},
+            "[steps.fit] anticipation_temperature = 'hot': expected 'auto' or a positive number (default 'auto')",
+        ),
+        (
+            "fit",
+            {"anticipation_particle_temperature": 0},
+            "[steps.fit] anticipation_particle_temperature = 0: expected 'auto' or a positive number (default 'auto')",
+        ),
     ],
 )
 def test_a_wrong_parameter_fails_status_and_run_naming_the_key(tmp_path: Path, capsys, step, values, message) -> None:
@@ -105,8 +115,11 @@ def test_a_wrong_parameter_fails_status_and_run_naming_the_key(tmp_path: Path, c
         assert f"atcrf: {root / workspace.CONFIG_FILE}: {message}" in capsys.readouterr().err
 
 
-def test_an_integer_stands_for_a_number(tmp_path: Path, capsys) -> None:
-    root = with_steps(tmp_path, "fit", {"epsilon": 1})
+@pytest.mark.parametrize(
+    "values", [{"epsilon": 1}, {"anticipation_temperature": 2.0, "anticipation_particle_temperature": 4}]
+)
+def test_an_integer_stands_for_a_number_and_a_number_for_auto(tmp_path: Path, capsys, values) -> None:
+    root = with_steps(tmp_path, "fit", values)
     assert main(["status", "--workspace", str(root)]) == 0
     assert "atcrf:" not in capsys.readouterr().err
 

@@ -191,9 +191,9 @@ def anticipation_params() -> dict[str, float | int | str]:
     return {
         "anticipation_smoothing": DEFAULT_SMOOTHING,
         "anticipation_contact_m": DEFAULT_CONTACT_M,
-        "anticipation_temperature": "auto",  # or a number
+        "anticipation_temperature": "auto",  # or a positive number
         "anticipation_tuning_sessions": 12,
-        "anticipation_particle_temperature": "auto",  # or a number
+        "anticipation_particle_temperature": "auto",  # or a positive number
         "anticipation_particle_tuning_sessions": 3,
     }
 
