@@ -11,9 +11,10 @@ P/R see only their order). Each candidate T is scored as the method runs with it
 the current segment's label probabilities in q (stages.anticipation.proposal.current_labels) and
 the weight of the energy, so the grid's far end is q with its current labels near uniform and the
 energy nearly ignored. The particles are those of 'full' (on a ground-truth past: the sampled
-structure, no re-segmentation), drawn with the online loop's seed per (session, point) and the
-same draws at every T. The CRF was fitted on those same sessions, so its past labels there are
-better than on a new subject's: the price of not refitting it per inner fold.
+structure, no re-segmentation), drawn with the online loop's seed per (session, point) at every
+T (their current labels come from q at that T, so the particles themselves differ with T). The
+CRF was fitted on those same sessions, so its past labels there are better than on a new
+subject's: the price of not refitting it per inner fold.
 """
 
 from __future__ import annotations
