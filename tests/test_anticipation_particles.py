@@ -13,14 +13,14 @@ from stages.anticipation.observe import observe, observed_past
 from stages.anticipation.particles import (
     Particle,
     kept_chains,
-    online_segments,
     particle_energies,
     path_of,
     resegmented,
+    voted_segments,
 )
 from stages.anticipation.proposal import Chain
 from stages.anticipation.trajectories import RIGHT_HAND, future_frames
-from stages.segmentation.candidates import SegmentationParams
+from stages.segmentation.candidates import SegmentationParams, label_candidate, to_frame_numbers
 from tests.anticipation_data import (
     TEST,
     augmented_energy,
@@ -99,6 +99,16 @@ def test_particle_methods_need_a_motion_model_and_sensible_counts(setting) -> No
         anticipate("atcrf", past, model, detection, [14], rng)
     with pytest.raises(ValueError, match="keep <= n_particles"):
         anticipate("atcrf", past, model, detection, [14], rng, motion=motion, n_particles=5, keep=6)
+
+
+def online_segments(frames, detection, params: SegmentationParams) -> list[tuple[int, int]]:
+    """(start_frame, end_frame) of the observed prefix `frames` segmented online, each candidate
+    labelled afresh (the plain reference of `resegmented`)."""
+
+    def label(c):
+        return label_candidate(frames, c, detection, params.feature_stride)[0]
+
+    return list(to_frame_numbers(voted_segments(frames, detection, params, label), frames))
 
 
 def test_the_online_segmentation_follows_the_learnt_length_prior(setting) -> None:

@@ -96,7 +96,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="respond",
-    version=3,
+    version=3,  # 3: decisions name the fold actually used (fold-unknown for a session of unknown subject)
     expand="session",
     func=run,
     params={

@@ -70,7 +70,7 @@ from stages.detection.examples import session_graph
 from stages.detection.model import DetectionModel
 from stages.features.frame import FrameQuantities
 from stages.features.segment import RawBlocks, SegmentFeatureBuilder
-from stages.segmentation.candidates import SegmentationParams, label_candidate, session_scorer, to_frame_numbers
+from stages.segmentation.candidates import SegmentationParams, session_scorer, to_frame_numbers
 from stages.segmentation.dp import top_k_segmentations
 from stages.segmentation.moves import sampled_moves
 from stages.segmentation.vote import vote_labelings
@@ -138,21 +138,10 @@ def segments_key(segments) -> Segments:
     return tuple((int(a), int(b)) for a, b in segments)
 
 
-def online_segments(
-    frames: FrameQuantities, detection: DetectionModel, params: SegmentationParams
-) -> list[tuple[int, int]]:
-    """(start_frame, end_frame) of the observed prefix `frames` segmented online (`voted_segments`)."""
-
-    def label(c: Segments) -> np.ndarray:
-        return label_candidate(frames, c, detection, params.feature_stride)[0]
-
-    return list(to_frame_numbers(voted_segments(frames, detection, params, label), frames))
-
-
 def resegmented(
     past: ObservedPast, detection: DetectionModel, params: SegmentationParams, contact_m: float
 ) -> ObservedPast:
-    """The past re-segmented online (`online_segments`), or as it is when it has the ground truth's.
+    """The past re-segmented online (`voted_segments`), or as it is when it has the ground truth's.
     Each candidate is labelled as the observed past of its segmentation (the labels
     `label_candidate` gives), the voted one's kept when it is a candidate, all from one feature
     builder of the prefix."""

@@ -18,7 +18,7 @@ import numpy as np
 
 from schemas.feature_tables import KINDS, column_names
 from stages.features.frame import FrameQuantities
-from stages.features.segment import SegmentFeatureBuilder
+from stages.features.segment import SegmentFeatureBuilder, shared_builder
 from stages.features.stride import DEFAULT_STRIDE
 
 
@@ -41,9 +41,7 @@ class AdditiveFeatures:
         self, frames: FrameQuantities, stride: int = DEFAULT_STRIDE, builder: SegmentFeatureBuilder | None = None
     ):
         """`builder`: a SegmentFeatureBuilder of these `frames` and `stride` to share (else one is made)."""
-        if builder is not None and (builder.frames is not frames or builder.stride != stride):
-            raise ValueError(f"session {frames.session_id}: the shared feature builder is of other frames or stride")
-        self._builder = SegmentFeatureBuilder(frames, stride) if builder is None else builder
+        self._builder = shared_builder(frames, stride, builder)
         self.columns = {kind: column_names(kind, additive_only=True) for kind in KINDS}
 
     @property

@@ -474,6 +474,17 @@ def raw_features(
     return features_for_segments(frames, segments, stride)
 
 
+def shared_builder(
+    frames: FrameQuantities, stride: int, builder: SegmentFeatureBuilder | None
+) -> SegmentFeatureBuilder:
+    """`builder` when it is of these `frames` and `stride` (refused when not), else a new one."""
+    if builder is None:
+        return SegmentFeatureBuilder(frames, stride)
+    if builder.frames is not frames or builder.stride != stride:
+        raise ValueError(f"session {frames.session_id}: the shared feature builder is of other frames or stride")
+    return builder
+
+
 def features_for_segments(
     frames: FrameQuantities,
     segments: Sequence[tuple[int, int]],
@@ -483,10 +494,7 @@ def features_for_segments(
     """`raw_features` from precomputed frame quantities (to score many segmentations of one session;
     `builder`: a SegmentFeatureBuilder of these `frames` and `stride` shared by the calls)."""
     starts, ends = segment_positions(frames.frame_numbers, segments, frames.session_id)
-    if builder is None:
-        builder = SegmentFeatureBuilder(frames, stride)
-    elif builder.frames is not frames or builder.stride != stride:
-        raise ValueError(f"session {frames.session_id}: the shared feature builder is of other frames or stride")
+    builder = shared_builder(frames, stride, builder)
     seg, arrays = builder.blocks(starts, ends)
     flat, offsets = seg.flat()
     imputed = (
