@@ -14,8 +14,9 @@ from stages.anticipation.tuning import choose_particle_temperature, choose_tempe
 from tests.anticipation_data import TRAIN, fold_models, fold_motion, simulated_session
 
 
-def expected_accuracy(method, sessions, detection, model, horizon_s, every_s) -> float:
-    """The weighted futures of `method` as it runs at test time, scored frame by frame."""
+def expected_accuracy(method, sessions, detection, model, horizon_s, every_s, motion=None) -> float:
+    """The weighted futures of `method` as the online loop runs it (seeded per session and point),
+    scored frame by frame."""
     n = horizon_frames(horizon_s, model.rate_hz)
     right = frames = 0.0
     for session in sessions:
@@ -26,7 +27,8 @@ def expected_accuracy(method, sessions, detection, model, horizon_s, every_s) ->
             if not scored.any():
                 continue
             past = observe(session, t, "ground_truth", detection, model.stride, model.contact_m)
-            (hypotheses,) = anticipate(method, past, model, detection, [n], np.random.default_rng(0), 10**6)
+            rng = np.random.default_rng(point_seed(0, session.info.session_id, method, t))
+            (hypotheses,) = anticipate(method, past, model, detection, [n], rng, 10**6, motion=motion)
             for h in hypotheses:
                 right += h.weight * float((h.sub_activity[: len(truth)] == truth)[scored].sum())
             frames += float(scored.sum())
@@ -57,26 +59,6 @@ def test_no_training_session_is_refused():
         choose_temperature([], detection, model)
 
 
-def particle_expected_accuracy(sessions, detection, model, motion, horizon_s, every_s) -> float:
-    """'full' run as the online loop runs it (seeded per session and point), scored frame by frame."""
-    n = horizon_frames(horizon_s, model.rate_hz)
-    right = frames = 0.0
-    for session in sessions:
-        truth_sub, _ = frame_truth(session.ground_truth, session.frames, session.n_objects)
-        for t in anticipation_points(session, every_s, model.rate_hz):
-            truth = truth_sub[t + 1 : t + 1 + n]
-            scored = truth >= 0
-            if not scored.any():
-                continue
-            past = observe(session, t, "ground_truth", detection, model.stride, model.contact_m)
-            rng = np.random.default_rng(point_seed(0, session.info.session_id, "full", t))
-            (hypotheses,) = anticipate("full", past, model, detection, [n], rng, 10**6, motion=motion)
-            for h in hypotheses:
-                right += h.weight * float((h.sub_activity[: len(truth)] == truth)[scored].sum())
-            frames += float(scored.sum())
-    return right / frames
-
-
 def test_the_particle_temperature_scores_full_as_it_runs_and_only_it_moves_the_particles():
     detection, model = fold_models()
     motion = fold_motion()
@@ -84,13 +66,13 @@ def test_the_particle_temperature_scores_full_as_it_runs_and_only_it_moves_the_p
     grid = (0.5, 1e12)
     choice = choose_particle_temperature(sessions, detection, model, motion, grid=grid, horizon_s=3.0, every_s=4.0)
     at_test_time = [
-        particle_expected_accuracy(sessions, detection, replace(model, particle_temperature=t), motion, 3.0, 4.0)
+        expected_accuracy("full", sessions, detection, replace(model, particle_temperature=t), 3.0, 4.0, motion)
         for t in grid
     ]
     assert choice.scores == pytest.approx(at_test_time, abs=1e-9)
     assert choice.scores[0] != pytest.approx(choice.scores[1], abs=1e-6)
     assert choice.temperature == grid[int(np.argmax(choice.scores))]
     # the particles' weights follow their own temperature, not ATCRF-discrete's
-    assert particle_expected_accuracy(
-        sessions, detection, replace(model, temperature=7.0), motion, 3.0, 4.0
-    ) == pytest.approx(particle_expected_accuracy(sessions, detection, model, motion, 3.0, 4.0), abs=1e-12)
+    assert expected_accuracy(
+        "full", sessions, detection, replace(model, temperature=7.0), 3.0, 4.0, motion
+    ) == pytest.approx(expected_accuracy("full", sessions, detection, model, 3.0, 4.0, motion), abs=1e-12)
