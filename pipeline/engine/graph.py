@@ -109,6 +109,11 @@ def ancestors(steps: list[Step], until: str, producers: set[str]) -> set[str]:
     return keep
 
 
+def fold_name(subject: str | None) -> str:
+    """The name of the fold that tests a session of `subject` (UNKNOWN_SUBJECT's when it has none)."""
+    return f"fold-{subject or UNKNOWN_SUBJECT}"
+
+
 def leave_one_subject_out(sessions: Iterable[SessionRef]) -> list[Fold]:
     """One fold per training subject, then one per evaluation-only subject (e.g. "fold-robot":
     its sessions tested by a model of every training session, when there are any). A session
@@ -128,7 +133,7 @@ def leave_one_subject_out(sessions: Iterable[SessionRef]) -> list[Fold]:
         )
     folds = [
         Fold(
-            name=f"fold-{subject}",
+            name=fold_name(subject),
             test_subject=subject,
             train=tuple(s.session_id for s in training if s.subject != subject),
             test=tuple(s.session_id for s in training if s.subject == subject),
@@ -137,7 +142,7 @@ def leave_one_subject_out(sessions: Iterable[SessionRef]) -> list[Fold]:
     ]
     return folds + [
         Fold(
-            name=f"fold-{subject}",
+            name=fold_name(subject),
             test_subject=subject,
             train=tuple(s.session_id for s in training),
             test=tuple(s.session_id for s in sessions if s.evaluation_only and s.subject == subject),

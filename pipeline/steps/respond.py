@@ -22,11 +22,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from pipeline.engine.graph import fold_name
 from pipeline.engine.step import Input, Step, StepContext
 from pipeline.steps import code
 from pipeline.steps.frames import NOMINAL_RATE_HZ
 from schemas.files import DECISIONS_FILE, SESSION_MCAP
-from schemas.vocab import UNKNOWN_SUBJECT
 
 
 def run(ctx: StepContext) -> dict[str, Any]:
@@ -62,7 +62,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
     motion = MotionModel.load(ctx.inputs["model"])
     _, truth_aff = frame_truth(session.ground_truth, session.frames, session.n_objects)
     instructions = session.instructions
-    fold = f"fold-{ctx.session.subject if ctx.session is not None and ctx.session.subject else UNKNOWN_SUBJECT}"
+    fold = fold_name(ctx.session.subject if ctx.session is not None else None)
     decisions = [
         decide(session, instruction, policy, detection, model, config, truth_aff, motion)
         for instruction in instructions
