@@ -165,7 +165,7 @@ def test_cad120_and_robot_sources_run_end_to_end_with_robot_metrics_beside_the_f
 
     rows = sql(
         "select fold, subject, value from metrics where method = 'full' and segmentation = 'ground_truth' "
-        "and target = 'sub_activity' and metric = 'micro_pr' order by fold"
+        "and task = 'detection' and target = 'sub_activity' and metric = 'micro_pr' order by fold"
     )
     assert [(r["fold"], r["subject"]) for r in rows] == [("1", "Subject1"), ("3", "Subject3"), ("robot", "robot")]
     assert all(0.0 <= r["value"] <= 1.0 for r in rows)
@@ -190,7 +190,7 @@ def test_cad120_and_robot_sources_run_end_to_end_with_robot_metrics_beside_the_f
     assert segmented[0]["n"] > 0 and segmented[0]["with_truth"] == 0
     assert (ws / "results" / "annotated" / f"{UNLABELLED}.mcap").is_file()
     summary = sql(
-        "select folds from metrics_summary where method = 'full' and segmentation = 'ground_truth' "
-        "and target = 'sub_activity' and metric = 'micro_pr'"
+        "select folds from metrics_summary where task = 'detection' and method = 'full' "
+        "and segmentation = 'ground_truth' and target = 'sub_activity' and metric = 'micro_pr'"
     )
     assert summary == [{"folds": 2}]  # the cross-validation over the CAD-120 subjects only
