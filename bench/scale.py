@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/scale.py [--sizes 250,1000] [--subjects 1,3,4,5,6] [--seed N]
                                     [--jobs 2] [--until STEP] [--out DIR]
+                                    [--set STEP.KEY=VALUE ...]
 
 For each size N, `atcrf init --simulate` over the subjects given (with depth images: the
 features step needs the objects' 3D positions, which come from depth; all ten activities,
@@ -15,7 +16,10 @@ as N grows), each step's task seconds per session, the peak memory of the run's 
 the size of catalog.duckdb and of the results/ tree its views read, and the time of three typical
 queries of the catalog (a named query over the sessions, an aggregate over every frame, top-1
 anticipation accuracy), each the best of three runs through catalog.query.run_query, as `atcrf
-sql` runs them. The last line is one JSON object. Figures are printed, not asserted.
+sql` runs them. `--set` writes a step parameter into each workspace's atcrf.toml before the run
+(a TOML value: `--set anticipate.methods='["markov"]'`), as a user edits it, to measure a lighter
+configuration; the settings are in the JSON. The last line is one JSON object. Figures are
+printed, not asserted.
 """
 
 from __future__ import annotations
@@ -26,14 +30,18 @@ import os
 import sys
 import tempfile
 import time
+import tomllib
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.benchmark import atcrf, query, timed  # noqa: E402
 from catalog.query import run_query  # noqa: E402
+from pipeline.workspace import Workspace, load  # noqa: E402
 from schemas.vocab import ACTIVITIES  # noqa: E402
+from stages.errors import UsageError  # noqa: E402
 
 QUERIES = {
     "sessions_per_subject": "select * from sessions_per_subject",
@@ -58,6 +66,27 @@ def int_list(text: str) -> list[int]:
     if not values or min(values) < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: expected positive integers")
     return values
+
+
+def setting(text: str) -> tuple[str, str, Any]:
+    """STEP.KEY=VALUE, VALUE a TOML value (a bare word is taken as a string)."""
+    name, sep, value = text.partition("=")
+    step, dot, key = name.strip().partition(".")
+    if not sep or not dot or not step or not key:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected STEP.KEY=VALUE")
+    try:
+        parsed = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        parsed = value
+    return step, key.strip(), parsed
+
+
+def with_settings(workspace: Workspace, settings: list[tuple[str, str, Any]]) -> Workspace:
+    """The workspace with the settings in its [steps.*], checked as `atcrf run` checks them."""
+    for step, key, value in settings:
+        workspace.steps.setdefault(step, {})[key] = value
+    workspace.check_step_params()
+    return workspace
 
 
 def videos_per_activity(size: int, subjects: int) -> int:
@@ -93,10 +122,14 @@ def query_seconds(ws: Path, sql: str) -> tuple[float, int]:
     return best, rows
 
 
-def measure(ws: Path, size: int, subjects: str, seed: int, jobs: int, until: str) -> dict:
+def measure(
+    ws: Path, size: int, subjects: str, seed: int, jobs: int, until: str, settings: list[tuple[str, str, Any]]
+) -> dict:
     videos = videos_per_activity(size, len(subjects.split(",")))
     corpus = ["--subjects", subjects, "--videos-per-activity", str(videos), "--seed", str(seed)]
     init_s, _ = timed(atcrf("init", "--workspace", str(ws), "--simulate", *corpus))
+    if settings:
+        with_settings(load(ws), settings).save()
     run = atcrf("run", "--workspace", str(ws), "--until", until, "--executor", "process", "--jobs", str(jobs))
     run_s, memory = timed([*run, "--quiet"], watch=True)
     assert memory is not None
@@ -182,17 +215,33 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
     parser.add_argument("--jobs", type=int, default=2, help="worker processes of the process executor (default 2)")
     parser.add_argument("--until", default="anticipate", help="the last step run (default anticipate)")
+    parser.add_argument(
+        "--set",
+        dest="settings",
+        type=setting,
+        action="append",
+        default=[],
+        metavar="STEP.KEY=VALUE",
+        help="a step parameter written into atcrf.toml before the run (repeatable)",
+    )
     parser.add_argument("--out", type=Path, help="a new or empty folder for the workspaces (default: a temporary one)")
     args = parser.parse_args()
     int_list(args.subjects)
     for size in args.sizes:
         videos_per_activity(size, len(args.subjects.split(",")))  # refuse a bad size before any run
+    try:
+        with_settings(Workspace(Path(), []), args.settings)  # refuse a bad setting before any run
+    except UsageError as e:
+        parser.error(str(e))
     out = (args.out or Path(tempfile.mkdtemp(prefix="atcrf-scale-"))).resolve()
     if out.exists() and any(out.iterdir()):
         parser.error(f"--out {out}: not empty; each size starts from nothing")
     os.environ.setdefault("PYTHONPATH", str(REPO))
     load_before = os.getloadavg()
-    by_size = {n: measure(out / f"n{n}", n, args.subjects, args.seed, args.jobs, args.until) for n in args.sizes}
+    by_size = {}
+    for n in args.sizes:
+        by_size[n] = measure(out / f"n{n}", n, args.subjects, args.seed, args.jobs, args.until, args.settings)
+        print(f"scale: {n} sessions measured: {json.dumps(by_size[n])}", file=sys.stderr, flush=True)
     load_after = os.getloadavg()
     show(by_size)
     print(
@@ -205,6 +254,7 @@ def main() -> int:
         "seed": args.seed,
         "jobs": args.jobs,
         "until": args.until,
+        "settings": {f"{step}.{key}": value for step, key, value in args.settings},
         "by_size": {str(n): v for n, v in by_size.items()},
         "load_before": [round(x, 2) for x in load_before],
         "load_after": [round(x, 2) for x in load_after],
