@@ -14,7 +14,10 @@ misses (the model never anticipates null) and frames without truth left out, as 
 Observed time is the last observed position over the nominal rate (OBSERVED_RATE_HZ), binned in
 tenths of the session's duration: sessions differ in length, and tenths let every session add
 to every bin, where bins in seconds would leave the late bins to the long sessions only. Macro F1
-per fold and bin over the pooled frames, then mean and standard error over folds.
+per fold and bin over the pooled frames, then mean and standard error over folds. The paper's
+figure is of its full model, so the full model over the heuristic past is drawn too when it is
+not the best; a table gives every (method, segmentation) in the first and second half and the
+last tenth of the sessions, to read the figure's shape for all of them.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from reports.catalog_data import IN_CROSS_VALIDATION, has_relation, ordered, query_rows
+from reports.comparison import header_lines, markdown_row
 from reports.confusion import DPI, PNG_METADATA, titled
 from reports.paper_values import TABLE2
 from reports.table1 import METRIC_NAMES, TARGET_NAMES
@@ -164,7 +168,34 @@ def observed_time_scores(con) -> list[ObservedTimeScores]:
     return sorted(results, key=lambda r: (-r.overall, rank.get(r.method, len(rank)), r.method, r.segmentation))
 
 
-def write_observed_time_figure(scores: ObservedTimeScores, out_dir: Path, note: str = "") -> Path:
+def observed_time_markdown(scores: list[ObservedTimeScores]) -> str:
+    """Per (method, segmentation) and horizon, the mean of the tenths' macro F1 over the first and
+    the second half of the sessions and in the last tenth, in %; "—" where no tenth has any."""
+    horizons_s = sorted({h for s in scores for h in s.horizons_s})
+    titles = [f"{h:g} s: {part}" for h in horizons_s for part in ("1st half", "2nd half", "last tenth")]
+    lines = header_lines(["method"], titles)
+    half = OBSERVED_BINS // 2
+    for s in scores:
+        cells = []
+        for h in horizons_s:
+            row = s.mean[s.horizons_s.index(h)] if h in s.horizons_s else np.full(OBSERVED_BINS, math.nan)
+            for part in (row[:half], row[half:], row[-1:]):
+                known = part[~np.isnan(part)]
+                cells.append(f"{100 * known.mean():.1f}" if known.size else "—")
+        lines.append(markdown_row([row_name(s.method, s.segmentation), *cells]))
+    return "\n".join(lines) + "\n"
+
+
+def observed_time_file(scores: ObservedTimeScores, best: bool) -> str:
+    """The best one's PNG keeps the figure's own name; another's is named by its method and segmentation."""
+    return (
+        "anticipation_observed_time.png"
+        if best
+        else f"anticipation_observed_time_{scores.method}_{scores.segmentation}.png"
+    )
+
+
+def write_observed_time_figure(scores: ObservedTimeScores, out_dir: Path, note: str = "", best: bool = True) -> Path:
     """Fig. 12 of one (method, segmentation) as PNG."""
     from matplotlib.figure import Figure
 
@@ -190,6 +221,6 @@ def write_observed_time_figure(scores: ObservedTimeScores, out_dir: Path, note: 
     ax.legend(frameon=False)
     ax.set_title(title)
     fig.tight_layout()
-    path = out_dir / "anticipation_observed_time.png"
+    path = out_dir / observed_time_file(scores, best)
     fig.savefig(path, format="png", metadata={**PNG_METADATA, "Title": title})
     return path

@@ -15,7 +15,12 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from reports.anticipation_figures import observed_time_scores, write_horizon_figures, write_observed_time_figure
+from reports.anticipation_figures import (
+    observed_time_markdown,
+    observed_time_scores,
+    write_horizon_figures,
+    write_observed_time_figure,
+)
 from reports.catalog_data import DataFacts, data_facts, has_rows
 from reports.comparison import Footnotes, header_lines, markdown_row, published_cells, published_label
 from reports.confusion import write_confusion_figures
@@ -159,27 +164,30 @@ def published_section() -> str:
     return "\n".join(lines) + "\n"
 
 
+PAPER_FIG12 = ("full", "heuristic")  # the paper's Fig. 12 is of its full model
+
+
 def observed_time_section(con, facts: DataFacts, figures: Path) -> str:
-    """Fig. 12 of the best (method, segmentation) of the `anticipations` view."""
+    """Fig. 12 of the best (method, segmentation) of the `anticipations` view and of the paper's
+    full model over the heuristic past, and the halves table of every one."""
     scores = observed_time_scores(con)
+    title = "Macro F1 against observed time (Fig. 12)"
     if not scores:
         return figures_section(
-            "Macro F1 against observed time (Fig. 12)",
-            {},
-            {},
-            "No anticipations in the catalog (view `anticipations`): nothing to draw.",
+            title, {}, {}, "No anticipations in the catalog (view `anticipations`): nothing to draw."
         )
-    name = row_name(scores[0].method, scores[0].segmentation)
-    path = write_observed_time_figure(scores[0], figures, note=facts.figure_note())
+    drawn = [scores[0], *(s for s in scores[1:] if (s.method, s.segmentation) == PAPER_FIG12)]
+    paths = {
+        row_name(s.method, s.segmentation): write_observed_time_figure(s, figures, facts.figure_note(), best=i == 0)
+        for i, s in enumerate(drawn)
+    }
+    captions = {name: f"sub-activity macro F1 against observed time, {name}" for name in paths}
     return (
-        figures_section(
-            "Macro F1 against observed time (Fig. 12)",
-            {name: path},
-            {name: f"sub-activity macro F1 against observed time, {name}"},
-            "",
-        )
-        + f"\nDrawn for the method with the highest sub-activity macro F1 over the horizons ({name}); observed "
-        "time in tenths of each session's duration; each anticipation's best hypothesis scored.\n"
+        figures_section(title, paths, captions, "")
+        + f"\nDrawn for the method with the highest sub-activity macro F1 over the horizons ({next(iter(paths))})"
+        + (" and for the paper's full model over the heuristic past" if len(drawn) > 1 else "")
+        + "; observed time in tenths of each session's duration; each anticipation's best hypothesis scored. "
+        "Every method, sub-activity macro F1 (%), mean of the tenths' fold means:\n\n" + observed_time_markdown(scores)
     )
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 import duckdb
+import numpy as np
 import pytest
 from PIL import Image
 from reports_data import build_fake_catalog
@@ -146,6 +147,19 @@ def test_fig12_macro_f1_by_tenth_of_the_session_for_the_best_method(con, tmp_pat
     )
 
 
+def test_fig12_halves_table_and_a_second_figure_named_by_its_method(tmp_path):
+    from reports.anticipation_figures import ObservedTimeScores, observed_time_markdown, write_observed_time_figure
+
+    rising = np.array([[0.1, 0.1, 0.2, 0.2, 0.3, 0.4, 0.4, 0.5, 0.5, 0.6], [math.nan] * 9 + [0.25]])
+    full = ObservedTimeScores("full", "heuristic", (1.0, 3.0), rising, np.full_like(rising, math.nan), 0.3)
+    lines = observed_time_markdown([full]).splitlines()
+    assert lines[0].startswith("| method | 1 s: 1st half | 1 s: 2nd half | 1 s: last tenth | 3 s: 1st half")
+    assert lines[2] == "| full, heuristic seg. | 18.0 | 48.0 | 60.0 | — | 25.0 | 25.0 |"
+    path = write_observed_time_figure(full, tmp_path, note="simulated data", best=False)
+    assert path.name == "anticipation_observed_time_full_heuristic.png"
+    assert titles([path])[path.name].endswith("(full, heuristic seg.)\nsimulated data")
+
+
 def test_report_with_anticipation_sections_and_figures(tmp_path):
     catalog = build_fake_catalog(tmp_path, anticipation=True)
     report = write_report(catalog, tmp_path / "reports", tmp_path)
@@ -157,6 +171,7 @@ def test_report_with_anticipation_sections_and_figures(tmp_path):
         assert heading in text
     assert text.index("### 3 s ahead") < text.index("### 1 s ahead") < text.index("### 10 s ahead")
     assert "](figures/anticipation_observed_time.png)" in text and "from anticipations where session_id" in text
+    assert "| ATCRF-discrete, heuristic seg. |" in text.split("(Fig. 12)")[1]  # the halves table
     assert NO_ANTICIPATION not in text
 
 
