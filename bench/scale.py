@@ -52,7 +52,7 @@ QUERIES = {
     "anticipation_top1": (
         "select method, horizon_s, sum((last_frame - first_frame + 1) * (sub_activity = truth)::int) "
         "/ sum(last_frame - first_frame + 1) as accuracy from anticipations "
-        "where rank = 1 and truth is not null group by all order by all"
+        "where rank = 0 and truth is not null group by all order by all"
     ),
 }
 REPEATS = 3
