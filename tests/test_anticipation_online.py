@@ -11,14 +11,16 @@ import pytest
 
 from stages.anticipation.hypotheses import NULL_SUB_ACTIVITY, Anticipation
 from stages.anticipation.methods import METHODS
-from stages.anticipation.observe import truncate_session
+from stages.anticipation.observe import observe, truncate_session
 from stages.anticipation.online import (
+    RESEGMENTING,
     all_objects_placed,
     anticipate_methods,
     anticipate_session,
     anticipation_points,
     first_point,
 )
+from stages.anticipation.particles import NOTHING_COMMITTED, committed_at, online_params, resegmented
 from stages.segmentation.candidates import SegmentationParams
 from stages.session import Session
 from tests.anticipation_data import TEST, fold_models, fold_motion, fold_segmentation_terms, simulated_session
@@ -175,3 +177,57 @@ def test_anticipation_starts_once_every_object_has_been_seen_in_3d():
     assert all_objects_placed(late) == max(all_objects_placed(session), 200)
     assert first_point(late) == max(first_point(session), all_objects_placed(late))
     assert first_point(late) > first_point(session)
+
+
+def test_a_lookback_over_the_whole_session_is_the_whole_prefix(models, motion, terms, session) -> None:
+    detection, model = models
+    at = anticipation_points(session)[6:9]
+    kwargs = {"motion": motion, "segmentation_params": terms, "at": at}
+    methods = list(RESEGMENTING)
+    whole = anticipate_methods(session, detection, model, methods, "heuristic", lookback_s=None, **kwargs)
+    covering = anticipate_methods(session, detection, model, methods, "heuristic", lookback_s=1e6, **kwargs)
+    short = anticipate_methods(session, detection, model, methods, "heuristic", lookback_s=0.5, **kwargs)
+    for method in methods:
+        assert same(whole[method], covering[method]), method
+    assert not all(same(whole[m], short[m]) for m in methods)  # a short lookback does change the past
+
+
+def test_the_lookback_commits_segments_and_keeps_them(models, terms, session) -> None:
+    """At each protocol point the re-segmented past begins with the segments committed before it,
+    with their committed labels; segments are committed once they ended more than the lookback
+    before a point, so that later points re-segment only what follows."""
+    detection, model = models
+    lookback = 14
+    committed = NOTHING_COMMITTED
+    sizes = []
+    for t in anticipation_points(session):
+        past = observe(session, t, "heuristic", detection, model.stride, model.contact_m)
+        found = resegmented(past, detection, online_params(terms, model.stride, t), model.contact_m, committed)
+        n = len(committed.ends)
+        assert found.starts[0] == 0 and found.ends[-1] == t and np.all(found.starts[1:] == found.ends[:-1] + 1)
+        kept = (found.starts[:n], found.ends[:n], found.labels.sub_activity[:n], found.labels.affordance[:n])
+        wanted = (committed.starts, committed.ends, committed.labels.sub_activity, committed.labels.affordance)
+        assert [x.tolist() for x in kept] == [x.tolist() for x in wanted]
+        committed = committed_at(found, committed, lookback)
+        assert np.all(committed.ends < t - lookback) and len(committed.ends) < found.n_segments
+        sizes.append(len(committed.ends))
+    assert sizes[0] == 0 and sizes[-1] >= 2 and sizes == sorted(sizes)
+
+
+@pytest.mark.parametrize("lookback_s", [0.5, -1.0])
+def test_a_short_lookback_keeps_the_online_discipline(models, motion, terms, session, lookback_s) -> None:
+    """A truncated session anticipates as the whole one, the commitments being made at the
+    protocol's points whichever points are asked for; a negative lookback is refused."""
+    detection, model = models
+    points = anticipation_points(session)
+    f = points[10]
+    kwargs = {"motion": motion, "segmentation_params": terms, "lookback_s": lookback_s}
+    methods = list(RESEGMENTING)
+    if lookback_s < 0:
+        with pytest.raises(ValueError, match="lookback_s must be None or at least 0"):
+            anticipate_methods(session, detection, model, methods, "heuristic", at=[f], **kwargs)
+        return
+    whole = anticipate_methods(session, detection, model, methods, "heuristic", at=points[9:11], **kwargs)
+    cut = anticipate_methods(truncate_session(session, f + 1), detection, model, methods, "heuristic", at=[f], **kwargs)
+    for method in methods:
+        assert same([a for a in whole[method] if a.observed_until == f], cut[method]), method

@@ -195,6 +195,7 @@ def anticipate(
     n_particles: int = DEFAULT_N_PARTICLES,
     keep: int = DEFAULT_KEEP,
     segmentation_params: SegmentationParams | None = None,
+    segmented_past: ObservedPast | None = None,
 ) -> list[tuple[Hypothesis, ...]]:
     """The distinct hypotheses of `method` at the past's frame, one tuple per horizon (in future
     frames), best first. `current_ends`: the current segment is known to end at the observed
@@ -202,7 +203,8 @@ def anticipate(
     draw `n_particles` particles per point, of which the `keep` best are kept; 'full' and
     'full_no_types' segment a past without ground truth with the fold's learnt
     `segmentation_params` (stages.segmentation.training; without them the DP has no length prior
-    and cuts the past into many short segments)."""
+    and cuts the past into many short segments), or take `segmented_past`, the past the online
+    loop re-segmented at this point (stages.anticipation.online)."""
     if method in PARTICLE_METHODS and (motion is None or not 1 <= keep <= n_particles):
         raise ValueError(
             f"{method} needs the fold's motion model and 1 <= keep <= n_particles (got "
@@ -214,7 +216,7 @@ def anticipate(
         raise ValueError(f"need n_hypotheses >= 1 and some horizon, got {n_hypotheses} and {list(horizons)}")
     futures = FUNCTIONS[method](
         past,
-        Context(model, detection, rng, current_ends, motion, n_particles, keep, segmentation_params),
+        Context(model, detection, rng, current_ends, motion, n_particles, keep, segmentation_params, segmented_past),
         max(horizons),
         n_hypotheses,
     )

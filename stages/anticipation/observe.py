@@ -133,13 +133,16 @@ def observed_past(
     stride: int,
     contact_m: float,
     builder: SegmentFeatureBuilder | None = None,
+    labels: Labels | None = None,
 ) -> ObservedPast:
     """The past of the frame quantities of positions 0..t, `frames`, cut into `segments` (source
     frame numbers): their features (`builder`: one of `frames` shared by several calls), the full
-    CRF's labels and the hand contact."""
+    CRF's labels (or `labels`, where the segments' labels were decided already) and the hand
+    contact."""
     features = features_for_segments(frames, segments, stride, builder)
     graph = session_graph(features, detection.thresholds, additive=False)
-    found = predict(graph, detection.weights["full"], allowed_from_types(graph))
+    if labels is None:
+        labels = predict(graph, detection.weights["full"], allowed_from_types(graph)).labels
     bounds = np.searchsorted(frames.frame_numbers, np.asarray(segments, dtype=np.int64))
     return ObservedPast(
         session_id=session_id,
@@ -151,6 +154,6 @@ def observed_past(
         frames=frames,
         features=features,
         graph=graph,
-        labels=found.labels,
+        labels=labels,
         contact=hand_contact(features, contact_m),
     )

@@ -9,6 +9,15 @@ a first segment; in either case not before every object has been seen in 3D at l
 protocol's choice; what is anticipated at a point reads positions 0..t only
 (stages.anticipation.observe), and its randomness is seeded by (seed, session, method, point)
 alone, so it does not depend on which points ran before.
+
+'full' and 'full_no_types' over the heuristic past see the past re-segmented online
+(stages.anticipation.particles.resegmented), once per point for both, its moves seeded by (seed,
+session, point). With a lookback the re-segmentation carries state from the earlier points of the
+same session: at each protocol point, the segments that ended more than `lookback_s` before it are
+committed with their labels (`committed_at`) and later points re-segment only what follows them.
+The commitments are made at the protocol's points whichever points are asked for (`at`: the
+re-segmentation also runs at the protocol's points before them), so an anticipation at t still
+depends on positions 0..t and the protocol alone, not on which points ran.
 """
 
 from __future__ import annotations
@@ -28,7 +37,14 @@ from stages.anticipation.observe import (
     observe,
     truncate_session,
 )
-from stages.anticipation.particles import DEFAULT_KEEP, DEFAULT_N_PARTICLES
+from stages.anticipation.particles import (
+    DEFAULT_KEEP,
+    DEFAULT_N_PARTICLES,
+    NOTHING_COMMITTED,
+    committed_at,
+    online_params,
+    resegmented,
+)
 from stages.detection.label import session_seed
 from stages.detection.model import DetectionModel
 from stages.features.frame import frame_quantities
@@ -36,6 +52,9 @@ from stages.resample import at_rate
 from stages.segmentation.candidates import SegmentationParams
 from stages.segmentation.heuristic import DEFAULT_MIN_LENGTH, graph_segmentation
 from stages.session import Session
+
+DEFAULT_LOOKBACK_S: float | None = 10.0  # seconds of the past re-segmented at each point (None: all)
+RESEGMENTING = ("full", "full_no_types")  # the methods that see the past re-segmented online
 
 
 def all_objects_placed(session: Session) -> int:
@@ -113,19 +132,40 @@ def anticipate_methods(
     n_particles: int = DEFAULT_N_PARTICLES,
     keep: int = DEFAULT_KEEP,
     segmentation_params: SegmentationParams | None = None,
+    lookback_s: float | None = DEFAULT_LOOKBACK_S,
 ) -> dict[str, list[Anticipation]]:
     """`anticipate_session` for several methods, the past observed once per point (`motion`,
-    `n_particles`, `keep`, `segmentation_params`: the particle methods', stages.anticipation.particles)."""
+    `n_particles`, `keep`, `segmentation_params`: the particle methods', stages.anticipation.particles;
+    `lookback_s`: the online re-segmentation's, module docstring; None re-segments the whole prefix
+    at every point)."""
     check_inputs(session, detection, model, methods, segmentation, rate_hz)
+    if lookback_s is not None and not lookback_s >= 0:
+        raise ValueError(f"lookback_s must be None or at least 0, got {lookback_s}")
     sid = session.info.session_id
-    points = anticipation_points(session, every_s, rate_hz) if at is None else [int(t) for t in at]
+    resegmenting = segmentation == "heuristic" and any(m in RESEGMENTING for m in methods)
+    lookback = None if lookback_s is None or not resegmenting else int(round(lookback_s * rate_hz))
+    protocol = anticipation_points(session, every_s, rate_hz) if at is None or lookback is not None else []
+    points = protocol if at is None else [int(t) for t in at]
+    last = max(points, default=-1)
+    visited = sorted(set(points) | {t for t in protocol if t <= last})
+    commits, wanted = set(protocol), set(points)
     n_future = [horizon_frames(h, rate_hz) for h in horizons_s]
-    out: dict[str, list[Anticipation]] = {m: [] for m in methods}
-    for t in points:
+    found: dict[int, dict[str, list[Anticipation]]] = {}
+    committed = NOTHING_COMMITTED
+    for t in visited:
         past = observe(session, t, segmentation, detection, model.stride, model.contact_m)
+        segmented = None
+        if resegmenting:
+            params = online_params(segmentation_params, model.stride, point_seed(seed, sid, "online_segmentation", t))
+            segmented = resegmented(past, detection, params, model.contact_m, committed)
+            if lookback is not None and t in commits:
+                committed = committed_at(segmented, committed, lookback)
+        if t not in wanted:
+            continue
+        found[t] = {}
         for method in methods:
             rng = np.random.default_rng(point_seed(seed, sid, method, t))
-            found = anticipate(
+            hypotheses = anticipate(
                 method,
                 past,
                 model,
@@ -138,12 +178,12 @@ def anticipate_methods(
                 n_particles,
                 keep,
                 segmentation_params,
+                segmented if method in RESEGMENTING else None,
             )
-            out[method] += [
-                Anticipation(sid, method, segmentation, t, float(h), hypotheses)
-                for h, hypotheses in zip(horizons_s, found)
+            found[t][method] = [
+                Anticipation(sid, method, segmentation, t, float(h), x) for h, x in zip(horizons_s, hypotheses)
             ]
-    return out
+    return {m: [a for t in points for a in found[t][m]] for m in methods}
 
 
 def anticipate_session(

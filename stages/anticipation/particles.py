@@ -45,7 +45,10 @@ the segmentation terms learnt on the training fold (the length prior, boundary e
 moves' temperature and the vote's weights of stages.segmentation.training, given to
 `anticipate`), plus DEFAULT_N_MOVES merge/split moves and the per-frame vote over them
 (stages.segmentation: DP + moves); the DP is rerun on the prefix at each point, which gives what
-extending its forward table frame by frame would. 'full_no_types' is 'full' with the type-free affordance table.
+extending its forward table frame by frame would. With a lookback (`resegmented`'s `committed`,
+carried by the online loop from the earlier points of the same session) only the recent window of
+the prefix is re-segmented and the segments before it keep the labels they were committed with.
+'full_no_types' is 'full' with the type-free affordance table.
 """
 
 from __future__ import annotations
@@ -66,6 +69,7 @@ from stages.anticipation.proposal import Chain, Context, Proposal, current_label
 from stages.anticipation.supports import HANDS, observed_surfaces
 from stages.anticipation.trajectories import LEFT_HAND, RIGHT_HAND, future_frames, holding_hand
 from stages.crf.energy import compute_potentials
+from stages.crf.graph import Labels
 from stages.detection.examples import session_graph
 from stages.detection.model import DetectionModel
 from stages.features.frame import FrameQuantities
@@ -138,16 +142,51 @@ def segments_key(segments) -> Segments:
     return tuple((int(a), int(b)) for a, b in segments)
 
 
+@dataclass(frozen=True)
+class Committed:
+    """The segments of a session's past that the online re-segmentation has committed: positions
+    (0-based, inclusive, contiguous from 0) and the labels they were committed with."""
+
+    starts: np.ndarray  # (C,)
+    ends: np.ndarray  # (C,)
+    labels: Labels
+
+    @property
+    def until(self) -> int:
+        """The first position not committed (0 when nothing is)."""
+        return int(self.ends[-1]) + 1 if len(self.ends) else 0
+
+
+NOTHING_COMMITTED = Committed(
+    np.zeros(0, dtype=np.int64),
+    np.zeros(0, dtype=np.int64),
+    Labels(np.zeros(0, dtype=np.int64), np.zeros((0, 0), dtype=np.int64)),
+)
+
+
 def resegmented(
-    past: ObservedPast, detection: DetectionModel, params: SegmentationParams, contact_m: float
+    past: ObservedPast,
+    detection: DetectionModel,
+    params: SegmentationParams,
+    contact_m: float,
+    committed: Committed = NOTHING_COMMITTED,
 ) -> ObservedPast:
     """The past re-segmented online (`voted_segments`), or as it is when it has the ground truth's.
-    Each candidate is labelled as the observed past of its segmentation (the labels
-    `label_candidate` gives), the voted one's kept when it is a candidate, all from one feature
-    builder of the prefix."""
+
+    Only the window of positions from `committed.until` to t is re-segmented: the DP, the moves
+    and each candidate's CRF labels see the window's frames alone (its first segment starts the
+    chain, as if nothing came before: the CRF is not conditioned on the committed labels, which
+    keeps each candidate's inference over the window only). The result is the committed segments
+    with their committed labels followed by the window's voted segments and their labels; its
+    features and graph are those of all its segments over the whole prefix (so the temporal edge
+    from the last committed segment into the window is there for the methods). With nothing
+    committed this is the whole prefix re-segmented. Each candidate is labelled as the observed
+    past of its segmentation (the labels `label_candidate` gives), the voted one's kept when it
+    is a candidate, all from one feature builder of the window."""
     if past.segmentation == "ground_truth":
         return past
-    frames = past.frames
+    start = committed.until
+    frames = past.frames if start == 0 else frames_at(past.frames, np.arange(start, past.frames.n_frames))
     builder = SegmentFeatureBuilder(frames, params.feature_stride)
     pasts: dict[Segments, ObservedPast] = {}
 
@@ -163,7 +202,31 @@ def resegmented(
         found = past_of(c).labels
         return np.concatenate([found.sub_activity[:, None], found.affordance], axis=1)
 
-    return past_of(voted_segments(frames, detection, params, label, builder))
+    window = past_of(voted_segments(frames, detection, params, label, builder))
+    if start == 0:
+        return window
+    numbers = past.frames.frame_numbers
+    bounds = np.r_[np.c_[committed.starts, committed.ends], np.c_[window.starts, window.ends] + start]
+    labels = Labels(
+        np.r_[committed.labels.sub_activity, window.labels.sub_activity],
+        np.concatenate([committed.labels.affordance, window.labels.affordance]),
+    )
+    segments = [(int(numbers[a]), int(numbers[b])) for a, b in bounds]
+    return observed_past(
+        past.session_id, "dp_moves", past.frames, segments, detection, params.feature_stride, contact_m, labels=labels
+    )
+
+
+def committed_at(past: ObservedPast, committed: Committed, lookback: int) -> Committed:
+    """What is committed after the point of the re-segmented `past` (`resegmented` with
+    `committed`): its segments that ended more than `lookback` frames before its observed frame,
+    never the current one, with their labels; the committed ones stay so."""
+    n = int(np.count_nonzero(past.ends[:-1] < past.observed_until - lookback))
+    if n <= len(committed.ends):
+        return committed
+    return Committed(
+        past.starts[:n].copy(), past.ends[:n].copy(), Labels(past.labels.sub_activity[:n], past.labels.affordance[:n])
+    )
 
 
 def sampled_structure(chain: Chain, proposal: Proposal, elapsed: int, ended: bool, n_future: int, rng) -> Chain:
@@ -388,12 +451,19 @@ def atcrf(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: int) ->
     return particle_futures(past, ctx, n_future, typed=True, sample_structure=False)
 
 
+def online_params(learnt: SegmentationParams | None, stride: int, seed: int) -> SegmentationParams:
+    """The segmentation 'full' re-segments a past with: the fold's learnt terms (none when there
+    are none), DEFAULT_N_MOVES moves, the fold's feature stride and `seed` for the moves."""
+    base = learnt if learnt is not None else SegmentationParams()
+    return replace(base, top_k=1, n_moves=DEFAULT_N_MOVES, feature_stride=stride, seed=seed)
+
+
 def full_past(past: ObservedPast, ctx: Context) -> ObservedPast:
-    """The past as 'full' sees it: re-segmented with the fold's learnt segmentation terms (none
-    when the context has none), DEFAULT_N_MOVES moves, the fold's stride and a seed from the rng."""
-    seed = int(ctx.rng.integers(2**31))
-    learnt = ctx.segmentation if ctx.segmentation is not None else SegmentationParams()
-    params = replace(learnt, top_k=1, n_moves=DEFAULT_N_MOVES, feature_stride=ctx.model.stride, seed=seed)
+    """The past as 'full' sees it: the one the online loop re-segmented at this point
+    (`ctx.segmented_past`), or else the whole prefix re-segmented with a seed from the rng."""
+    if ctx.segmented_past is not None:
+        return ctx.segmented_past
+    params = online_params(ctx.segmentation, ctx.model.stride, int(ctx.rng.integers(2**31)))
     return resegmented(past, ctx.detection, params, ctx.model.contact_m)
 
 

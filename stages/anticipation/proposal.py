@@ -192,3 +192,4 @@ class Context:
     n_particles: int = 0  # particles drawn per point (the particle methods)
     keep: int = 0  # of which the best are kept
     segmentation: SegmentationParams | None = None  # the fold's learnt segmentation terms ('full')
+    segmented_past: ObservedPast | None = None  # the past 'full' sees, re-segmented by the online loop
