@@ -6,13 +6,15 @@ and 4, one video of every activity, with a detection model of `--iterations` cut
 iterations (few: enough for timing, not for accuracy) and the anticipation model fitted on the
 same sessions; the test sessions are `--sessions` videos of subject 5 (the activities in turn).
 The anticipation points and seeds are the online loop's (stages.anticipation.online), horizons
-1, 3 and 10 s, 10 hypotheses.
+1, 3 and 10 s, 10 hypotheses; each method runs by that loop, 'full' re-segmenting the last
+`--lookback-s` of the past at each point (default the loop's; 'none': the whole prefix).
 
 Per segmentation ('ground_truth', 'heuristic') it times observing the past at every point
 (stages.anticipation.observe: truncation, frame quantities, segment features, the CRF's labels),
-the part every method shares, and per method the anticipation from the observed pasts. Figures:
+the part every method shares, and per method the online loop over the sessions, observing
+included. Figures:
 - observe: points per second of observing alone;
-- per method, "method alone": points per second of the method given the observed pasts;
+- per method, "method alone": points per second of the loop's time less observing's;
 - per method, "points/s": points per second of observing and the method together, what
   `anticipate_session` costs for one method;
 - per method, "frames/s" (observed frames per second): session frames covered per second of
@@ -26,7 +28,7 @@ The load average before and after is printed. Then the CPU seconds of 'full' ove
 past by piece (`pieces`).
 
 Usage: .venv/bin/python bench/anticipation.py [--sessions N] [--seed S] [--iterations I]
-                                               [--repeats R] [--json]
+                                               [--repeats R] [--lookback-s SECONDS|none] [--json]
 Prints a table, then one JSON object as its last line (only the JSON with --json).
 """
 
@@ -49,12 +51,11 @@ sys.path.insert(0, str(REPO))
 import numpy as np  # noqa: E402
 
 from schemas.vocab import ACTIVITIES  # noqa: E402
-from stages.anticipation.hypotheses import horizon_frames  # noqa: E402
-from stages.anticipation.methods import METHODS, anticipate  # noqa: E402
+from stages.anticipation.methods import METHODS  # noqa: E402
 from stages.anticipation.models import DEFAULT_CONTACT_M, fit_anticipation_model  # noqa: E402
 from stages.anticipation.motion import fit_motion_model  # noqa: E402
 from stages.anticipation.observe import SEGMENTATIONS, observe  # noqa: E402
-from stages.anticipation.online import anticipation_points, point_seed  # noqa: E402
+from stages.anticipation.online import DEFAULT_LOOKBACK_S, anticipate_methods, anticipation_points  # noqa: E402
 from stages.detection.model import fit_detection_model  # noqa: E402
 from stages.features.frame import frame_quantities  # noqa: E402
 from stages.segmentation.candidates import SegmentationParams, choose_scorer_terms, choose_vote_weights  # noqa: E402
@@ -122,24 +123,33 @@ def test_sessions(n: int, seed: int) -> list:
     ]
 
 
-def pieces(sessions: list, detection, model, motion, terms, seed: int) -> dict:
-    """CPU seconds of 'full' over the heuristic past by piece (cProfile's cumulative times, the
-    pasts observed beforehand): the past's online segmentation (particles.resegmented), sampling
-    (particles.draw_particles: chains, lengths, heatmaps, targets, curves), the energy (the
-    potentials of the particles' synthetic chain and the chain energies) and the features of the
-    future frames (the rest of particles.particle_energies)."""
+def pieces(sessions: list, detection, model, motion, terms, seed: int, lookback_s: float | None) -> dict:
+    """CPU seconds of 'full' over the heuristic past by piece (cProfile's cumulative times of the
+    online loop, observing included): observing the past (online.observe), the past's online
+    segmentation (particles.resegmented), sampling (particles.draw_particles: chains, lengths,
+    heatmaps, targets, curves), the energy (the potentials of the particles' synthetic chain and the
+    chain energies) and the features of the future frames (the rest of particles.particle_energies)."""
     import cProfile
     import pstats
 
-    n_future = [horizon_frames(h, RATE_HZ) for h in HORIZONS_S]
-    points = [(s, t) for s in sessions for t in anticipation_points(s, 0.5, RATE_HZ)]
-    pasts = [observe(s, t, "heuristic", detection, model.stride, model.contact_m) for s, t in points]
     profile = cProfile.Profile(time.process_time)
     profile.enable()
-    for (s, t), past in zip(points, pasts):
-        rng = np.random.default_rng(point_seed(seed, s.info.session_id, "full", t))
-        anticipate(
-            "full", past, model, detection, n_future, rng, N_HYPOTHESES, motion=motion, segmentation_params=terms
+    for s in sessions:
+        anticipate_methods(
+            s,
+            detection,
+            model,
+            ["full"],
+            "heuristic",
+            HORIZONS_S,
+            0.5,
+            RATE_HZ,
+            seed,
+            None,
+            N_HYPOTHESES,
+            motion,
+            segmentation_params=terms,
+            lookback_s=lookback_s,
         )
     profile.disable()
     stats = pstats.Stats(profile).stats  # type: ignore[attr-defined]
@@ -150,8 +160,9 @@ def pieces(sessions: list, detection, model, motion, terms, seed: int) -> dict:
     potentials = by_name[("energy", "compute_potentials")][4]
     inside = sum(v[3] for (f, _, fn), v in potentials.items() if fn == "particle_energies")
     return {
-        "points": len(points),
+        "points": sum(len(anticipation_points(s, 0.5, RATE_HZ)) for s in sessions),
         "cpu_s": total,
+        "observe": by_name[("observe", "observe")][3],
         "segmentation": by_name[("particles", "resegmented")][3],
         "sampling": by_name[("particles", "draw_particles")][3],
         "energy": chain + inside,
@@ -159,40 +170,47 @@ def pieces(sessions: list, detection, model, motion, terms, seed: int) -> dict:
     }
 
 
-def measure(sessions: list, detection, model, motion, terms, repeats: int, seed: int) -> dict:
-    n_future = [horizon_frames(h, RATE_HZ) for h in HORIZONS_S]
+def measure(sessions: list, detection, model, motion, terms, repeats: int, seed: int, lookback_s: float | None) -> dict:
+    """Observing alone from the points' pasts; each method by the online loop
+    (stages.anticipation.online.anticipate_methods, observing included, as the anticipate step
+    runs it: the lookback of 'full' carries state from point to point), "method alone" being the
+    loop's time less observing's."""
     points = [(s, t) for s in sessions for t in anticipation_points(s, 0.5, RATE_HZ)]
     frames = sum(s.n_frames for s in sessions)
     out: dict = {"points": len(points), "frames": frames, "observe": {}, "methods": {m: {} for m in METHODS}}
     for segmentation in SEGMENTATIONS:
-        cpu, wall, pasts = best_of(
+        cpu, wall, _ = best_of(
             repeats, lambda: [observe(s, t, segmentation, detection, model.stride, model.contact_m) for s, t in points]
         )
         out["observe"][segmentation] = {"cpu_s": cpu, "wall_s": wall, "points_per_s": len(points) / cpu}
         for method in METHODS:
 
             def run() -> None:
-                for (s, t), past in zip(points, pasts):
-                    rng = np.random.default_rng(point_seed(seed, s.info.session_id, method, t))
-                    anticipate(
-                        method,
-                        past,
-                        model,
+                for s in sessions:
+                    anticipate_methods(
+                        s,
                         detection,
-                        n_future,
-                        rng,
+                        model,
+                        [method],
+                        segmentation,
+                        HORIZONS_S,
+                        0.5,
+                        RATE_HZ,
+                        seed,
+                        None,
                         N_HYPOTHESES,
-                        motion=motion,
+                        motion,
                         segmentation_params=terms,
+                        lookback_s=lookback_s,
                     )
 
             m_cpu, m_wall, _ = best_of(repeats, run)
             out["methods"][method][segmentation] = {
                 "cpu_s": m_cpu,
                 "wall_s": m_wall,
-                "method_points_per_s": len(points) / m_cpu,
-                "points_per_s": len(points) / (cpu + m_cpu),
-                "frames_per_s": frames / (cpu + m_cpu),
+                "method_points_per_s": len(points) / max(m_cpu - cpu, 1e-9),
+                "points_per_s": len(points) / m_cpu,
+                "frames_per_s": frames / m_cpu,
             }
     return out
 
@@ -201,7 +219,8 @@ def table(result: dict) -> str:
     rows = [
         f"{result['sessions']} simulated test sessions (seed {result['seed']}), {result['points']} points, "
         f"{result['frames']} frames; detection model of {result['iterations']} SSVM iterations; one thread, CPU "
-        f"seconds, best of {result['repeats']}; load average before {result['load_before']}, after "
+        f"seconds, best of {result['repeats']}; 'full' lookback {result['lookback_s']} s; load average before "
+        f"{result['load_before']}, after "
         f"{result['load_after']}",
         f"{'':16s}" + "".join(f"{seg:>44s}" for seg in SEGMENTATIONS),
         f"{'':16s}" + f"{'method alone':>16s}{'points/s':>14s}{'frames/s':>14s}" * len(SEGMENTATIONS),
@@ -223,20 +242,30 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=3, help="simulator seed (and the anticipation seed)")
     parser.add_argument("--iterations", type=int, default=15, help="SSVM iterations of the detection model")
     parser.add_argument("--repeats", type=int, default=2, help="runs of each measurement, the best kept")
+    parser.add_argument(
+        "--lookback-s",
+        default=str(DEFAULT_LOOKBACK_S),
+        help="seconds of the past 'full' re-segments at each point, or 'none' for the whole prefix",
+    )
     parser.add_argument("--json", action="store_true", help="print only the JSON object")
     args = parser.parse_args()
     if args.sessions < 1 or args.repeats < 1 or args.iterations < 1:
         parser.error("--sessions, --repeats and --iterations must be at least 1")
+    try:
+        lookback_s = None if args.lookback_s.lower() == "none" else float(args.lookback_s)
+    except ValueError:
+        parser.error(f"--lookback-s must be a number of seconds or 'none', got {args.lookback_s!r}")
     load_before = [round(x, 2) for x in os.getloadavg()]
     detection, model, motion, terms = fold(args.seed, args.iterations)
     sessions = test_sessions(args.sessions, args.seed)
-    measured = measure(sessions, detection, model, motion, terms, args.repeats, args.seed)
-    measured["full_pieces_cpu_s"] = pieces(sessions, detection, model, motion, terms, args.seed)
+    measured = measure(sessions, detection, model, motion, terms, args.repeats, args.seed, lookback_s)
+    measured["full_pieces_cpu_s"] = pieces(sessions, detection, model, motion, terms, args.seed, lookback_s)
     result = {
         "sessions": args.sessions,
         "seed": args.seed,
         "iterations": args.iterations,
         "repeats": args.repeats,
+        "lookback_s": lookback_s,
         "horizons_s": list(HORIZONS_S),
         "machine": machine(),
         "load_before": load_before,

@@ -300,6 +300,7 @@ def run(args: argparse.Namespace) -> int:
             n_particles=params["n_particles"],
             keep=params["keep_particles"],
             segmentation_params=learnt_segmentation(ws, chosen.fold, args.method),
+            lookback_s=params["lookback_s"],
         )[args.method]
     except ValueError as exc:  # the session does not fit the model (objects, rate, thresholds)
         raise InputError(args.log, None if args.at is None else f"frame {args.at}", str(exc)) from None

@@ -90,6 +90,7 @@ def run(ctx: StepContext) -> dict[str, Any]:
                 n_particles=p["n_particles"],
                 keep=p["keep_particles"],
                 segmentation_params=segmentation_params,
+                lookback_s=p["lookback_s"],
             )
             for method in p["methods"]:
                 anticipations.extend(by_method[method])
@@ -131,10 +132,11 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="anticipate",
-    version=6,  # 2: features name hands by role, temporal edges carry distances moved; 3: futures from the
+    version=7,  # 2: features name hands by role, temporal edges carry distances moved; 3: futures from the
     # current segment's likely labels, one median length per segment; 4: the particle methods atcrf, full,
     # full_no_types (the motion model); 5: anticipated_trajectories; 6: full segments the past with the
-    # segment step's learnt terms
+    # segment step's learnt terms; 7: full re-segments only the last lookback_s of the past at each point
+    # (earlier segments committed), full and full_no_types share it, its moves seeded per (session, point)
     expand="fold",
     func=run,
     params={
@@ -145,6 +147,7 @@ STEP = Step(
         "n_hypotheses": 10,
         "n_particles": 40,
         "keep_particles": 20,
+        "lookback_s": 10.0,  # of the past 'full' re-segments at each point; longer than a session: all of it
         "top_k": 3,
         "seed": 0,
         "rate_hz": NOMINAL_RATE_HZ,

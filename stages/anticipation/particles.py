@@ -272,8 +272,15 @@ def path_of(chain: Chain, start: np.ndarray, curve: np.ndarray) -> np.ndarray:
     """The mover's positions per future frame: at `start` while the current segment runs on, on
     `curve` (rows 1..) over the first future segment, then at its end for the second segment (at
     least two frames, for the later segments' template)."""
-    later = max(chain.lengths[1] if len(chain.lengths) > 1 else 0, 2)
-    return np.vstack([np.repeat(start[None], chain.remaining, axis=0), curve[1:], np.repeat(curve[-1:], later, axis=0)])
+    return np.vstack(
+        [np.repeat(start[None], chain.remaining, axis=0), curve[1:], np.repeat(curve[-1:], later_frames(chain), axis=0)]
+    )
+
+
+def later_frames(chain: Chain) -> int:
+    """Frames a particle's future has after its first segment: its second segment's, at least two
+    (the later segments' template)."""
+    return max(chain.lengths[1] if len(chain.lengths) > 1 else 0, 2)
 
 
 def draw_particles(
@@ -345,35 +352,38 @@ def particle_energies(past: ObservedPast, particles: list[Particle], detection: 
     out = np.zeros(len(particles))
     if not scored:
         return out
-    origin, now, n = energy.origin, energy.now, len(scored)
-    blocks, offsets = [], []
-    first_start, first_end, last = [], [], []
-    offset = 0
-    for i in scored:
+    n = len(scored)
+    # no feature reads a frame before the current segment's middle (the temporal edge into the
+    # first future segment starts there): each block starts at it, position 0, `now` the observed
+    # frame's position in it
+    start = energy.origin + energy.current_middle
+    now = energy.now - energy.current_middle
+    chains = [particles[i].chain for i in scored]
+    spans = np.array([c.remaining + c.lengths[0] + later_frames(c) for c in chains], dtype=np.int64)
+    still = [k for k, i in enumerate(scored) if particles[i].mover is None]
+    # where nothing moves every particle sees the same frames (the last observed one repeated):
+    # one block, as long as the longest of theirs, read by all of them
+    blocks = [frames_at(past.frames, np.arange(start, past.frames.n_frames + spans[still].max()))] if still else []
+    offsets = np.zeros(n, dtype=np.int64)
+    offset = blocks[0].n_frames if still else 0
+    for k, i in enumerate(scored):
         p = particles[i]
-        if p.mover is None:
-            later = max(p.chain.lengths[1] if len(p.chain.lengths) > 1 else 0, 2)
-            span = p.chain.remaining + p.chain.lengths[0] + later
-            block = frames_at(past.frames, np.arange(origin, past.frames.n_frames + span))
-        else:
-            block = future_frames(past.frames, p.path, p.mover, start=origin)
-        blocks.append(block)
-        offsets.append(offset)
-        first_start.append(offset + now + 1 + p.chain.remaining)
-        first_end.append(offset + now + p.chain.remaining + p.chain.lengths[0])
-        last.append(offset + block.n_frames - 1)
-        offset += block.n_frames
+        if p.mover is not None:
+            blocks.append(future_frames(past.frames, p.path, p.mover, start=start))
+            offsets[k] = offset
+            offset += blocks[-1].n_frames
+    remaining = np.array([c.remaining for c in chains], dtype=np.int64)
+    first_start = offsets + now + 1 + remaining
+    first_end = offsets + now + remaining + np.array([c.lengths[0] for c in chains], dtype=np.int64)
+    last = offsets + now + spans
     builder = SegmentFeatureBuilder(laid_end_to_end(blocks), energy.stride)
-    last_a = np.array(last, dtype=np.int64)
-    seg = builder.sample(np.r_[first_start, last_a], np.r_[first_end, last_a])  # first segments, then templates
+    seg = builder.sample(np.r_[first_start, last], np.r_[first_end, last])  # first segments, then templates
     middles = seg.middles
-    second_start = np.array(first_end) + 1
-    second_end = np.array(
-        [o + now + particles[i].chain.remaining + sum(particles[i].chain.lengths[:2]) for o, i in zip(offsets, scored)]
-    )
-    second = builder.sample(second_start, np.minimum(np.maximum(second_end, second_start), last_a)).middles
-    earlier = np.r_[np.array(offsets) + energy.current_middle, middles[:n], last_a - 1]
-    later = np.r_[middles[:n], second, last_a]
+    second_start = first_end + 1
+    second_end = offsets + now + remaining + np.array([sum(c.lengths[:2]) for c in chains], dtype=np.int64)
+    second = builder.sample(second_start, np.minimum(np.maximum(second_end, second_start), last)).middles
+    earlier = np.r_[offsets, middles[:n], last - 1]
+    later = np.r_[middles[:n], second, last]
     b = energy.base.arrays
     pad = np.r_[np.arange(n, 2 * n), np.arange(n, 2 * n)]  # node rows 1.. = first segments, templates, templates again
     nodes = RawBlocks(
@@ -394,7 +404,6 @@ def particle_energies(past: ObservedPast, particles: list[Particle], detection: 
     features = replace(energy.base, arrays=nodes, **keys)
     pot = compute_potentials(session_graph(features, detection.thresholds, False), detection.weights["full"])
     j = np.arange(n, dtype=np.int64)
-    chains = [particles[i].chain for i in scored]
     out[scored] = chain_energies(
         pot,
         [c.current for c in chains],
