@@ -119,9 +119,23 @@ def observe(
 ) -> ObservedPast:
     """The past at position `t` from positions 0..t of `session` only (module docstring)."""
     prefix = truncate_session(session, t + 1)
-    frames = frame_quantities(prefix)
+    return observe_prefix(
+        prefix, frame_quantities(prefix), segmentation, detection, stride, contact_m, heuristic_threshold
+    )
+
+
+def observe_prefix(
+    prefix: Session,
+    frames: FrameQuantities,
+    segmentation: str,
+    detection: DetectionModel,
+    stride: int,
+    contact_m: float = DEFAULT_CONTACT_M,
+    heuristic_threshold: float = DEFAULT_HEURISTIC_THRESHOLD,
+) -> ObservedPast:
+    """`observe` of a session already cut at t (`truncate_session`) and its frame quantities."""
     segments = observed_segments(prefix, frames, segmentation, heuristic_threshold)
-    return observed_past(session.info.session_id, segmentation, frames, segments, detection, stride, contact_m)
+    return observed_past(prefix.info.session_id, segmentation, frames, segments, detection, stride, contact_m)
 
 
 def observed_past(

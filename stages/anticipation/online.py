@@ -35,6 +35,7 @@ from stages.anticipation.observe import (
     HEURISTIC_EDGE,
     SEGMENTATIONS,
     observe,
+    observe_prefix,
     truncate_session,
 )
 from stages.anticipation.particles import (
@@ -43,7 +44,7 @@ from stages.anticipation.particles import (
     NOTHING_COMMITTED,
     committed_at,
     online_params,
-    resegmented,
+    resegment,
 )
 from stages.detection.label import session_seed
 from stages.detection.model import DetectionModel
@@ -152,16 +153,22 @@ def anticipate_methods(
     n_future = [horizon_frames(h, rate_hz) for h in horizons_s]
     found: dict[int, dict[str, list[Anticipation]]] = {}
     committed = NOTHING_COMMITTED
+    observing = not resegmenting or any(m not in RESEGMENTING for m in methods)
     for t in visited:
-        past = observe(session, t, segmentation, detection, model.stride, model.contact_m)
+        prefix = truncate_session(session, t + 1)
+        frames = frame_quantities(prefix)
         segmented = None
         if resegmenting:
             params = online_params(segmentation_params, model.stride, point_seed(seed, sid, "online_segmentation", t))
-            segmented = resegmented(past, detection, params, model.contact_m, committed)
+            segmented = resegment(sid, frames, detection, params, model.contact_m, committed)
             if lookback is not None and t in commits:
                 committed = committed_at(segmented, committed, lookback)
         if t not in wanted:
             continue
+        # the observed past itself only where a method reads it ('full' reads the re-segmented one)
+        past = segmented
+        if observing or past is None:
+            past = observe_prefix(prefix, frames, segmentation, detection, model.stride, model.contact_m)
         found[t] = {}
         for method in methods:
             rng = np.random.default_rng(point_seed(seed, sid, method, t))

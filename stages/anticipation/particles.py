@@ -171,7 +171,22 @@ def resegmented(
     contact_m: float,
     committed: Committed = NOTHING_COMMITTED,
 ) -> ObservedPast:
-    """The past re-segmented online (`voted_segments`), or as it is when it has the ground truth's.
+    """The past re-segmented online (`resegment`), or as it is when it has the ground truth's."""
+    if past.segmentation == "ground_truth":
+        return past
+    return resegment(past.session_id, past.frames, detection, params, contact_m, committed)
+
+
+def resegment(
+    session_id: str,
+    prefix: FrameQuantities,
+    detection: DetectionModel,
+    params: SegmentationParams,
+    contact_m: float,
+    committed: Committed = NOTHING_COMMITTED,
+) -> ObservedPast:
+    """The past of the frame quantities of positions 0..t, `prefix`, segmented online
+    (`voted_segments`).
 
     Only the window of positions from `committed.until` to t is re-segmented: the DP, the moves
     and each candidate's CRF labels see the window's frames alone (its first segment starts the
@@ -183,10 +198,8 @@ def resegmented(
     committed this is the whole prefix re-segmented. Each candidate is labelled as the observed
     past of its segmentation (the labels `label_candidate` gives), the voted one's kept when it
     is a candidate, all from one feature builder of the window."""
-    if past.segmentation == "ground_truth":
-        return past
     start = committed.until
-    frames = past.frames if start == 0 else frames_at(past.frames, np.arange(start, past.frames.n_frames))
+    frames = prefix if start == 0 else frames_at(prefix, np.arange(start, prefix.n_frames))
     builder = SegmentFeatureBuilder(frames, params.feature_stride)
     pasts: dict[Segments, ObservedPast] = {}
 
@@ -194,7 +207,7 @@ def resegmented(
         if c not in pasts:
             segments = list(to_frame_numbers(c, frames))
             pasts[c] = observed_past(
-                past.session_id, "dp_moves", frames, segments, detection, params.feature_stride, contact_m, builder
+                session_id, "dp_moves", frames, segments, detection, params.feature_stride, contact_m, builder
             )
         return pasts[c]
 
@@ -205,7 +218,7 @@ def resegmented(
     window = past_of(voted_segments(frames, detection, params, label, builder))
     if start == 0:
         return window
-    numbers = past.frames.frame_numbers
+    numbers = prefix.frame_numbers
     bounds = np.r_[np.c_[committed.starts, committed.ends], np.c_[window.starts, window.ends] + start]
     labels = Labels(
         np.r_[committed.labels.sub_activity, window.labels.sub_activity],
@@ -213,7 +226,7 @@ def resegmented(
     )
     segments = [(int(numbers[a]), int(numbers[b])) for a, b in bounds]
     return observed_past(
-        past.session_id, "dp_moves", past.frames, segments, detection, params.feature_stride, contact_m, labels=labels
+        session_id, "dp_moves", prefix, segments, detection, params.feature_stride, contact_m, labels=labels
     )
 
 
