@@ -125,10 +125,11 @@ def test_sessions(n: int, seed: int) -> list:
 
 def pieces(sessions: list, detection, model, motion, terms, seed: int, lookback_s: float | None) -> dict:
     """CPU seconds of 'full' over the heuristic past by piece (cProfile's cumulative times of the
-    online loop, observing included): observing the past (online.observe), the past's online
-    segmentation (particles.resegmented), sampling (particles.draw_particles: chains, lengths,
-    heatmaps, targets, curves), the energy (the potentials of the particles' synthetic chain and the
-    chain energies) and the features of the future frames (the rest of particles.particle_energies)."""
+    online loop): the prefix's frame quantities (the rest of observing, which 'full' does not
+    read), the past's online segmentation (particles.resegment), sampling
+    (particles.draw_particles: chains, lengths, heatmaps, targets, curves), the energy (the
+    potentials of the particles' synthetic chain and the chain energies) and the features of the
+    future frames (the rest of particles.particle_energies)."""
     import cProfile
     import pstats
 
@@ -162,8 +163,8 @@ def pieces(sessions: list, detection, model, motion, terms, seed: int, lookback_
     return {
         "points": sum(len(anticipation_points(s, 0.5, RATE_HZ)) for s in sessions),
         "cpu_s": total,
-        "observe": by_name[("observe", "observe")][3],
-        "segmentation": by_name[("particles", "resegmented")][3],
+        "frame quantities": by_name[("frame", "frame_quantities")][3],
+        "segmentation": by_name[("particles", "resegment")][3],
         "sampling": by_name[("particles", "draw_particles")][3],
         "energy": chain + inside,
         "features of future frames": energies[3] - chain - inside,

@@ -147,7 +147,7 @@ STEP = Step(
         "n_hypotheses": 10,
         "n_particles": 40,
         "keep_particles": 20,
-        "lookback_s": 10.0,  # of the past 'full' re-segments at each point; longer than a session: all of it
+        "lookback_s": 5.0,  # of the past 'full' re-segments at each point; longer than a session: all of it
         "top_k": 3,
         "seed": 0,
         "rate_hz": NOMINAL_RATE_HZ,

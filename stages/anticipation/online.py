@@ -54,7 +54,7 @@ from stages.segmentation.candidates import SegmentationParams
 from stages.segmentation.heuristic import DEFAULT_MIN_LENGTH, graph_segmentation
 from stages.session import Session
 
-DEFAULT_LOOKBACK_S: float | None = 10.0  # seconds of the past re-segmented at each point (None: all)
+DEFAULT_LOOKBACK_S: float | None = 5.0  # seconds of the past re-segmented at each point (None: all)
 RESEGMENTING = ("full", "full_no_types")  # the methods that see the past re-segmented online
 
 
