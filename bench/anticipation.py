@@ -14,7 +14,9 @@ Per segmentation ('ground_truth', 'heuristic') it times observing the past at ev
 the part every method shares, and per method the online loop over the sessions, observing
 included. Figures:
 - observe: points per second of observing alone;
-- per method, "method alone": points per second of the loop's time less observing's;
+- per method, "method alone": points per second of the loop's time less observing's (null where
+  that is not positive: a method cheaper than the noise of the two timings; for 'full' over the
+  heuristic past, which does not read the observed past, the loop does not observe it);
 - per method, "points/s": points per second of observing and the method together, what
   `anticipate_session` costs for one method;
 - per method, "frames/s" (observed frames per second): session frames covered per second of
@@ -209,11 +211,15 @@ def measure(sessions: list, detection, model, motion, terms, repeats: int, seed:
             out["methods"][method][segmentation] = {
                 "cpu_s": m_cpu,
                 "wall_s": m_wall,
-                "method_points_per_s": len(points) / max(m_cpu - cpu, 1e-9),
+                "method_points_per_s": len(points) / (m_cpu - cpu) if m_cpu > cpu else None,
                 "points_per_s": len(points) / m_cpu,
                 "frames_per_s": frames / m_cpu,
             }
     return out
+
+
+def alone(points_per_s: float | None) -> str:
+    return f"{'-':>16s}" if points_per_s is None else f"{points_per_s:16.1f}"
 
 
 def table(result: dict) -> str:
@@ -230,7 +236,7 @@ def table(result: dict) -> str:
     rows.append(f"{'observe':16s}{observe_row}")
     for method in METHODS:
         cells = "".join(
-            f"{r['method_points_per_s']:16.1f}{r['points_per_s']:14.1f}{r['frames_per_s']:14.1f}"
+            f"{alone(r['method_points_per_s'])}{r['points_per_s']:14.1f}{r['frames_per_s']:14.1f}"
             for r in (result["methods"][method][seg] for seg in SEGMENTATIONS)
         )
         rows.append(f"{method:16s}{cells}")
