@@ -119,9 +119,23 @@ def observe(
 ) -> ObservedPast:
     """The past at position `t` from positions 0..t of `session` only (module docstring)."""
     prefix = truncate_session(session, t + 1)
-    frames = frame_quantities(prefix)
+    return observe_prefix(
+        prefix, frame_quantities(prefix), segmentation, detection, stride, contact_m, heuristic_threshold
+    )
+
+
+def observe_prefix(
+    prefix: Session,
+    frames: FrameQuantities,
+    segmentation: str,
+    detection: DetectionModel,
+    stride: int,
+    contact_m: float = DEFAULT_CONTACT_M,
+    heuristic_threshold: float = DEFAULT_HEURISTIC_THRESHOLD,
+) -> ObservedPast:
+    """`observe` of a session already cut at t (`truncate_session`) and its frame quantities."""
     segments = observed_segments(prefix, frames, segmentation, heuristic_threshold)
-    return observed_past(session.info.session_id, segmentation, frames, segments, detection, stride, contact_m)
+    return observed_past(prefix.info.session_id, segmentation, frames, segments, detection, stride, contact_m)
 
 
 def observed_past(
@@ -133,13 +147,16 @@ def observed_past(
     stride: int,
     contact_m: float,
     builder: SegmentFeatureBuilder | None = None,
+    labels: Labels | None = None,
 ) -> ObservedPast:
     """The past of the frame quantities of positions 0..t, `frames`, cut into `segments` (source
     frame numbers): their features (`builder`: one of `frames` shared by several calls), the full
-    CRF's labels and the hand contact."""
+    CRF's labels (or `labels`, where the segments' labels were decided already) and the hand
+    contact."""
     features = features_for_segments(frames, segments, stride, builder)
     graph = session_graph(features, detection.thresholds, additive=False)
-    found = predict(graph, detection.weights["full"], allowed_from_types(graph))
+    if labels is None:
+        labels = predict(graph, detection.weights["full"], allowed_from_types(graph)).labels
     bounds = np.searchsorted(frames.frame_numbers, np.asarray(segments, dtype=np.int64))
     return ObservedPast(
         session_id=session_id,
@@ -151,6 +168,6 @@ def observed_past(
         frames=frames,
         features=features,
         graph=graph,
-        labels=found.labels,
+        labels=labels,
         contact=hand_contact(features, contact_m),
     )

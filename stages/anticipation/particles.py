@@ -45,7 +45,10 @@ the segmentation terms learnt on the training fold (the length prior, boundary e
 moves' temperature and the vote's weights of stages.segmentation.training, given to
 `anticipate`), plus DEFAULT_N_MOVES merge/split moves and the per-frame vote over them
 (stages.segmentation: DP + moves); the DP is rerun on the prefix at each point, which gives what
-extending its forward table frame by frame would. 'full_no_types' is 'full' with the type-free affordance table.
+extending its forward table frame by frame would. With a lookback (`resegmented`'s `committed`,
+carried by the online loop from the earlier points of the same session) only the recent window of
+the prefix is re-segmented and the segments before it keep the labels they were committed with.
+'full_no_types' is 'full' with the type-free affordance table.
 """
 
 from __future__ import annotations
@@ -66,6 +69,7 @@ from stages.anticipation.proposal import Chain, Context, Proposal, current_label
 from stages.anticipation.supports import HANDS, observed_surfaces
 from stages.anticipation.trajectories import LEFT_HAND, RIGHT_HAND, future_frames, holding_hand
 from stages.crf.energy import compute_potentials
+from stages.crf.graph import Labels
 from stages.detection.examples import session_graph
 from stages.detection.model import DetectionModel
 from stages.features.frame import FrameQuantities
@@ -138,16 +142,64 @@ def segments_key(segments) -> Segments:
     return tuple((int(a), int(b)) for a, b in segments)
 
 
+@dataclass(frozen=True)
+class Committed:
+    """The segments of a session's past that the online re-segmentation has committed: positions
+    (0-based, inclusive, contiguous from 0) and the labels they were committed with."""
+
+    starts: np.ndarray  # (C,)
+    ends: np.ndarray  # (C,)
+    labels: Labels
+
+    @property
+    def until(self) -> int:
+        """The first position not committed (0 when nothing is)."""
+        return int(self.ends[-1]) + 1 if len(self.ends) else 0
+
+
+NOTHING_COMMITTED = Committed(
+    np.zeros(0, dtype=np.int64),
+    np.zeros(0, dtype=np.int64),
+    Labels(np.zeros(0, dtype=np.int64), np.zeros((0, 0), dtype=np.int64)),
+)
+
+
 def resegmented(
-    past: ObservedPast, detection: DetectionModel, params: SegmentationParams, contact_m: float
+    past: ObservedPast,
+    detection: DetectionModel,
+    params: SegmentationParams,
+    contact_m: float,
+    committed: Committed = NOTHING_COMMITTED,
 ) -> ObservedPast:
-    """The past re-segmented online (`voted_segments`), or as it is when it has the ground truth's.
-    Each candidate is labelled as the observed past of its segmentation (the labels
-    `label_candidate` gives), the voted one's kept when it is a candidate, all from one feature
-    builder of the prefix."""
+    """The past re-segmented online (`resegment`), or as it is when it has the ground truth's."""
     if past.segmentation == "ground_truth":
         return past
-    frames = past.frames
+    return resegment(past.session_id, past.frames, detection, params, contact_m, committed)
+
+
+def resegment(
+    session_id: str,
+    prefix: FrameQuantities,
+    detection: DetectionModel,
+    params: SegmentationParams,
+    contact_m: float,
+    committed: Committed = NOTHING_COMMITTED,
+) -> ObservedPast:
+    """The past of the frame quantities of positions 0..t, `prefix`, segmented online
+    (`voted_segments`).
+
+    Only the window of positions from `committed.until` to t is re-segmented: the DP, the moves
+    and each candidate's CRF labels see the window's frames alone (its first segment starts the
+    chain, as if nothing came before: the CRF is not conditioned on the committed labels, which
+    keeps each candidate's inference over the window only). The result is the committed segments
+    with their committed labels followed by the window's voted segments and their labels; its
+    features and graph are those of all its segments over the whole prefix (so the temporal edge
+    from the last committed segment into the window is there for the methods). With nothing
+    committed this is the whole prefix re-segmented. Each candidate is labelled as the observed
+    past of its segmentation (the labels `label_candidate` gives), the voted one's kept when it
+    is a candidate, all from one feature builder of the window."""
+    start = committed.until
+    frames = prefix if start == 0 else frames_at(prefix, np.arange(start, prefix.n_frames))
     builder = SegmentFeatureBuilder(frames, params.feature_stride)
     pasts: dict[Segments, ObservedPast] = {}
 
@@ -155,7 +207,7 @@ def resegmented(
         if c not in pasts:
             segments = list(to_frame_numbers(c, frames))
             pasts[c] = observed_past(
-                past.session_id, "dp_moves", frames, segments, detection, params.feature_stride, contact_m, builder
+                session_id, "dp_moves", frames, segments, detection, params.feature_stride, contact_m, builder
             )
         return pasts[c]
 
@@ -163,7 +215,31 @@ def resegmented(
         found = past_of(c).labels
         return np.concatenate([found.sub_activity[:, None], found.affordance], axis=1)
 
-    return past_of(voted_segments(frames, detection, params, label, builder))
+    window = past_of(voted_segments(frames, detection, params, label, builder))
+    if start == 0:
+        return window
+    numbers = prefix.frame_numbers
+    bounds = np.r_[np.c_[committed.starts, committed.ends], np.c_[window.starts, window.ends] + start]
+    labels = Labels(
+        np.r_[committed.labels.sub_activity, window.labels.sub_activity],
+        np.concatenate([committed.labels.affordance, window.labels.affordance]),
+    )
+    segments = [(int(numbers[a]), int(numbers[b])) for a, b in bounds]
+    return observed_past(
+        session_id, "dp_moves", prefix, segments, detection, params.feature_stride, contact_m, labels=labels
+    )
+
+
+def committed_at(past: ObservedPast, committed: Committed, lookback: int) -> Committed:
+    """What is committed after the point of the re-segmented `past` (`resegmented` with
+    `committed`): its segments that ended more than `lookback` frames before its observed frame,
+    never the current one, with their labels; the committed ones stay so."""
+    n = int(np.count_nonzero(past.ends[:-1] < past.observed_until - lookback))
+    if n <= len(committed.ends):
+        return committed
+    return Committed(
+        past.starts[:n].copy(), past.ends[:n].copy(), Labels(past.labels.sub_activity[:n], past.labels.affordance[:n])
+    )
 
 
 def sampled_structure(chain: Chain, proposal: Proposal, elapsed: int, ended: bool, n_future: int, rng) -> Chain:
@@ -209,8 +285,15 @@ def path_of(chain: Chain, start: np.ndarray, curve: np.ndarray) -> np.ndarray:
     """The mover's positions per future frame: at `start` while the current segment runs on, on
     `curve` (rows 1..) over the first future segment, then at its end for the second segment (at
     least two frames, for the later segments' template)."""
-    later = max(chain.lengths[1] if len(chain.lengths) > 1 else 0, 2)
-    return np.vstack([np.repeat(start[None], chain.remaining, axis=0), curve[1:], np.repeat(curve[-1:], later, axis=0)])
+    return np.vstack(
+        [np.repeat(start[None], chain.remaining, axis=0), curve[1:], np.repeat(curve[-1:], later_frames(chain), axis=0)]
+    )
+
+
+def later_frames(chain: Chain) -> int:
+    """Frames a particle's future has after its first segment: its second segment's, at least two
+    (the later segments' template)."""
+    return max(chain.lengths[1] if len(chain.lengths) > 1 else 0, 2)
 
 
 def draw_particles(
@@ -282,35 +365,38 @@ def particle_energies(past: ObservedPast, particles: list[Particle], detection: 
     out = np.zeros(len(particles))
     if not scored:
         return out
-    origin, now, n = energy.origin, energy.now, len(scored)
-    blocks, offsets = [], []
-    first_start, first_end, last = [], [], []
-    offset = 0
-    for i in scored:
+    n = len(scored)
+    # no feature reads a frame before the current segment's middle (the temporal edge into the
+    # first future segment starts there): each block starts at it, position 0, `now` the observed
+    # frame's position in it
+    start = energy.origin + energy.current_middle
+    now = energy.now - energy.current_middle
+    chains = [particles[i].chain for i in scored]
+    spans = np.array([c.remaining + c.lengths[0] + later_frames(c) for c in chains], dtype=np.int64)
+    still = [k for k, i in enumerate(scored) if particles[i].mover is None]
+    # where nothing moves every particle sees the same frames (the last observed one repeated):
+    # one block, as long as the longest of theirs, read by all of them
+    blocks = [frames_at(past.frames, np.arange(start, past.frames.n_frames + spans[still].max()))] if still else []
+    offsets = np.zeros(n, dtype=np.int64)
+    offset = blocks[0].n_frames if still else 0
+    for k, i in enumerate(scored):
         p = particles[i]
-        if p.mover is None:
-            later = max(p.chain.lengths[1] if len(p.chain.lengths) > 1 else 0, 2)
-            span = p.chain.remaining + p.chain.lengths[0] + later
-            block = frames_at(past.frames, np.arange(origin, past.frames.n_frames + span))
-        else:
-            block = future_frames(past.frames, p.path, p.mover, start=origin)
-        blocks.append(block)
-        offsets.append(offset)
-        first_start.append(offset + now + 1 + p.chain.remaining)
-        first_end.append(offset + now + p.chain.remaining + p.chain.lengths[0])
-        last.append(offset + block.n_frames - 1)
-        offset += block.n_frames
+        if p.mover is not None:
+            blocks.append(future_frames(past.frames, p.path, p.mover, start=start))
+            offsets[k] = offset
+            offset += blocks[-1].n_frames
+    remaining = np.array([c.remaining for c in chains], dtype=np.int64)
+    first_start = offsets + now + 1 + remaining
+    first_end = offsets + now + remaining + np.array([c.lengths[0] for c in chains], dtype=np.int64)
+    last = offsets + now + spans
     builder = SegmentFeatureBuilder(laid_end_to_end(blocks), energy.stride)
-    last_a = np.array(last, dtype=np.int64)
-    seg = builder.sample(np.r_[first_start, last_a], np.r_[first_end, last_a])  # first segments, then templates
+    seg = builder.sample(np.r_[first_start, last], np.r_[first_end, last])  # first segments, then templates
     middles = seg.middles
-    second_start = np.array(first_end) + 1
-    second_end = np.array(
-        [o + now + particles[i].chain.remaining + sum(particles[i].chain.lengths[:2]) for o, i in zip(offsets, scored)]
-    )
-    second = builder.sample(second_start, np.minimum(np.maximum(second_end, second_start), last_a)).middles
-    earlier = np.r_[np.array(offsets) + energy.current_middle, middles[:n], last_a - 1]
-    later = np.r_[middles[:n], second, last_a]
+    second_start = first_end + 1
+    second_end = offsets + now + remaining + np.array([sum(c.lengths[:2]) for c in chains], dtype=np.int64)
+    second = builder.sample(second_start, np.minimum(np.maximum(second_end, second_start), last)).middles
+    earlier = np.r_[offsets, middles[:n], last - 1]
+    later = np.r_[middles[:n], second, last]
     b = energy.base.arrays
     pad = np.r_[np.arange(n, 2 * n), np.arange(n, 2 * n)]  # node rows 1.. = first segments, templates, templates again
     nodes = RawBlocks(
@@ -331,7 +417,6 @@ def particle_energies(past: ObservedPast, particles: list[Particle], detection: 
     features = replace(energy.base, arrays=nodes, **keys)
     pot = compute_potentials(session_graph(features, detection.thresholds, False), detection.weights["full"])
     j = np.arange(n, dtype=np.int64)
-    chains = [particles[i].chain for i in scored]
     out[scored] = chain_energies(
         pot,
         [c.current for c in chains],
@@ -388,12 +473,19 @@ def atcrf(past: ObservedPast, ctx: Context, n_future: int, n_hypotheses: int) ->
     return particle_futures(past, ctx, n_future, typed=True, sample_structure=False)
 
 
+def online_params(learnt: SegmentationParams | None, stride: int, seed: int) -> SegmentationParams:
+    """The segmentation 'full' re-segments a past with: the fold's learnt terms (none when there
+    are none), DEFAULT_N_MOVES moves, the fold's feature stride and `seed` for the moves."""
+    base = learnt if learnt is not None else SegmentationParams()
+    return replace(base, top_k=1, n_moves=DEFAULT_N_MOVES, feature_stride=stride, seed=seed)
+
+
 def full_past(past: ObservedPast, ctx: Context) -> ObservedPast:
-    """The past as 'full' sees it: re-segmented with the fold's learnt segmentation terms (none
-    when the context has none), DEFAULT_N_MOVES moves, the fold's stride and a seed from the rng."""
-    seed = int(ctx.rng.integers(2**31))
-    learnt = ctx.segmentation if ctx.segmentation is not None else SegmentationParams()
-    params = replace(learnt, top_k=1, n_moves=DEFAULT_N_MOVES, feature_stride=ctx.model.stride, seed=seed)
+    """The past as 'full' sees it: the one the online loop re-segmented at this point
+    (`ctx.segmented_past`), or else the whole prefix re-segmented with a seed from the rng."""
+    if ctx.segmented_past is not None:
+        return ctx.segmented_past
+    params = online_params(ctx.segmentation, ctx.model.stride, int(ctx.rng.integers(2**31)))
     return resegmented(past, ctx.detection, params, ctx.model.contact_m)
 
 
