@@ -105,7 +105,8 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="detect_online",
-    version=2,  # 2: 'atcrf' (the particles of the next segment), full_map and full_mean trajectory errors
+    version=3,  # 2: 'atcrf' (the particles of the next segment), full_map and full_mean trajectory errors;
+    # 3: the particles' future frames laid out anew (one block for the particles where nothing moves)
     expand="fold",
     func=run,
     params={

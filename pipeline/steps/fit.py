@@ -200,13 +200,15 @@ def anticipation_params() -> dict[str, float | int | str]:
 
 STEP = Step(
     name="fit",
-    version=9,  # 3: the temperature chosen on the fold; 4: features by hand role, additive temporal edges;
+    version=10,  # 3: the temperature chosen on the fold; 4: features by hand role, additive temporal edges;
     # 5: C and loss by inner cross-validation; 6: the temperature chosen over futures from the current
     # segment's likely labels, one median length per segment; 7: the motion model (affordance
     # potentials, trajectories), BLAS pinned to one thread (the same weights on every executor);
     # 8: the activity descriptor adds affordances per sub-activity and the moved objects' rise;
     # 9: each candidate temperature scored with the current segment's label probabilities at that
-    # temperature, the particle methods' own temperature chosen on the fold
+    # temperature, the particle methods' own temperature chosen on the fold; 10: the particles' future
+    # frames laid out anew (one block for the particles where nothing moves; the particle temperature's
+    # scores move in their last digits)
     expand="fold",
     func=run,
     params={

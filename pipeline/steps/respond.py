@@ -96,7 +96,8 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="respond",
-    version=3,  # 3: decisions name the fold actually used (fold-unknown for a session of unknown subject)
+    version=4,  # 3: decisions name the fold actually used (fold-unknown for a session of unknown subject);
+    # 4: 'full' re-segments a bounded lookback of the past, particles' future frames laid out anew
     expand="session",
     func=run,
     params={
