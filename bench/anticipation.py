@@ -125,6 +125,29 @@ def test_sessions(n: int, seed: int) -> list:
     ]
 
 
+def anticipate_all(
+    sessions: list, methods: list[str], segmentation: str, detection, model, motion, terms, seed: int, lookback_s
+) -> None:
+    """Every session anticipated by the online loop at the protocol's points, as the anticipate step runs it."""
+    for s in sessions:
+        anticipate_methods(
+            s,
+            detection,
+            model,
+            methods,
+            segmentation,
+            HORIZONS_S,
+            0.5,
+            RATE_HZ,
+            seed,
+            None,
+            N_HYPOTHESES,
+            motion,
+            segmentation_params=terms,
+            lookback_s=lookback_s,
+        )
+
+
 def pieces(sessions: list, detection, model, motion, terms, seed: int, lookback_s: float | None) -> dict:
     """CPU seconds of 'full' over the heuristic past by piece (cProfile's cumulative times of the
     online loop): the prefix's frame quantities (the rest of observing, which 'full' does not
@@ -137,23 +160,7 @@ def pieces(sessions: list, detection, model, motion, terms, seed: int, lookback_
 
     profile = cProfile.Profile(time.process_time)
     profile.enable()
-    for s in sessions:
-        anticipate_methods(
-            s,
-            detection,
-            model,
-            ["full"],
-            "heuristic",
-            HORIZONS_S,
-            0.5,
-            RATE_HZ,
-            seed,
-            None,
-            N_HYPOTHESES,
-            motion,
-            segmentation_params=terms,
-            lookback_s=lookback_s,
-        )
+    anticipate_all(sessions, ["full"], "heuristic", detection, model, motion, terms, seed, lookback_s)
     profile.disable()
     stats = pstats.Stats(profile).stats  # type: ignore[attr-defined]
     by_name = {(Path(f).stem, fn): v for (f, _, fn), v in stats.items()}
@@ -187,27 +194,12 @@ def measure(sessions: list, detection, model, motion, terms, repeats: int, seed:
         )
         out["observe"][segmentation] = {"cpu_s": cpu, "wall_s": wall, "points_per_s": len(points) / cpu}
         for method in METHODS:
-
-            def run() -> None:
-                for s in sessions:
-                    anticipate_methods(
-                        s,
-                        detection,
-                        model,
-                        [method],
-                        segmentation,
-                        HORIZONS_S,
-                        0.5,
-                        RATE_HZ,
-                        seed,
-                        None,
-                        N_HYPOTHESES,
-                        motion,
-                        segmentation_params=terms,
-                        lookback_s=lookback_s,
-                    )
-
-            m_cpu, m_wall, _ = best_of(repeats, run)
+            m_cpu, m_wall, _ = best_of(
+                repeats,
+                lambda: anticipate_all(
+                    sessions, [method], segmentation, detection, model, motion, terms, seed, lookback_s
+                ),
+            )
             out["methods"][method][segmentation] = {
                 "cpu_s": m_cpu,
                 "wall_s": m_wall,
