@@ -58,6 +58,20 @@ def test_suggested_scale_recovers_a_known_factor() -> None:
     assert check.distance_mm > 1000
 
 
+def test_held_boxes_that_slid_off_the_object_do_not_blame_the_scale() -> None:
+    """Found at 1000 simulated sessions: a tracker drift over most of a held segment put the box
+    on the floor, and the check called a right scale wrong. No scale brings those to the hand, so
+    the check falls back to the frames whose viewing rays pass closest to a hand."""
+    rng = np.random.default_rng(3)
+    hands = rng.uniform([-400, -300, 1800], [400, 300, 2600], size=(60, 2, 3))
+    centroids = hands[:, 1] + rng.normal(scale=20, size=(60, 3))
+    centroids[:40] = rng.uniform([-400, -1100, 3000], [400, -1000, 4000], size=(40, 3))  # the floor behind
+    check = check_depth_scale(centroids[:, None], hands, np.ones((60, 1), bool), 1.0)
+    assert (check.suggested, check.basis) == (pytest.approx(1.0, rel=0.05), "closest")
+    scaled = check_depth_scale(centroids[40:, None] / 12.5, hands[40:], np.ones((20, 1), bool), 1.0)
+    assert scaled.suggested == pytest.approx(12.5, rel=0.05)  # frames on the object still find a wrong scale
+
+
 def test_missing_depth_frames_leave_those_objects_unknown(tmp_path: Path) -> None:
     write_video(tmp_path, depth=True)
     (ref,) = find_videos(tmp_path)

@@ -95,8 +95,8 @@ def run(ctx: StepContext) -> dict[str, Any]:
 
 STEP = Step(
     name="convert",
-    version=6,  # 6: a robot log's /instructions carried into its session MCAP (every input without them gives
-    # the same bytes as version 5, so what depends on them stays cached); earlier versions: this file's git log
+    version=7,  # 7: the depth-scale check falls back from held frames no scale brings to a hand (sessions
+    # it passed before give the same bytes, so what depends on them stays cached); earlier: this file's git log
     expand="session",
     func=run,
     params={"rate_hz": 14.0, "depth_scale": 1.0},

@@ -312,6 +312,7 @@ MIN_OBJECT_FRAMES = 5  # an object's closest frames needed, when no labels say w
 MAX_CHECK_FRAMES = 500  # evenly spaced subsample, to bound the grid search
 CLOSEST_SHARE = 0.1  # an object's frames whose viewing ray passes closest to a hand
 CONTACT_MM = 100.0  # an object whose closest frames come this near a hand (at some scale) is touched
+HELD_REACH_MM = 500.0  # held objects no scale brings this near a hand are not where their boxes say
 
 
 @dataclass(frozen=True)
@@ -354,16 +355,19 @@ def check_depth_scale(
     """The skeleton's view of the depth scale used for centroids_mm (N, K, 3), from both hand
     joints hands_mm (N, 2, 3) and the frames labelled as holding each object held (N, K).
 
-    With enough held frames, all of them are fitted at once. Otherwise each object's frames that
-    come closest to a hand are fitted alone, and the objects whose fit reaches a hand (touched
-    ones: the scene's other objects are never near the hand) are combined. None when neither
-    gives enough frames.
+    With enough held frames, all of them are fitted at once. Otherwise, or when no scale brings
+    the held objects within HELD_REACH_MM of a hand (their boxes slid off them or they were
+    hidden in most of those frames, so the fit would blame the scale for the tracker), each
+    object's frames that come closest to a hand are fitted alone, and the objects whose fit
+    reaches a hand (touched ones: the scene's other objects are never near the hand) are
+    combined. None when neither gives enough frames.
     """
     usable = np.isfinite(centroids_mm).all(axis=-1) & np.isfinite(hands_mm).all(axis=(1, 2))[:, None]
     frames, objects = np.nonzero(held & usable)
     if len(frames) >= MIN_CHECK_FRAMES:
-        factor, _, distance = _fit_factor(centroids_mm[frames, objects], hands_mm[frames])
-        return ScaleCheck(factor * scale, distance, "held")
+        factor, reached, distance = _fit_factor(centroids_mm[frames, objects], hands_mm[frames])
+        if reached < HELD_REACH_MM:
+            return ScaleCheck(factor * scale, distance, "held")
     fits = []
     for k in range(centroids_mm.shape[1]):
         frames = np.flatnonzero(usable[:, k])
