@@ -1,7 +1,7 @@
 """How the pipeline scales with the number of sessions: a simulated corpus per size, run to anticipate.
 
     .venv/bin/python bench/scale.py [--sizes 250,1000] [--subjects 1,3,4,5,6] [--seed N]
-                                    [--jobs 2] [--until STEP] [--out DIR]
+                                    [--jobs 2] [--until STEP] [--out DIR] [--resume]
                                     [--set STEP.KEY=VALUE ...]
 
 For each size N, `atcrf init --simulate` over the subjects given (with depth images: the
@@ -18,8 +18,11 @@ queries of the catalog (a named query over the sessions, an aggregate over every
 anticipation accuracy), each the best of three runs through catalog.query.run_query, as `atcrf
 sql` runs them. `--set` writes a step parameter into each workspace's atcrf.toml before the run
 (a TOML value: `--set anticipate.methods='["markov"]'`), as a user edits it, to measure a lighter
-configuration; the settings are in the JSON. The last line is one JSON object. Figures are
-printed, not asserted.
+configuration; the settings are in the JSON. `--resume` continues in the workspaces of an
+earlier run of the same command that was stopped (killed, a full disk): `atcrf run` takes what
+they cached, each step's task seconds are those of the run that computed it, and the wall time
+and memory are this run's only, so no wall growth is given. The last line is one JSON object.
+Figures are printed, not asserted.
 """
 
 from __future__ import annotations
@@ -39,7 +42,7 @@ sys.path.insert(0, str(REPO))
 
 from bench.benchmark import atcrf, query, timed  # noqa: E402
 from catalog.query import run_query  # noqa: E402
-from pipeline.workspace import Workspace, load  # noqa: E402
+from pipeline.workspace import CONFIG_FILE, Workspace, load  # noqa: E402
 from schemas.vocab import ACTIVITIES  # noqa: E402
 from stages.errors import UsageError  # noqa: E402
 
@@ -127,9 +130,14 @@ def measure(
 ) -> dict:
     videos = videos_per_activity(size, len(subjects.split(",")))
     corpus = ["--subjects", subjects, "--videos-per-activity", str(videos), "--seed", str(seed)]
-    init_s, _ = timed(atcrf("init", "--workspace", str(ws), "--simulate", *corpus))
-    if settings:
-        with_settings(load(ws), settings).save()
+    resumed = (ws / CONFIG_FILE).exists()
+    with tempfile.TemporaryDirectory() as scratch:
+        fresh = ws if not resumed else Path(scratch) / ws.name
+        init_s, _ = timed(atcrf("init", "--workspace", str(fresh), "--simulate", *corpus))
+        if settings:
+            with_settings(load(fresh), settings).save()
+        if resumed and (fresh / CONFIG_FILE).read_bytes() != (ws / CONFIG_FILE).read_bytes():
+            raise SystemExit(f"scale: {ws / CONFIG_FILE} is not what this command writes: another corpus or settings")
     run = atcrf("run", "--workspace", str(ws), "--until", until, "--executor", "process", "--jobs", str(jobs))
     run_s, memory = timed([*run, "--quiet"], watch=True)
     assert memory is not None
@@ -138,11 +146,15 @@ def measure(
     tables = atcrf("run", "--workspace", str(ws), "--until", "frames", "--executor", "process", "--jobs", str(jobs))
     frames_s, _ = timed([*tables, "--quiet"])
     sessions = size
+    # each result's task seconds from the run that computed it: this one, or an earlier one resumed
     steps = query(
         ws,
-        "select step, count(*) filter (where status = 'ran') as ran, count(*) as instances, "
-        f"coalesce(sum(seconds) filter (where status = 'ran'), 0) as seconds from steps where run_id = {run_id} "
-        "group by step order by min(finished_at)",
+        "with computed as (select key, min(run_id) as run_id, any_value(seconds) as seconds from steps "
+        "where status = 'ran' group by key) "
+        "select s.step, count(*) as instances, count(*) filter (where c.run_id < s.run_id) as earlier, "
+        "count(*) filter (where c.key is null) as unmeasured, coalesce(sum(c.seconds), 0) as seconds "
+        f"from steps s left join computed c using (key) where s.run_id = {run_id} "
+        "group by s.step order by min(s.finished_at)",
     )
     failed = query(ws, f"select count(*) as n from steps where run_id = {run_id} and status = 'failed'")[0]["n"]
     task_s = sum(row["seconds"] for row in steps)
@@ -159,8 +171,14 @@ def measure(
         "run_s_per_session": round(run_s / sessions, 3),
         "task_s": round(task_s, 1),
         "task_s_per_session": round(task_s / sessions, 3),
+        "resumed": resumed,
         "steps": {
-            row["step"]: {"instances": row["instances"], "task_s_per_session": round(row["seconds"] / sessions, 4)}
+            row["step"]: {
+                "instances": row["instances"],
+                "task_s_per_session": round(row["seconds"] / sessions, 4),
+                **({"in_earlier_runs": row["earlier"]} if row["earlier"] else {}),
+                **({"unmeasured": row["unmeasured"]} if row["unmeasured"] else {}),
+            }
             for row in steps
         },
         "failed_steps": failed,
@@ -190,6 +208,7 @@ def show(by_size: dict[int, dict]) -> None:
     ]
     for label, key, fmt in rows:
         print(f"{label:<30}" + "".join(f"{by_size[n][key]:>12{fmt}}" for n in sizes))
+    print(f"{'resumed (wall, memory: this run)':<30}" + "".join(f"{str(by_size[n]['resumed']):>12}" for n in sizes))
     step_names = list(dict.fromkeys(s for n in sizes for s in by_size[n]["steps"]))
     print("task s per session, by step:")
     for step in step_names:
@@ -201,9 +220,13 @@ def show(by_size: dict[int, dict]) -> None:
         print(f"  {name:<28}" + "".join(f"{c['ms']:>7.1f}; {c['rows']:>3}" for c in cells))
     if len(sizes) > 1:
         first, last = by_size[sizes[0]], by_size[sizes[-1]]
+        wall = (
+            "wall - (a run resumed), "
+            if first["resumed"] or last["resumed"]
+            else f"wall {last['run_s_per_session'] / first['run_s_per_session']:.2f}, "
+        )
         print(
-            f"per-session cost at {sizes[-1]} / at {sizes[0]} sessions: wall "
-            f"{last['run_s_per_session'] / first['run_s_per_session']:.2f}, task "
+            f"per-session cost at {sizes[-1]} / at {sizes[0]} sessions: {wall}task "
             f"{last['task_s_per_session'] / first['task_s_per_session']:.2f} (1.00 = linear growth)"
         )
 
@@ -225,6 +248,11 @@ def main() -> int:
         help="a step parameter written into atcrf.toml before the run (repeatable)",
     )
     parser.add_argument("--out", type=Path, help="a new or empty folder for the workspaces (default: a temporary one)")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="reuse the workspaces --out holds from an earlier run of this command (stopped by a kill or a full disk)",
+    )
     args = parser.parse_args()
     int_list(args.subjects)
     for size in args.sizes:
@@ -234,8 +262,8 @@ def main() -> int:
     except UsageError as e:
         parser.error(str(e))
     out = (args.out or Path(tempfile.mkdtemp(prefix="atcrf-scale-"))).resolve()
-    if out.exists() and any(out.iterdir()):
-        parser.error(f"--out {out}: not empty; each size starts from nothing")
+    if out.exists() and any(out.iterdir()) and not args.resume:
+        parser.error(f"--out {out}: not empty; each size starts from nothing (or --resume)")
     os.environ.setdefault("PYTHONPATH", str(REPO))
     load_before = os.getloadavg()
     by_size = {}
@@ -261,10 +289,10 @@ def main() -> int:
     }
     if len(args.sizes) > 1:
         first, last = by_size[args.sizes[0]], by_size[args.sizes[-1]]
-        result["per_session_growth"] = {
-            "wall": round(last["run_s_per_session"] / first["run_s_per_session"], 3),
-            "task": round(last["task_s_per_session"] / first["task_s_per_session"], 3),
-        }
+        growth = {"task": round(last["task_s_per_session"] / first["task_s_per_session"], 3)}
+        if not (first["resumed"] or last["resumed"]):  # a resumed run's wall time leaves out earlier runs'
+            growth["wall"] = round(last["run_s_per_session"] / first["run_s_per_session"], 3)
+        result["per_session_growth"] = growth
     print(json.dumps(result))
     return 0
 
