@@ -42,6 +42,7 @@ sys.path.insert(0, str(REPO))
 
 from bench.benchmark import atcrf, query, timed  # noqa: E402
 from catalog.query import run_query  # noqa: E402
+from pipeline.steps import PIPELINE  # noqa: E402
 from pipeline.workspace import CONFIG_FILE, Workspace, load  # noqa: E402
 from schemas.vocab import ACTIVITIES  # noqa: E402
 from stages.errors import UsageError  # noqa: E402
@@ -92,6 +93,14 @@ def with_settings(workspace: Workspace, settings: list[tuple[str, str, Any]]) ->
     return workspace
 
 
+def effective_config(workspace: Workspace) -> tuple[Any, ...]:
+    """What a workspace runs: its sources and every step's parameters, defaults filled in (an
+    atcrf.toml written before a parameter existed runs that parameter's default)."""
+    given = workspace.step_params()
+    params = {step.name: {**step.params, **given.get(step.name, {})} for step in PIPELINE}
+    return workspace.sources, workspace.fold_scheme, params
+
+
 def videos_per_activity(size: int, subjects: int) -> int:
     per_video = subjects * len(ACTIVITIES)
     if size % per_video:
@@ -136,7 +145,7 @@ def measure(
         init_s, _ = timed(atcrf("init", "--workspace", str(fresh), "--simulate", *corpus))
         if settings:
             with_settings(load(fresh), settings).save()
-        if resumed and (fresh / CONFIG_FILE).read_bytes() != (ws / CONFIG_FILE).read_bytes():
+        if resumed and effective_config(load(fresh)) != effective_config(load(ws)):
             raise SystemExit(f"scale: {ws / CONFIG_FILE} is not what this command writes: another corpus or settings")
     run = atcrf("run", "--workspace", str(ws), "--until", until, "--executor", "process", "--jobs", str(jobs))
     run_s, memory = timed([*run, "--quiet"], watch=True)
