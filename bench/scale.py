@@ -97,7 +97,7 @@ def effective_config(workspace: Workspace) -> tuple[Any, ...]:
     """What a workspace runs: its sources and every step's parameters, defaults filled in (an
     atcrf.toml written before a parameter existed runs that parameter's default)."""
     given = workspace.step_params()
-    params = {step.name: {**step.params, **given.get(step.name, {})} for step in PIPELINE}
+    params = {step.name: step.resolve_params(given.get(step.name, {})) for step in PIPELINE}
     return workspace.sources, workspace.fold_scheme, params
 
 
